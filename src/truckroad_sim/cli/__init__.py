@@ -1,0 +1,1 @@
+"""The ``truckroad`` command line (argparse; each stage adds its subcommands)."""

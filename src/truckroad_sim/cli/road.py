@@ -1,0 +1,184 @@
+"""``truckroad road generate | classify | plot``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from truckroad_sim.io import atomic_write_json
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``road`` command and its subcommands."""
+    p = sub.add_parser(
+        "road",
+        help="generate, classify and plot ISO 8608 road profiles",
+        description="ISO 8608 road profiles: generate, classify, plot.",
+    )
+    rs = p.add_subparsers(dest="road_command", metavar="SUBCOMMAND", required=True)
+
+    g = rs.add_parser(
+        "generate",
+        help="generate a road profile",
+        description="Generate a road from a scenario's [road] table or from one ISO class. "
+        "The output type follows the suffix: .npz, .csv or .crg (OpenCRG); give -o "
+        "several times for several files.",
+    )
+    src = g.add_mutually_exclusive_group(required=True)
+    src.add_argument("--scenario", help="scenario file or bundled scenario name")
+    src.add_argument("--class", dest="iso_class", help="ISO class A..H (one segment)")
+    g.add_argument("--length", type=float, default=1000.0, help="length [m] with --class (1000)")
+    g.add_argument("--dx", type=float, default=0.05, help="sampling interval [m] with --class")
+    g.add_argument(
+        "--method",
+        choices=("random", "deterministic", "shaping"),
+        default="random",
+        help="generation method with --class (random)",
+    )
+    g.add_argument("--seed", type=int, help="seed (default: the scenario's, or 0 with --class)")
+    g.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        required=True,
+        type=Path,
+        help="output file (.npz, .csv, .crg)",
+    )
+    g.set_defaults(func=_generate)
+
+    c = rs.add_parser(
+        "classify",
+        help="classify a road file per ISO 8608",
+        description="Welch PSD, octave/third-octave averages, w = 2 and free-w "
+        "fits, class and RMS per octave band.",
+    )
+    c.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
+    c.add_argument("--track", choices=("left", "right", "mean"), default="left")
+    c.add_argument(
+        "--layer",
+        choices=("total", "base"),
+        default="total",
+        help="total = with events (default), base = without the event layer",
+    )
+    c.add_argument(
+        "--bands",
+        choices=("octave", "third"),
+        default="octave",
+        help="band set of the fit (octave)",
+    )
+    c.add_argument("--segment-length", type=float, help="Welch segment [m] (default: auto)")
+    c.add_argument("--start", type=float, help="classify from this distance [m]")
+    c.add_argument("--stop", type=float, help="classify up to this distance [m]")
+    c.add_argument("--json", type=Path, help="write the result as JSON")
+    c.add_argument("--plot", type=Path, help="write the PSD plot (PNG, PDF, SVG)")
+    c.set_defaults(func=_classify)
+
+    pl = rs.add_parser("plot", help="plot a road file (PSD with ISO classes, or the profile)")
+    pl.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
+    pl.add_argument("--kind", choices=("psd", "profile"), default="psd")
+    pl.add_argument("-o", "--output", type=Path, required=True, help="image file")
+    pl.set_defaults(func=_plot)
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from truckroad_sim.road import RoadSpec, generate
+    from truckroad_sim.scenario import load_scenario
+
+    if args.scenario:
+        sc = load_scenario(args.scenario)
+        spec, seed = sc.road, sc.seed if args.seed is None else args.seed
+    else:
+        spec = RoadSpec.iso(args.iso_class, args.length, dx=args.dx, method=args.method)
+        seed = 0 if args.seed is None else args.seed
+    road = generate(spec, seed)
+    for out in args.output:
+        road.save(out)
+        print(f"wrote {out} ({road.length:.0f} m, {road.n} samples, seed {road.seed})")
+    return 0
+
+
+def _load_part(args: argparse.Namespace):
+    from truckroad_sim.road import load_profile
+
+    road = load_profile(args.file)
+    if args.start is not None or args.stop is not None:
+        road = road.slice(args.start or road.x0, args.stop or road.x0 + road.length)
+    return road
+
+
+def _classify(args: argparse.Namespace) -> int:
+    from truckroad_sim.road import classify
+    from truckroad_sim.road.profile import provenance
+
+    road = _load_part(args)
+    res = classify(
+        road,
+        track=args.track,
+        layer=args.layer,
+        fit_bands=args.bands,
+        segment_length=args.segment_length,
+    )
+    print(f"{args.file} ({args.track} track, {args.layer}):")
+    print(res.summary())
+    if args.json:
+        out = res.to_dict() | {
+            "file": str(args.file),
+            "track": args.track,
+            "layer": args.layer,
+            "provenance": provenance(seed=road.seed),
+        }
+        atomic_write_json(args.json, out)
+        print(f"wrote {args.json}")
+    if args.plot:
+        _save_figure(lambda ax: _psd(ax, res, args.file), args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _psd(ax, res, name) -> None:
+    from truckroad_sim.road.plot import plot_psd
+
+    plot_psd(res, ax, title=f"{Path(name).name}: ISO 8608 class {res.iso_class}")
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from truckroad_sim.road import classify, load_profile
+    from truckroad_sim.road.plot import plot_profile
+
+    road = load_profile(args.file)
+    if args.kind == "psd":
+        res = classify(road)
+        _save_figure(lambda ax: _psd(ax, res, args.file), args.output)
+    else:
+        _save_figure(lambda ax: plot_profile(road, ax), args.output, size=(10.0, 3.5))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _save_figure(draw, path: Path, size: tuple[float, float] = (7.0, 5.0)) -> None:
+    """Draw on a fresh figure and save it atomically (temp file + rename)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from truckroad_sim.io import atomic_write_bytes
+
+    fig, ax = plt.subplots(figsize=size, layout="constrained")
+    try:
+        draw(ax)
+        buf = io.BytesIO()
+        fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=120)
+        atomic_write_bytes(path, buf.getvalue())
+    finally:
+        plt.close(fig)
+
+
+def dump(obj) -> str:
+    """JSON text of plain data (for tests and scripts)."""
+    return json.dumps(obj, indent=2)

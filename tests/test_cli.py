@@ -1,0 +1,145 @@
+"""The command line: help everywhere, the main job, road subcommands, clear errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from truckroad_sim.cli.main import build_parser, main
+from truckroad_sim.resources import list_scenarios, models_dir, scenario_path, scenarios_dir
+from truckroad_sim.road import load_profile
+from truckroad_sim.scenario import load_scenario
+
+
+def _subcommand_paths(parser, prefix=()):
+    import argparse
+
+    yield prefix
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _subcommand_paths(sub, (*prefix, name))
+
+
+def test_help_everywhere(capsys):
+    paths = list(_subcommand_paths(build_parser()))
+    assert ("road", "classify") in paths
+    assert ("run",) in paths
+    for path in paths:
+        with pytest.raises(SystemExit) as exc:
+            main([*path, "--help"])
+        assert exc.value.code == 0
+        assert "usage: truckroad" in capsys.readouterr().out
+
+
+def test_python_dash_m_runs():
+    out = subprocess.run(
+        [sys.executable, "-m", "truckroad_sim", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.startswith("truckroad_sim ")
+
+
+def test_bundled_resources_are_found():
+    assert (models_dir() / "README.md").is_file()
+    assert "country_route" in list_scenarios()
+    assert scenario_path("country_route") == scenarios_dir() / "country_route.toml"
+    for name in list_scenarios():
+        load_scenario(name)  # every bundled scenario is valid
+
+
+def test_main_job_on_the_bundled_scenario(tmp_path, capsys):
+    assert main(["run", "country_route", "-o", str(tmp_path)]) == 0
+    out = tmp_path / "country_route"
+    for name in ("road.npz", "road.crg", "road_psd.png", "road_profile.png", "road_summary.json"):
+        assert (out / name).stat().st_size > 0
+    summary = json.loads((out / "road_summary.json").read_text())
+    sc = load_scenario("country_route")
+    assert [r["iso_class"] for r in summary["segments"]] == [s.iso_class for s in sc.road.segments]
+    assert all(abs(r["error_db"]) < 1.0 for r in summary["segments"])
+    assert summary["provenance"]["truckroad_sim"]
+    npz, crg = load_profile(out / "road.npz"), load_profile(out / "road.crg")
+    assert np.max(np.abs(npz.left - crg.left)) < 1e-7
+    assert "[4/4]" in capsys.readouterr().out
+
+
+def test_road_generate_classify_plot(tmp_path, capsys):
+    f = tmp_path / "c.npz"
+    assert (
+        main(
+            [
+                "road",
+                "generate",
+                "--class",
+                "C",
+                "--length",
+                "800",
+                "--seed",
+                "3",
+                "-o",
+                str(f),
+                "-o",
+                str(tmp_path / "c.csv"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "road",
+                "classify",
+                str(f),
+                "--json",
+                str(tmp_path / "c.json"),
+                "--plot",
+                str(tmp_path / "c.png"),
+            ]
+        )
+        == 0
+    )
+    assert "ISO 8608 class C" in capsys.readouterr().out
+    assert json.loads((tmp_path / "c.json").read_text())["iso_class"] == "C"
+    assert main(["road", "plot", str(f), "--kind", "profile", "-o", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").stat().st_size > 0
+    assert (tmp_path / "c.png").stat().st_size > 0
+    assert main(["road", "classify", str(f), "--start", "100", "--stop", "700"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("toml", "match"),
+    [
+        ('name = "x"\n[road]\ndx = 0.05\n', "road.segments': missing"),
+        ('name = "x"\n[road]\n[[road.segments]]\nlength = 100.0\niso_class = "Q"\n', "unknown ISO"),
+        (
+            'name = "x"\ncolour = "red"\n[road]\n[[road.segments]]\nlength = 100.0\n'
+            'iso_class = "C"\n',
+            "key 'colour': unknown key",
+        ),
+        (
+            'name = "x"\n[road]\ndx = 0.5\n[[road.segments]]\nlength = 100.0\niso_class = "C"\n',
+            "too coarse",
+        ),
+        ('name = "x"\n[road\n', "not valid TOML"),
+        (
+            'name = "x"\n[road]\n[[road.segments]]\nlength = -1.0\niso_class = "C"\n',
+            "segments\\[0\\]': segment length must be a positive",
+        ),
+    ],
+)
+def test_bad_scenarios_give_clear_errors(tmp_path, capsys, toml, match):
+    f = tmp_path / "bad.toml"
+    f.write_text(toml)
+    assert main(["run", str(f), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(f) in err
+    assert __import__("re").search(match, err), err
+
+
+def test_unknown_scenario_lists_the_bundled_ones(capsys):
+    assert main(["run", "no_such_scenario"]) == 2
+    assert "country_route" in capsys.readouterr().err
