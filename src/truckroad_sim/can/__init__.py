@@ -1,0 +1,33 @@
+"""J1939 CAN frames and logs of the air-suspension ECU (python-can, cantools).
+
+The shipped DBC (:func:`dbc_path`) defines ASC1, ASC2, ASC3, ASC4, ASC6, VW and CCVS1 as
+in the J1939 Digital Annex. :func:`encode` turns :class:`~truckroad_sim.sensors.BusSignals`
+into frames, :func:`write_log` / :func:`read_log` move them through python-can's BLF,
+ASC, CSV, MF4 formats, :func:`decode` gives time series with units, and :func:`replay`
+puts a log live on a bus.
+"""
+
+from truckroad_sim.can.codec import FRAME_TIME, DecodedLog, DecodedSignal, decode, encode
+from truckroad_sim.can.dbc import PGN_MASK, dbc_path, layouts, load_database, pack, unpack
+from truckroad_sim.can.frames import Frames, j1939_id, pgn_of, read_log, write_log
+from truckroad_sim.can.replay import replay
+
+__all__ = [
+    "FRAME_TIME",
+    "PGN_MASK",
+    "DecodedLog",
+    "DecodedSignal",
+    "Frames",
+    "dbc_path",
+    "decode",
+    "encode",
+    "j1939_id",
+    "layouts",
+    "load_database",
+    "pack",
+    "pgn_of",
+    "read_log",
+    "replay",
+    "unpack",
+    "write_log",
+]

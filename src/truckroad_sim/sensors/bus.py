@@ -1,0 +1,164 @@
+"""What the suspension ECU knows and broadcasts, as time series, from a drive.
+
+:class:`BusSignals` is the boundary between the simulation and the vehicle bus: the
+ECU-internal level and pressure signals (after the sensor and ECU stages of a
+:class:`~truckroad_sim.sensors.chain.SignalChain`), vehicle speed, rear axle weight and
+the level-control status, plus the broadcast schedule of each message. The CAN layer
+samples every signal of a message on that message's one schedule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from truckroad_sim.sensors.chain import Broadcast, SampledSignal, SignalChain, chain_preset
+
+__all__ = ["BusSignals", "bus_signals_from_drive"]
+
+G = 9.80665
+
+
+@dataclass(frozen=True, eq=False)
+class BusSignals:
+    """Signals of the suspension and vehicle before they are put on the bus, SI units.
+
+    Attributes
+    ----------
+    level : dict of str to SampledSignal
+        ECU-internal relative level per corner (``"FL", "FR", "RL", "RR"``) [m] above
+        normal level 1; corners the truck does not measure are absent (sent as N/A).
+    pressure : dict of str to SampledSignal
+        ECU-internal bellows gauge pressure per corner [Pa].
+    speed : SampledSignal
+        Wheel-based vehicle speed [m/s].
+    axle_weight : SampledSignal, optional
+        Rear axle weight [kg] (on-board weighing, averaged over about a second).
+    nominal_level : SampledSignal, optional
+        Rear-axle nominal level code (J1939 ASC1: 1 NL1, 2 NL2, 3 NL3, 4 preset).
+    level_change : SampledSignal, optional
+        +1 while the level control is lifting, -1 while lowering, 0 otherwise.
+    bumper_range : SampledSignal, optional
+        1 while the rear axle is in its bump-stop range, else 0.
+    broadcast : dict of str to Broadcast
+        Schedule (period, latency, jitter, drops) per message name.
+    meta : dict
+        Chain names and the drive's provenance.
+    """
+
+    level: dict[str, SampledSignal]
+    pressure: dict[str, SampledSignal]
+    speed: SampledSignal
+    axle_weight: SampledSignal | None = None
+    nominal_level: SampledSignal | None = None
+    level_change: SampledSignal | None = None
+    bumper_range: SampledSignal | None = None
+    broadcast: dict[str, Broadcast] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t_start(self) -> float:
+        """Start of the record [s]."""
+        return float(self.speed.t[0])
+
+    @property
+    def t_end(self) -> float:
+        """End of the record [s]."""
+        return float(self.speed.t[-1])
+
+
+def _truth(t: NDArray, value: NDArray, name: str, unit: str) -> SampledSignal:
+    return SampledSignal(t, np.asarray(value, dtype=float), t, name, unit, float(t[1] - t[0]))
+
+
+def bus_signals_from_drive(
+    drive: Any,
+    rng: np.random.Generator,
+    level_chain: SignalChain | str = "spec",
+    pressure_chain: SignalChain | str = "spec",
+    *,
+    jitter: float = 0.0015,
+    nl2_threshold: float = -0.015,
+) -> BusSignals:
+    """Run a simulated drive through the ECU's measurement chains.
+
+    Parameters
+    ----------
+    drive : Drive
+        A simulated drive: ``t`` [s], ``speed`` [m/s], ``level`` (rear-left sensor) [m],
+        ``extension`` (n, 4) [m] positive in rebound, ``bellows_pressure`` (n, 2) [Pa],
+        ``level_command`` [m], ``valve`` [1/s], ``bumpstop_force`` (n, 4) [N],
+        ``tyre_force`` (n, 4) [N].
+    rng : numpy.random.Generator
+        Noise, phases, jitter and drops.
+    level_chain, pressure_chain : SignalChain or str
+        Chains (or preset names) of the rear level sensors and bellows pressures; their
+        broadcast stages set the schedules of ASC3 and ASC4.
+    jitter : float
+        Timing jitter of the other messages [s] (about +/- 1.5 ms on real buses).
+    nl2_threshold : float
+        A commanded level below this [m] is reported as NL2 ("lower for high speed").
+
+    Returns
+    -------
+    BusSignals
+    """
+    lc = chain_preset(level_chain) if isinstance(level_chain, str) else level_chain
+    pc = (
+        chain_preset(pressure_chain, "pressure")
+        if isinstance(pressure_chain, str)
+        else pressure_chain
+    )
+    t = np.asarray(drive.t, dtype=float)
+    speed = np.asarray(drive.speed, dtype=float)
+    ext = np.asarray(drive.extension, dtype=float)
+    # The ECU's level is the frame-to-axle distance above NL1: the corner's extension; the
+    # rear-left one is the thesis's analog sensor itself.
+    level = {
+        "RL": lc.internal(t, np.asarray(drive.level, dtype=float), rng, speed),
+        "RR": lc.internal(t, ext[:, 3], rng, speed),
+    }
+    bp = np.asarray(drive.bellows_pressure, dtype=float)
+    pressure = {
+        c: pc.internal(t, bp[:, i], rng, speed, unit="Pa") for c, i in (("RL", 0), ("RR", 1))
+    }
+    rear_load = np.asarray(drive.tyre_force)[:, 2:].sum(axis=1) / G
+    cmd = np.asarray(drive.level_command, dtype=float)
+    valve = np.asarray(drive.valve, dtype=float)
+    default = Broadcast(0.1, jitter=jitter)
+    return BusSignals(
+        level=level,
+        pressure=pressure,
+        speed=_truth(t, speed, "speed", "m/s"),
+        axle_weight=_truth(
+            t, _running_mean(rear_load, max(1, round(1.0 / (t[1] - t[0])))), "axle_weight", "kg"
+        ),
+        nominal_level=_truth(t, np.where(cmd < nl2_threshold, 2.0, 1.0), "nominal_level", "-"),
+        level_change=_truth(t, np.sign(valve), "level_change", "-"),
+        bumper_range=_truth(
+            t, (np.asarray(drive.bumpstop_force)[:, 2:] > 0).any(axis=1), "bumper_range", "-"
+        ),
+        broadcast={
+            "ASC1": default,
+            "ASC3": lc.broadcast or default,
+            "ASC4": pc.broadcast or default,
+            "CCVS1": default,
+            "VW": Broadcast(1.0, jitter=jitter),
+        },
+        meta={
+            "level_chain": lc.name,
+            "pressure_chain": pc.name,
+            "drive": {k: v for k, v in getattr(drive, "meta", {}).items() if k != "params"},
+        },
+    )
+
+
+def _running_mean(x: NDArray, n: int) -> NDArray:
+    # Trailing mean over n samples: on-board weighing averages over about a second.
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    k = np.arange(x.size)
+    lo = np.maximum(0, k - n + 1)
+    return (c[k + 1] - c[lo]) / (k + 1 - lo)

@@ -1,0 +1,324 @@
+"""J1939 CAN: ids, DBC packing, encode/write/read/decode round trips, timing, N/A, replay."""
+
+import subprocess
+import sys
+import textwrap
+import types
+
+import numpy as np
+import pytest
+
+from truckroad_sim.can import (
+    FRAME_TIME,
+    Frames,
+    dbc_path,
+    decode,
+    encode,
+    j1939_id,
+    load_database,
+    pack,
+    pgn_of,
+    read_log,
+    replay,
+    unpack,
+    write_log,
+)
+from truckroad_sim.can.truth import read_ground_truth, write_ground_truth
+from truckroad_sim.sensors import Broadcast, bus_signals_from_drive, chain_preset
+
+
+def fake_drive(seconds=30.0, fs=1000.0):
+    """A Drive stand-in: rear corners moving differently, pressures, a lowering pulse."""
+    t = np.arange(0, seconds, 1 / fs)
+    n = t.size
+    ext = np.zeros((n, 4))
+    ext[:, 2] = 0.012 * np.sin(2 * np.pi * 1.5 * t)  # rear left
+    ext[:, 3] = -0.030 + 0.005 * np.sin(2 * np.pi * 0.4 * t)  # rear right, well apart
+    valve = np.where((t > 10) & (t < 12), -0.05, 0.0)
+    bump = np.zeros((n, 4))
+    bump[(t > 20) & (t < 20.3), 2] = 4000.0
+    return types.SimpleNamespace(
+        t=t,
+        speed=np.full(n, 22.0),
+        level=ext[:, 2],
+        extension=ext,
+        bellows_pressure=np.column_stack([5.6e5 + 2e4 * np.sin(t), 5.9e5 + 0 * t]),
+        level_command=np.where(t > 11, -0.025, 0.0),
+        valve=valve,
+        bumpstop_force=bump,
+        tyre_force=np.full((n, 4), 12500.0),
+        meta={"case": "fake"},
+    )
+
+
+@pytest.fixture(scope="module")
+def encoded():
+    rng = np.random.default_rng(42)
+    drive = fake_drive()
+    bus = bus_signals_from_drive(drive, rng, "spec", "spec")
+    return drive, bus, encode(bus, rng)
+
+
+def test_j1939_identifiers():
+    assert j1939_id(6, 0xFE59, 0x2F) == 0x18FE592F  # ASC3 from the suspension controller
+    assert j1939_id(3, 0xD200, 0x21, destination=0x2F) == 0x0CD22F21  # ASC2 (PDU1) to it
+    assert pgn_of(0x18FE592F) == 65113
+    assert pgn_of(0x0CD22F21) == 53760  # destination stripped
+    with pytest.raises(ValueError, match="destination"):
+        j1939_id(3, 0xD200, 0x21)
+    db = load_database()
+    for name, pgn in (
+        ("ASC1", 65114),
+        ("ASC2", 53760),
+        ("ASC3", 65113),
+        ("ASC4", 65112),
+        ("ASC6", 53504),
+        ("VW", 65258),
+        ("CCVS1", 65265),
+    ):
+        msg = db.get_message_by_name(name)
+        assert msg.is_extended_frame and pgn_of(msg.frame_id) == pgn
+
+
+def test_rear_left_and_rear_right_byte_order():
+    # SPN 1724 (rear left) is bytes 5-6, SPN 1723 (rear right) bytes 7-8, Intel order,
+    # 0.1 mm/bit, offset -3200 mm; front corners not available (0xFFFF).
+    data, sat = pack(
+        "ASC3",
+        {
+            "RelativeLevelRearAxleLeft": np.array([12.3]),
+            "RelativeLevelRearAxleRight": np.array([-45.6]),
+        },
+        1,
+    )
+    assert sat == 0
+    raw_rl = round((12.3 + 3200) / 0.1)
+    raw_rr = round((-45.6 + 3200) / 0.1)
+    assert list(data[0]) == [
+        0xFF,
+        0xFF,
+        0xFF,
+        0xFF,
+        raw_rl & 0xFF,
+        raw_rl >> 8,
+        raw_rr & 0xFF,
+        raw_rr >> 8,
+    ]
+    back = unpack("ASC3", data)
+    assert back["RelativeLevelRearAxleLeft"][0] == 12.3
+    assert back["RelativeLevelRearAxleRight"][0] == -45.6
+    assert np.isnan(back["RelativeLevelFrontAxleLeft"][0])
+    # cantools, decoding the same bytes independently, agrees
+    ref = load_database().get_message_by_name("ASC3").decode(bytes(data[0]))
+    assert ref["RelativeLevelRearAxleLeft"] == pytest.approx(12.3)
+    assert ref["RelativeLevelRearAxleRight"] == pytest.approx(-45.6)
+
+
+def test_not_available_and_error_values_decode_to_nan():
+    data = np.zeros((3, 8), dtype=np.uint8)
+    data[0, 4:6] = [0x00, 0xFB]  # 0xFB00: error range
+    data[1, 4:6] = [0xFF, 0xFF]  # not available
+    data[2, 4:6] = [0xFF, 0xFA]  # 0xFAFF: largest valid value
+    v = unpack("ASC3", data)["RelativeLevelRearAxleLeft"]
+    assert np.isnan(v[0]) and np.isnan(v[1])
+    assert v[2] == pytest.approx(0xFAFF * 0.1 - 3200)
+    status = np.zeros((2, 8), dtype=np.uint8)
+    status[0, 0] = 0xF0  # NominalLevelRearAxle = 15, not available
+    status[1, 0] = 0x20  # = 2, NL2
+    lv = unpack("ASC1", status)["NominalLevelRearAxle"]
+    assert np.isnan(lv[0]) and lv[1] == 2.0
+    # values out of range saturate and are counted; NaN is sent as all ones
+    data, sat = pack("ASC4", {"BellowPressureRearAxleLeft": np.array([-5.0, 1e6, np.nan])}, 3)
+    assert sat == 2
+    assert list(data[2, 4:6]) == [0xFF, 0xFF]
+    with pytest.raises(KeyError, match="no signal"):
+        pack("ASC4", {"Pressure": np.zeros(1)}, 1)
+
+
+def test_signals_are_not_available_before_they_are_valid(encoded):
+    _, _, frames = encoded
+    log = decode(frames)
+    # the front axle is leaf-sprung: no level, no pressure, ever
+    for key in ("ASC3.RelativeLevelFrontAxleLeft", "ASC4.BellowPressureFrontAxleRight"):
+        assert np.all(np.isnan(log[key].value))
+    assert np.all(np.isfinite(log["ASC3.RelativeLevelRearAxleLeft"].value))
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".csv"])
+def test_round_trip_within_one_lsb(encoded, tmp_path, suffix):
+    _, bus, frames = encoded
+    path = write_log(frames, tmp_path / f"drive{suffix}")
+    back = read_log(path)
+    assert len(back) == len(frames)
+    np.testing.assert_array_equal(back.can_id, frames.can_id)
+    np.testing.assert_array_equal(back.data, frames.data)
+    np.testing.assert_allclose(back.t, frames.t - frames.t[0], atol=2e-6)  # ASC: 1 us
+    log = decode(back)
+    t0 = frames.t[0]
+    lsb = {"mm": 0.1, "kPa": 0.1, "km/h": 1 / 256, "kg": 0.5}
+    checks = {
+        "ASC3.RelativeLevelRearAxleLeft": (bus.level["RL"], 1e3),
+        "ASC3.RelativeLevelRearAxleRight": (bus.level["RR"], 1e3),
+        "ASC4.BellowPressureRearAxleLeft": (bus.pressure["RL"], 1e-3),
+        "ASC4.BellowPressureRearAxleRight": (bus.pressure["RR"], 1e-3),
+        "CCVS1.WheelBasedVehicleSpeed": (bus.speed, 3.6),
+        "VW.AxleWeight": (bus.axle_weight, 1.0),
+    }
+    b = bus.broadcast["ASC3"]
+    for key, (sig, factor) in checks.items():
+        dec = log[key]
+        # a frame's value was sampled at its nominal time, within jitter (1.5 ms) and bus
+        # queueing (< 2.5 ms) of its stamp: one of the truths held 4 ms either side is it
+        stamp = dec.t + t0 - b.latency
+        err = np.minimum(
+            np.abs(dec.value - factor * sig.held(stamp - 0.004)),
+            np.abs(dec.value - factor * sig.held(stamp + 0.004)),
+        )
+        assert np.nanmax(err) <= lsb[dec.unit] * (1 + 1e-9), key
+    # the RL/RR levels are far apart here, so a swapped byte order would fail above
+    assert np.nanmean(log["ASC3.RelativeLevelRearAxleRight"].value) < -20
+
+
+def test_message_timing(encoded):
+    _, bus, frames = encoded
+    assert np.all(np.diff(frames.t) > 0)  # strictly increasing: no duplicates, no reversal
+    db = load_database()
+    for name, b in bus.broadcast.items():
+        sel = frames.can_id == db.get_message_by_name(name).frame_id
+        t = frames.t[sel]
+        d = np.diff(t)
+        # nominal period within +/- 2 jitter plus bus queueing of a few frames
+        slack = 2 * b.jitter + 4 * FRAME_TIME
+        assert np.all(np.abs(d - b.period) <= slack), name
+        assert abs(np.mean(d) - b.period) < 1e-4, name
+
+
+def test_plain_python_can_and_cantools_decode_our_log(encoded, tmp_path):
+    # A third-party script with only python-can, cantools and the shipped DBC.
+    _, _, frames = encoded
+    log = write_log(frames, tmp_path / "drive.blf")
+    script = textwrap.dedent(f"""
+        import can, cantools, json
+        db = cantools.database.load_file({str(dbc_path())!r}, frame_id_mask=0x03FFFF00)
+        rl = []
+        for msg in can.LogReader({str(log)!r}):
+            m = db.get_message_by_frame_id(msg.arbitration_id)
+            if m.name == "ASC3":
+                rl.append(round(m.decode(msg.data)["RelativeLevelRearAxleLeft"], 1))
+        print(json.dumps(rl))
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    theirs = np.array(__import__("json").loads(out.stdout))
+    ours = decode(read_log(log))["ASC3.RelativeLevelRearAxleLeft"].value
+    np.testing.assert_array_equal(theirs, ours)
+
+
+def test_replay_on_a_virtual_bus_preserves_timestamps(encoded):
+    can = pytest.importorskip("can")
+    _, _, frames = encoded
+    part = frames.select(frames.t < frames.t[0] + 2.0)
+    with (
+        can.Bus(interface="virtual", channel="trs", preserve_timestamps=True) as rx,
+        can.Bus(interface="virtual", channel="trs", preserve_timestamps=True) as tx,
+    ):
+        sent = replay(part, tx, rate=None)
+        got = [rx.recv(timeout=1.0) for _ in range(sent)]
+    assert sent == len(part)
+    np.testing.assert_array_equal([m.timestamp for m in got], part.t)
+    np.testing.assert_array_equal([m.arbitration_id for m in got], part.can_id)
+
+
+def test_replay_paces_in_real_time_or_faster(encoded):
+    _, _, frames = encoded
+    part = frames.select(frames.t < frames.t[0] + 3.0)
+    now = [0.0]
+    sleeps = []
+
+    def fake_sleep(s):
+        sleeps.append(s)
+        now[0] += s
+
+    class Sink:
+        def send(self, msg):
+            pass
+
+    replay(part, Sink(), rate=2.0, clock=lambda: now[0], sleep=fake_sleep)
+    assert now[0] == pytest.approx((part.t[-1] - part.t[0]) / 2.0, rel=1e-9)
+    with pytest.raises(ValueError, match="rate"):
+        replay(part, Sink(), rate=0.0)
+
+
+def test_ground_truth_sidecar(encoded, tmp_path):
+    _, bus, frames = encoded
+    log = write_log(frames, tmp_path / "drive.blf")
+    path = write_ground_truth(log, frames, bus, None, extra={"seed": 42})
+    header, arrays = read_ground_truth(log)
+    assert path.name == "drive.blf.truth.npz"
+    assert header["first_frame_t"] == pytest.approx(frames.t[0])
+    assert header["seed"] == 42 and header["versions"]["cantools"]
+    assert header["broadcast"]["ASC3"]["period"] == 0.1
+    np.testing.assert_array_equal(arrays["ecu.level.RL.value"], bus.level["RL"].value)
+    with pytest.raises(FileNotFoundError, match="sidecar"):
+        read_ground_truth(tmp_path / "other.blf")
+
+
+def test_thesis_observed_chain_changes_schedule_and_resolution():
+    rng = np.random.default_rng(5)
+    bus = bus_signals_from_drive(fake_drive(10.0), rng, "thesis_observed", "thesis_observed")
+    assert bus.broadcast["ASC3"].period == 0.05  # polled at 20 Hz
+    log = decode(encode(bus, rng))
+    rl = log["ASC3.RelativeLevelRearAxleLeft"].value
+    np.testing.assert_allclose(rl, np.round(rl), atol=1e-9)  # 1 mm steps
+
+
+def test_bad_logs(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such CAN log"):
+        read_log(tmp_path / "none.blf")
+    with pytest.raises(ValueError, match="unknown log type"):
+        write_log(
+            Frames(np.zeros(1), np.zeros(1, np.uint32), np.zeros((1, 8), np.uint8)),
+            tmp_path / "x.txt",
+        )
+    (tmp_path / "bad.blf").write_bytes(b"not a blf file at all")
+    with pytest.raises(ValueError, match=r"bad\.blf"):
+        read_log(tmp_path / "bad.blf")
+
+
+def test_unknown_frames_are_counted_not_fatal():
+    frames = Frames(
+        np.array([0.0, 0.1]),
+        np.array([0x18FEF100, 0x18FFAA01], np.uint32),
+        np.full((2, 8), 0xFF, np.uint8),
+    )
+    log = decode(frames)
+    assert log.unknown_ids == {0x18FFAA01: 1}
+    assert "not in the DBC" in log.summary()
+
+
+def test_encoding_is_deterministic():
+    a_rng, b_rng = np.random.default_rng(3), np.random.default_rng(3)
+    drive = fake_drive(5.0)
+    a = encode(bus_signals_from_drive(drive, a_rng), a_rng)
+    b = encode(bus_signals_from_drive(drive, b_rng), b_rng)
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.data, b.data)
+    assert Broadcast(0.1).period == 0.1 and chain_preset("spec").output_rate == 10.0
+
+
+def test_fast_blf_writer_equals_python_can_per_message_writer(encoded, tmp_path):
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START
+
+    _, _, frames = encoded
+    fast = write_log(frames, tmp_path / "fast.blf")
+    with can.BLFWriter(str(tmp_path / "slow.blf")) as w:
+        for m in Frames(frames.t + DEFAULT_START, frames.can_id, frames.data).to_messages():
+            w.on_message_received(m)
+    a = list(can.BLFReader(str(fast)))
+    b = list(can.BLFReader(str(tmp_path / "slow.blf")))
+    assert len(a) == len(b) == len(frames)
+    for x, y in zip(a, b, strict=True):
+        assert x.timestamp == y.timestamp and x.arbitration_id == y.arbitration_id
+        assert x.data == y.data and x.channel == y.channel and x.is_rx == y.is_rx
+        assert x.is_extended_id and y.is_extended_id
