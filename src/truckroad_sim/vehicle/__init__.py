@@ -1,0 +1,46 @@
+"""Truck parameters, presets and the MuJoCo model built from them."""
+
+from truckroad_sim.vehicle.model import CORNERS, SIDES, Derived, TruckModel, build_model, derive
+from truckroad_sim.vehicle.params import (
+    PRESETS,
+    THESIS_QUARTER_CAR,
+    Bellows,
+    BumpStop,
+    Damper,
+    Ecu,
+    Geometry,
+    LeafSpring,
+    Masses,
+    Tyre,
+    Valve,
+    VehicleParams,
+    laden_40t,
+    preset,
+    thesis,
+    unladen,
+)
+
+__all__ = [
+    "CORNERS",
+    "PRESETS",
+    "SIDES",
+    "THESIS_QUARTER_CAR",
+    "Bellows",
+    "BumpStop",
+    "Damper",
+    "Derived",
+    "Ecu",
+    "Geometry",
+    "LeafSpring",
+    "Masses",
+    "TruckModel",
+    "Tyre",
+    "Valve",
+    "VehicleParams",
+    "build_model",
+    "derive",
+    "laden_40t",
+    "preset",
+    "thesis",
+    "unladen",
+]

@@ -1,0 +1,242 @@
+"""ECU level controller (inner loop): filtered level, dead band, valve pulses.
+
+The controller is not a MuJoCo element: MuJoCo actuators cannot read sensors without a C
+callback. It runs at the ECU sampling rate on the level sensor's output of each rollout
+chunk, vectorised in numpy, and never per physics step. Its only effect on the physics is
+the valve's charge rate (ctrl of the bellows integrator actuators), a sequence of pulses.
+Because each pulse starts ``dead_time`` after the sample that decided it, the simulator
+runs chunks speculatively with the current pulse plan and, if the controller decides a new
+pulse inside the chunk, re-runs the chunk only up to the pulse start (``sim.simulate``).
+The result equals a closed loop sampled every ``Ecu.period`` exactly.
+
+Decision rule at sample j (not while a previous pulse and its hold-off are running):
+``e = level_filtered - target``; if ``|e| > deadband``, open the valve (raise if
+``e < 0``) for ``min(|e| / level_rate, max_pulse)`` seconds after the dead time, then
+hold off for ``hold_factor * tau`` so the slow filter catches up.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from truckroad_sim.vehicle.params import Ecu, Valve
+
+__all__ = ["LevelCommand", "LevelController", "Pulse", "level_targets", "resolve_level"]
+
+#: A commanded level: preset name, offset from normal level [m], or a schedule of
+#: ``(time [s], level)`` pairs (level as name or metres) held from each time on.
+LevelCommand = str | float | Sequence[tuple[float, str | float]]
+
+
+def resolve_level(level: str | float, ecu: Ecu) -> float:
+    """Commanded level [m] relative to normal level 1, clipped to the ECU limits.
+
+    ``level`` is ``"normal"`` (or ``"NL1"``), ``"NL2"``, ``"NL3"``, a number in metres, or
+    a string ``"<n> mm"``.
+    """
+    if isinstance(level, str):
+        key = level.strip().lower()
+        table = {"normal": 0.0, "nl1": 0.0, "nl2": ecu.nl2, "nl3": ecu.nl3}
+        if key in table:
+            value = table[key]
+        elif key.endswith("mm"):
+            value = float(key[:-2]) * 1e-3
+        else:
+            raise ValueError(f"unknown level {level!r}: use normal, NL2, NL3, '<n> mm' or metres")
+    else:
+        value = float(level)
+    return float(np.clip(value, ecu.lower_limit, ecu.upper_limit))
+
+
+def level_targets(
+    command: LevelCommand, ecu: Ecu, times: np.ndarray, speeds: np.ndarray
+) -> np.ndarray:
+    """Target level [m] at each ECU sample.
+
+    Parameters
+    ----------
+    command : LevelCommand
+        Driver/environment command.
+    ecu : Ecu
+        Controller parameters (presets, limits, speed-dependent lowering).
+    times, speeds : numpy.ndarray
+        Sample times [s] and vehicle speeds [m/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Target per sample [m]. With ``ecu.speed_dependent``, the target is lowered to NL2
+        above ``lower_above`` and restored below ``raise_below`` (hysteresis) whenever the
+        command is normal level.
+    """
+    times = np.asarray(times, dtype=float)
+    if isinstance(command, (str, int, float)):
+        target = np.full(times.shape, resolve_level(command, ecu))
+    else:
+        sched = sorted(
+            ((float(t), resolve_level(v, ecu)) for t, v in command), key=lambda tv: tv[0]
+        )
+        if not sched:
+            raise ValueError("empty level schedule")
+        t_s = np.array([t for t, _ in sched])
+        v_s = np.array([v for _, v in sched])
+        idx = np.searchsorted(t_s, times, side="right") - 1
+        target = np.where(idx >= 0, v_s[np.clip(idx, 0, None)], 0.0)
+    if ecu.speed_dependent:
+        lowered = np.zeros(times.shape, dtype=bool)
+        state = False
+        for i, v in enumerate(np.asarray(speeds, dtype=float)):
+            if v > ecu.lower_above:
+                state = True
+            elif v < ecu.raise_below:
+                state = False
+            lowered[i] = state
+        target = np.where(lowered & (target == 0.0), resolve_level("NL2", ecu), target)
+    return target
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """One valve opening: charge rate ``rate`` [1/s] on physics steps [start, stop)."""
+
+    start: int
+    stop: int
+    rate: float
+    decided_at: int
+
+
+class LevelController:
+    """Stateful ECU: first-order filtered level and pulse decisions.
+
+    Parameters
+    ----------
+    ecu : Ecu
+        Controller parameters.
+    valve : Valve
+        Valve level rates and dead time.
+    charge_rates : tuple of float
+        (raise, lower) valve charge rates d(act)/dt [1/s] of this load.
+    dt : float
+        Physics timestep [s].
+    level0 : float
+        Initial filter state [m].
+    """
+
+    def __init__(
+        self,
+        ecu: Ecu,
+        valve: Valve,
+        charge_rates: tuple[float, float],
+        dt: float,
+        level0: float = 0.0,
+    ) -> None:
+        self.ecu, self.valve, self.dt = ecu, valve, dt
+        self.period = max(1, round(ecu.period / dt))
+        self.dead = round(valve.dead_time / dt)
+        self.rate_raise, self.rate_lower = charge_rates
+        self.y = float(level0)
+        self.busy_until = 0  # no decision at samples with step < busy_until
+        self.pulses: list[Pulse] = []
+
+    def samples_in(self, start: int, stop: int) -> np.ndarray:
+        """Sample steps s with ``start <= s < stop``, s > 0 (a sample reads the state at step s)."""
+        first = max(self.period, -(-start // self.period) * self.period)
+        return np.arange(first, stop, self.period)
+
+    def _filter(self, x: np.ndarray, moving: np.ndarray) -> np.ndarray:
+        tau = np.where(moving, self.ecu.tau_drive, self.ecu.tau_standstill)
+        alpha = 1.0 - np.exp(-self.period * self.dt / tau)
+        y = np.empty_like(x)
+        prev = self.y
+        # lfilter per run of constant coefficient (the mode changes rarely).
+        edges = np.concatenate([[0], np.flatnonzero(np.diff(alpha)) + 1, [x.size]])
+        for a, b in itertools.pairwise(edges):
+            al = alpha[a]
+            seg, _ = lfilter([al], [1.0, -(1.0 - al)], x[a:b], zi=[(1.0 - al) * prev])
+            y[a:b] = seg
+            prev = seg[-1]
+        return y
+
+    def scan(
+        self,
+        steps: np.ndarray,
+        level: np.ndarray,
+        moving: np.ndarray,
+        target: np.ndarray,
+        horizon: int,
+    ) -> tuple[int, Pulse | None, np.ndarray]:
+        """Advance over the samples ``steps`` up to the first pulse that starts before ``horizon``.
+
+        Parameters
+        ----------
+        steps : numpy.ndarray
+            Sample steps (ascending).
+        level : numpy.ndarray
+            Raw level [m] at those samples.
+        moving : numpy.ndarray of bool
+            Vehicle faster than the standstill speed at those samples.
+        target : numpy.ndarray
+            Target level [m] at those samples.
+        horizon : int
+            End step of the physics already simulated with the current plan.
+
+        Returns
+        -------
+        valid_until : int
+            Step up to which the simulated physics stays valid (``horizon`` if no new pulse
+            starts before it, else the start of that pulse).
+        pulse : Pulse or None
+            The new pulse starting before ``horizon``, if any. Pulses starting later are
+            appended to ``self.pulses`` without cutting.
+        filtered : numpy.ndarray
+            Filtered level [m] at the samples consumed (those with step < valid_until).
+        """
+        if steps.size == 0:
+            return horizon, None, np.zeros(0)
+        y = self._filter(level, moving)
+        db = np.where(moving, self.ecu.deadband_drive, self.ecu.deadband_standstill)
+        err = y - target
+        j0 = 0
+        while True:
+            free = (steps[j0:] >= self.busy_until) & (np.abs(err[j0:]) > db[j0:])
+            hits = np.flatnonzero(free)
+            if hits.size == 0:
+                self.y = float(y[-1])
+                return horizon, None, y
+            j = j0 + int(hits[0])
+            e = float(err[j])
+            raising = e < 0
+            speed = self.valve.raise_rate if raising else self.valve.lower_rate
+            duration = min(abs(e) / speed, self.ecu.max_pulse)
+            n_on = max(1, round(duration / self.dt))
+            # A pulse cannot act on the step whose state decided it (at least 1 step).
+            start = int(steps[j]) + max(1, self.dead)
+            pulse = Pulse(
+                start, start + n_on, self.rate_raise if raising else self.rate_lower, int(steps[j])
+            )
+            tau = self.ecu.tau_drive if moving[j] else self.ecu.tau_standstill
+            self.busy_until = pulse.stop + round(self.ecu.hold_factor * tau / self.dt)
+            self.pulses.append(pulse)
+            if start < horizon:
+                # Physics from `start` on is invalid: keep the samples before it.
+                used = int(np.searchsorted(steps, start, side="left"))
+                self.y = float(y[used - 1])
+                return start, pulse, y[:used]
+            j0 = j + 1
+            if j0 >= steps.size:
+                self.y = float(y[-1])
+                return horizon, None, y
+
+    def valve_rate(self, start: int, stop: int) -> np.ndarray:
+        """Valve charge rate [1/s] per physics step on [start, stop) from the pulse plan."""
+        out = np.zeros(stop - start)
+        for p in self.pulses:
+            a, b = max(p.start, start), min(p.stop, stop)
+            if a < b:
+                out[a - start : b - start] = p.rate
+        return out

@@ -1,0 +1,290 @@
+"""Truck parameters as frozen dataclasses, and the presets ``thesis``, ``unladen``, ``laden_40t``.
+
+All quantities are SI (m, kg, s, N, Pa) unless a name says otherwise. Tags in comments:
+[S] public source, [D] derived, [E] engineering estimate, [T] thesis (Lundstrom 2009).
+Every default is traced in ``models/README.md``.
+
+Sign conventions: suspension extension is positive in rebound (frame moves away from
+axle); the thesis's deflection ``y = x_us - x_s`` is its negative. Corners are ordered
+front-left, front-right, rear-left, rear-right (FL, FR, RL, RR).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from truckroad_sim.vehicle.bellows import volume_for_rate
+
+__all__ = [
+    "GRAVITY",
+    "PRESETS",
+    "THESIS_QUARTER_CAR",
+    "Bellows",
+    "BumpStop",
+    "Damper",
+    "Ecu",
+    "Geometry",
+    "LeafSpring",
+    "Masses",
+    "Tyre",
+    "Valve",
+    "VehicleParams",
+    "laden_40t",
+    "preset",
+    "thesis",
+    "unladen",
+]
+
+#: Gravitational acceleration [m/s^2]; MuJoCo's default, used for every static load.
+GRAVITY = 9.81
+
+#: Thesis quarter car, table 3.1 [T]: Ms [kg], Mus [kg], ks [N/m], kt [N/m], c [Ns/m].
+THESIS_QUARTER_CAR = {"ms": 2591.0, "mus": 600.0, "ks": 297.49e3, "kt": 1700e3, "c": 31835.0}
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Layout [m]. x is forward from the rear axle, y to the left, z up from the road."""
+
+    wheelbase: float = 3.70  # [E]
+    track_front: float = 2.05  # [E]
+    track_rear: float = 1.82  # [E] centre of the dual pair
+    spring_spacing_front: float = 0.90  # [E] leaf springs under the frame rails
+    bellows_spacing_rear: float = 1.25  # [E] sets roll stiffness
+    sensor_y: float = 0.43  # [E] level sensor on the left frame rail
+    tyre_radius_front: float = 0.538  # [D] 315/80R22.5
+    tyre_radius_rear: float = 0.506  # [D] 315/70R22.5
+    frame_height: float = 1.0  # [E] visual only: top of frame above road
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Static axle loads [kg] and inertias; sprung mass and CoM follow from them.
+
+    ``front_axle_load``/``rear_axle_load`` are the tractor's own axle loads (including its
+    unsprung masses); a semitrailer's kingpin load is added as a point mass at the fifth
+    wheel, rigidly attached to the chassis (the trailer's own dynamics are not modelled).
+    """
+
+    front_axle_load: float = 5000.0  # [E] unladen
+    rear_axle_load: float = 2600.0  # [E] unladen
+    unsprung_front: float = 650.0  # [E]
+    unsprung_rear: float = 1200.0  # [E] axle, hubs, dual wheels, brakes
+    pitch_inertia: float = 13000.0  # [E] tractor sprung mass about its CoM [kg m^2]
+    roll_inertia: float = 4000.0  # [E] [kg m^2]
+    yaw_inertia: float = 14000.0  # [E] [kg m^2]; no yaw DOF, kept for the visual body
+    axle_roll_inertia_front: float = 400.0  # [E] ~ 650 kg x (0.78 m)^2
+    axle_roll_inertia_rear: float = 700.0  # [E] ~ 1200 kg x (0.76 m)^2
+    kingpin_load: float = 0.0  # [kg]
+    fifth_wheel_ahead_of_rear: float = 0.55  # [E] [m]
+    #: If set, pitch inertia of the whole sprung mass is ``dynamic_index * M a b`` (a, b:
+    #: CoM to axles); 1.0 decouples front and rear ends (used by ``thesis``).
+    dynamic_index: float | None = None
+
+
+@dataclass(frozen=True)
+class Tyre:
+    """Tyre (or dual pair) per side: a one-sided linear spring (lift-off) with damping."""
+
+    stiffness: float  # [N/m]
+    damping: float = 0.0  # [Ns/m] [E] 0: the thesis quarter car has none
+
+
+@dataclass(frozen=True)
+class LeafSpring:
+    """Front leaf spring per side, rate at the wheel.
+
+    ``design_force`` is the spring force [N] at design height; a different load moves
+    the front by ``(F - design_force) / rate`` (steel springs do not level).
+    """
+
+    rate: float = 300e3  # [E] N/m
+    design_force: float = (5000.0 - 650.0) / 2 * GRAVITY  # [D] unladen front corner load
+
+
+@dataclass(frozen=True)
+class Damper:
+    """Asymmetric damper at the wheel, optional blow-off (digressive) knee.
+
+    Below ``knee_velocity`` [m/s] the force is ``-c v`` with ``c`` = ``rebound`` for
+    ``v > 0`` and ``compression`` for ``v < 0``; above it the slope is
+    ``knee_slope_ratio * c``.
+    """
+
+    rebound: float  # [Ns/m]
+    compression: float  # [Ns/m]
+    knee_velocity: float | None = None  # [m/s]
+    knee_slope_ratio: float = 0.4  # [-] [E] 0.25-0.5
+
+
+@dataclass(frozen=True)
+class BumpStop:
+    """Progressive rubber bump stop and a rebound limit, at the wheel.
+
+    The bump-stop force is ``sum_i rate_i max(0, -x - gap - onset_i)`` for extension x:
+    rates add up to 1, 4 and 12 kN/mm after 0, 10 and 20 mm [E].
+    """
+
+    gap: float = 0.075  # [E] compression travel from design height to contact [m]
+    onsets: tuple[float, ...] = (0.0, 0.010, 0.020)  # [m]
+    rates: tuple[float, ...] = (1e6, 3e6, 8e6)  # [N/m], added at each onset
+    rebound_limit: float = 0.100  # [E] extension travel to the rebound stop [m]
+    rebound_rate: float = 10e6  # [E] [N/m]
+
+
+def _thesis_bellows_volume() -> float:
+    # Calibrate V0 so that the thesis corner load gives ks = 297.49 N/mm at the wheel:
+    # bellows rate = ks / r^2, bellows force = Ms g / r.
+    r = 1.5
+    return volume_for_rate(
+        THESIS_QUARTER_CAR["ks"] / r**2,
+        THESIS_QUARTER_CAR["ms"] * GRAVITY / r,
+        0.0455,
+        -0.02,
+        1.38,
+        101325.0,
+    )
+
+
+@dataclass(frozen=True)
+class Bellows:
+    """Rear air bellows hardware (identical left and right).
+
+    ``lever_ratio`` r: bellows travel = r x wheel travel, wheel force = r x bellows force.
+    """
+
+    area: float = 0.0455  # [E] effective area at design height [m^2]
+    area_slope: float = -0.02  # [E] dA/de [m^2/m]: area grows 2 cm^2 per 10 mm compression
+    volume: float = field(default_factory=_thesis_bellows_volume)  # [D] ~10.8 L
+    polytropic_exponent: float = 1.38  # [S] 1.3-1.4 dynamic
+    p_atm: float = 101325.0  # [Pa]
+    lever_ratio: float = 1.5  # [E] 1.0-1.6
+    n_pieces: int = 12  # ReLU pieces of the fit (one actuator each)
+    fit_range: tuple[float, float] = (-0.15, 0.16)  # bellows extension range [m]
+
+
+@dataclass(frozen=True)
+class Valve:
+    """Level valve feeding both rear bellows (one valve, as with one level sensor).
+
+    Flow limits are stated as the level rates [m/s] they give at design height; the
+    charge rate is derived per load at design height (see ``vehicle.model``).
+    """
+
+    raise_rate: float = 0.010  # [E] m/s
+    lower_rate: float = 0.015  # [E] m/s
+    dead_time: float = 0.15  # [E] s, solenoid plus pneumatic delay
+
+
+@dataclass(frozen=True)
+class Ecu:
+    """Level controller (ELC/ECAS) holding the commanded level at the rear-left sensor.
+
+    Runs every ``period`` seconds between rollout chunks (see ``sim``). The level is
+    first-order low-pass filtered with ``tau_drive`` while driving and ``tau_standstill``
+    below ``standstill_speed``. Outside the dead band the valve gets one pulse of the
+    length that removes the filtered error at the valve's nominal rate, then the ECU
+    waits ``hold_factor * tau`` for the filter to catch up.
+    """
+
+    period: float = 0.01  # [E] s, ECU sampling
+    tau_drive: float = 5.0  # [E] s, "long-term average"
+    tau_standstill: float = 0.3  # [E] s
+    deadband_drive: float = 0.008  # [E] m
+    deadband_standstill: float = 0.004  # [E] m
+    standstill_speed: float = 0.5  # [E] m/s
+    hold_factor: float = 2.0  # [E]
+    max_pulse: float = 3.0  # [E] s
+    nl2: float = -0.025  # [E] m, "lower for high speed"
+    nl3: float = 0.040  # [E] m
+    lower_limit: float = -0.070  # [E] m, presets are clipped to the limits
+    upper_limit: float = 0.090  # [E] m
+    speed_dependent: bool = False
+    lower_above: float = 75.0 / 3.6  # [E] m/s
+    raise_below: float = 60.0 / 3.6  # [E] m/s
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Complete parameter set of the 4x2 tractor model."""
+
+    name: str = "unladen"
+    geometry: Geometry = field(default_factory=Geometry)
+    masses: Masses = field(default_factory=Masses)
+    tyre_front: Tyre = field(default_factory=lambda: Tyre(stiffness=900e3))
+    tyre_rear: Tyre = field(default_factory=lambda: Tyre(stiffness=1700e3))
+    leaf_front: LeafSpring = field(default_factory=LeafSpring)
+    damper_front: Damper = field(default_factory=lambda: Damper(rebound=18e3, compression=6e3))
+    damper_rear: Damper = field(
+        default_factory=lambda: Damper(rebound=25e3, compression=8e3, knee_velocity=0.2)
+    )
+    bumpstop_front: BumpStop = field(default_factory=BumpStop)
+    bumpstop_rear: BumpStop = field(default_factory=BumpStop)
+    bellows: Bellows = field(default_factory=Bellows)
+    valve: Valve = field(default_factory=Valve)
+    ecu: Ecu = field(default_factory=Ecu)
+    #: Replace the bellows by a linear spring of the design-height rate (linear oracle).
+    linear_bellows: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain-dict form (JSON-serialisable), for provenance."""
+        return asdict(self)
+
+    def with_(self, **changes: Any) -> VehicleParams:
+        """Copy with top-level fields replaced (``dataclasses.replace``)."""
+        return replace(self, **changes)
+
+
+def unladen() -> VehicleParams:
+    """Solo tractor, no trailer: axle loads 5000 / 2600 kg [E]."""
+    return VehicleParams(name="unladen")
+
+
+def laden_40t() -> VehicleParams:
+    """Tractor of a 40 t combination: kingpin load 10500 kg at the fifth wheel [E].
+
+    With the fifth wheel 0.55 m ahead of the rear axle, 14.9 % of the kingpin load goes to
+    the front: axle loads 6561 / 11539 kg (the rear is 0.3 % above the 11.5 t limit of
+    96/53/EC; kept to stay on the stated defaults).
+    """
+    return VehicleParams(name="laden_40t", masses=Masses(kingpin_load=10500.0))
+
+
+def thesis() -> VehicleParams:
+    """Thesis test truck: rear corner = the quarter car of table 3.1 [T].
+
+    Rear sprung load 2 x 2591 kg, rear unsprung 2 x 600 kg, tyre 1700 N/mm per side,
+    linear symmetric damper 31835 Ns/m, bellows rate 297.49 N/mm at the wheel at design
+    height (by the bellows volume calibration). Dynamic index 1 decouples the rear end
+    from the front, so for in-phase left/right input the rear corner is exactly the
+    quarter car. Front as ``unladen``.
+    """
+    q = THESIS_QUARTER_CAR
+    return VehicleParams(
+        name="thesis",
+        masses=Masses(
+            rear_axle_load=2 * (q["ms"] + q["mus"]),
+            unsprung_rear=2 * q["mus"],
+            dynamic_index=1.0,
+        ),
+        tyre_rear=Tyre(stiffness=q["kt"]),
+        damper_rear=Damper(rebound=q["c"], compression=q["c"]),
+    )
+
+
+PRESETS = {"thesis": thesis, "unladen": unladen, "laden_40t": laden_40t}
+
+
+def preset(name: str) -> VehicleParams:
+    """Return the preset ``name`` (one of ``PRESETS``).
+
+    Raises
+    ------
+    KeyError
+        With the list of known presets.
+    """
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise KeyError(f"unknown vehicle preset {name!r}; known: {', '.join(PRESETS)}") from None

@@ -1,0 +1,169 @@
+"""Drive simulation: determinism, chunking, road delay, symmetry, lift-off, ECU, I/O."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from truckroad_sim.sim import Drive, SimulationDivergedError, simulate
+from truckroad_sim.vehicle import Tyre, build_model, preset
+
+
+@dataclass(frozen=True)
+class Road:
+    """Stand-in for the road package's RoadProfile (duck-typed)."""
+
+    x0: float
+    dx: float
+    left: np.ndarray
+    right: np.ndarray
+
+
+def noise_road(
+    length: float = 400.0, seed: int = 3, rms: float = 0.004, symmetric: bool = False
+) -> Road:
+    rng = np.random.default_rng(seed)
+    n = int(length / 0.05) + 1
+    # Smoothed white noise: roughly a mid-class road without high-frequency spikes.
+    kernel = np.hanning(9) / np.hanning(9).sum()
+    left = np.convolve(rng.standard_normal(n), kernel, mode="same")
+    right = left.copy() if symmetric else np.convolve(rng.standard_normal(n), kernel, mode="same")
+    scale = rms / left.std()
+    return Road(0.0, 0.05, left * scale, right * scale)
+
+
+def step_road(x_step: float, height: float, length: float = 100.0) -> Road:
+    x = np.arange(0.0, length + 1e-9, 0.01)
+    h = np.where(x >= x_step, height, 0.0)
+    return Road(0.0, 0.01, h, h.copy())
+
+
+@pytest.fixture(scope="module")
+def unladen():
+    return build_model("unladen")
+
+
+def test_same_inputs_bit_identical_and_chunking_invariant(unladen) -> None:
+    """Same inputs -> bit-identical Drive; chunk size (0.37 s vs one call) changes nothing,
+    also while the ECU lowers to NL2 with valve pulses crossing chunk boundaries."""
+    road = noise_road(500.0, seed=7)
+    kw = {"duration": 16.0, "level": [(0.0, "normal"), (1.0, "NL2")], "seed": 7}
+    a = simulate(road, 25.0, unladen, chunk_duration=100.0, **kw)
+    b = simulate(road, 25.0, unladen, chunk_duration=100.0, **kw)
+    c = simulate(road, 25.0, unladen, chunk_duration=0.37, **kw)
+    assert a.meta["valve_pulses"], "the test needs valve activity"
+    assert a.equals(b)
+    assert a.equals(c)
+    assert a.t.size == 16000
+    assert a.t[0] == 0.0
+    assert a.t[1] == pytest.approx(1e-3)
+
+
+def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
+    d = simulate(
+        noise_road(200.0), 20.0, unladen, duration=2.0, seed=11, scenario={"name": "noise"}
+    )
+    path = d.save(tmp_path / "drive.npz")
+    back = Drive.load(path)
+    assert back.equals(d)
+    prov = back.meta["provenance"]
+    assert prov["mujoco"] == mujoco.__version__
+    assert back.meta["seed"] == 11
+    assert back.meta["scenario"] == {"name": "noise"}
+    assert back.meta["vehicle"]["name"] == "unladen"
+
+
+def test_symmetric_road_gives_no_roll(unladen) -> None:
+    d = simulate(noise_road(300.0, symmetric=True), 25.0, unladen, duration=6.0)
+    assert d.extension.std() > 1e-3
+    np.testing.assert_allclose(d.extension[:, 0], d.extension[:, 1], atol=1e-12)
+    np.testing.assert_allclose(d.extension[:, 2], d.extension[:, 3], atol=1e-12)
+    assert np.abs(d.angacc_chassis[:, 0]).max() < 1e-8  # roll acceleration
+
+
+def test_rear_wheels_see_front_track_delayed(unladen) -> None:
+    """A step at x = 30 m reaches the rear tyres wheelbase / v after the front tyres."""
+    v = 10.0
+    d = simulate(step_road(30.0, 0.01), v, unladen, duration=4.0)
+    dt = d.dt
+    t_front = d.t[np.argmax(d.road[:, 0] > 0)]
+    t_rear = d.t[np.argmax(d.road[:, 2] > 0)]
+    assert t_rear - t_front == pytest.approx(3.70 / v, abs=dt)
+    # The response (tyre force change) follows the same delay.
+    f0 = d.tyre_force[0]
+    r_front = d.t[np.argmax(np.abs(d.tyre_force[:, 0] - f0[0]) > 100.0)]
+    r_rear = d.t[np.argmax(np.abs(d.tyre_force[:, 2] - f0[2]) > 100.0)]
+    assert r_rear - r_front == pytest.approx(3.70 / v, abs=3 * dt)
+    np.testing.assert_allclose(d.road[:, 0], d.road[:, 1])
+
+
+def test_lift_off_on_a_drop(unladen) -> None:
+    """Driving off a 0.15 m drop at 20 m/s: the front tyres leave the road (force exactly 0)
+    and land again; the bump stops engage on landing."""
+    d = simulate(step_road(20.0, -0.15), 20.0, unladen, duration=2.0)
+    assert d.lift_off[:, 0].any()
+    assert d.lift_off[:, 2].any()
+    assert np.all(d.tyre_force[d.lift_off] == 0.0)
+    assert not d.lift_off[-1].any()
+    assert d.bumpstop_force.max() > 0.0
+    assert np.all(d.tyre_force >= 0.0)
+
+
+def test_diverging_simulation_names_the_case() -> None:
+    # 50 ms is beyond the explicit stability limit of the ~10 Hz axle modes (omega h > 2).
+    with pytest.raises(SimulationDivergedError, match="coarse-dt"):
+        simulate(noise_road(100.0), 20.0, "unladen", duration=3.0, timestep=0.05, case="coarse-dt")
+    # Stiff but stable: no error.
+    stiff = replace(preset("unladen"), tyre_front=Tyre(stiffness=3e6))
+    simulate(noise_road(100.0), 20.0, stiff, duration=1.0)
+
+
+def test_leaving_the_road_is_an_error(unladen) -> None:
+    with pytest.raises(ValueError, match="leaves the road"):
+        simulate(noise_road(50.0), 20.0, unladen, duration=5.0, case="short")
+
+
+@pytest.mark.parametrize("name", ["thesis", "unladen", "laden_40t"])
+def test_controller_restores_design_height(name: str) -> None:
+    """Starting with 15 % too little charge (as after loading), the ECU brings the level back
+    into its standstill dead band within 25 s; the valve only ever raises."""
+    d = simulate(noise_road(60.0), 0.0, name, duration=25.0, charge_scale=0.85)
+    assert d.level[0] < -0.010
+    assert abs(d.level[-1]) <= preset(name).ecu.deadband_standstill + 1e-3
+    assert np.all(d.valve >= 0.0)
+    assert d.valve.max() > 0.0
+    assert d.charge[-1, 0] > d.charge[0, 0]
+
+
+def test_nl2_while_driving_and_pressure_follows_level(unladen) -> None:
+    d = simulate(noise_road(1200.0, seed=5, rms=0.002), 25.0, unladen, duration=40.0, level="NL2")
+    nl2 = preset("unladen").ecu.nl2
+    assert d.level_command[-1] == pytest.approx(nl2)
+    tail = d.t > 30.0
+    assert abs(d.level[tail].mean() - nl2) < preset("unladen").ecu.deadband_drive
+    # Venting lowers the charge; the load is unchanged, so the mean gauge pressure rises
+    # slightly with the lower volume rather than dropping.
+    assert d.charge[-1, 0] < d.charge[0, 0]
+    assert np.all(d.valve <= 0.0)
+
+
+def test_speed_profile(unladen) -> None:
+    """Accelerating 0 -> 20 m/s in 10 s: position is the integral of speed."""
+    d = simulate(
+        noise_road(300.0), (np.array([0.0, 10.0]), np.array([0.0, 20.0])), unladen, duration=10.0
+    )
+    expected = 3.70 + 0.5 * 2.0 * d.t**2
+    np.testing.assert_allclose(d.x, expected, atol=1e-9)
+    np.testing.assert_allclose(d.speed, 2.0 * d.t, atol=1e-12)
+
+
+def test_record_every_decimates(unladen) -> None:
+    road = noise_road(200.0)
+    full = simulate(road, 20.0, unladen, duration=2.0)
+    dec = simulate(road, 20.0, unladen, duration=2.0, record_every=2)
+    np.testing.assert_array_equal(dec.extension, full.extension[::2])
+    np.testing.assert_array_equal(dec.t, full.t[::2])
