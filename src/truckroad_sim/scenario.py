@@ -20,14 +20,88 @@ Example (``scenarios/country_route.toml``)::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from truckroad_sim.config import ConfigError, from_dict, load_toml
 from truckroad_sim.resources import scenario_path
 from truckroad_sim.road.spec import RoadSpec
 
-__all__ = ["Scenario", "load_scenario"]
+__all__ = ["DriveScenario", "Scenario", "VehicleScenario", "load_scenario"]
+
+
+@dataclass(frozen=True)
+class VehicleScenario:
+    """Which truck drives (the parameters live in :mod:`truckroad_sim.vehicle`).
+
+    Parameters
+    ----------
+    preset : {"thesis", "unladen", "laden_40t"}
+        Vehicle parameter preset.
+    charge_scale : float
+        Initial bellows charge relative to the static charge for the load (1 = levelled).
+    """
+
+    preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
+    charge_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.3 <= self.charge_scale <= 2.0:
+            raise ValueError(f"charge_scale {self.charge_scale!r} is outside 0.3..2.0")
+
+
+@dataclass(frozen=True)
+class DriveScenario:
+    """How the truck is driven over the road.
+
+    Parameters
+    ----------
+    speed : float
+        Constant speed [m/s] (ignored when ``speed_profile`` is given).
+    speed_profile : tuple of (float, float)
+        Piecewise-linear speed profile as ``(time [s], speed [m/s])`` pairs.
+    duration : float, optional
+        Simulated time [s]; default: until the rear axle reaches the road's end.
+    level : str
+        Commanded level: ``"normal"``, ``"NL2"``, ``"NL3"`` or ``"<n> mm"``.
+    integrator : {"implicitfast", "RK4"}
+        Physics integrator (RK4 with ``timestep = 0.002`` is the reference mode).
+    timestep : float, optional
+        Physics time step [s]; default the model's 1 ms.
+    record_every : int
+        Keep every k-th physics step in the Drive.
+    """
+
+    speed: float = 22.0
+    speed_profile: tuple[tuple[float, float], ...] = ()
+    duration: float | None = None
+    level: str = "normal"
+    integrator: Literal["implicitfast", "RK4"] = "implicitfast"
+    timestep: float | None = None
+    record_every: int = 1
+
+    def __post_init__(self) -> None:
+        if not (self.speed > 0 and math.isfinite(self.speed)) and not self.speed_profile:
+            raise ValueError(f"speed must be a positive number of m/s, got {self.speed!r}")
+        if self.speed_profile:
+            t = [p[0] for p in self.speed_profile]
+            v = [p[1] for p in self.speed_profile]
+            if any(b <= a for a, b in itertools.pairwise(t)) or min(v) < 0:
+                raise ValueError(
+                    "speed_profile must be (time [s], speed [m/s]) pairs with increasing times "
+                    f"and speeds >= 0, got {self.speed_profile!r}"
+                )
+            if self.duration is None:
+                raise ValueError("a speed_profile needs a duration [s]")
+        if self.duration is not None and not self.duration > 0:
+            raise ValueError(f"duration must be positive seconds, got {self.duration!r}")
+        if self.timestep is not None and not 1e-4 <= self.timestep <= 5e-3:
+            raise ValueError(f"timestep {self.timestep!r} s is outside 0.1..5 ms")
+        if self.record_every < 1:
+            raise ValueError(f"record_every must be >= 1, got {self.record_every!r}")
 
 
 @dataclass(frozen=True)
@@ -40,6 +114,10 @@ class Scenario:
         Short identifier (used in output names).
     road : RoadSpec
         The road to generate.
+    vehicle : VehicleScenario
+        The truck and its load.
+    drive : DriveScenario
+        Speed, level command and integrator.
     seed : int
         Root seed of the case; every random stage draws from one Generator made from it.
     description : str
@@ -48,6 +126,8 @@ class Scenario:
 
     name: str
     road: RoadSpec
+    vehicle: VehicleScenario = field(default_factory=VehicleScenario)
+    drive: DriveScenario = field(default_factory=DriveScenario)
     seed: int = 0
     description: str = ""
 
