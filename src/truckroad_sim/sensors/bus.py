@@ -36,7 +36,7 @@ class BusSignals:
     speed : SampledSignal
         Wheel-based vehicle speed [m/s].
     axle_weight : SampledSignal, optional
-        Rear axle weight [kg] (on-board weighing, averaged over about a second).
+        Rear axle weight [kg] (on-board weighing: trailing mean of the tyre forces over 5 s).
     nominal_level : SampledSignal, optional
         Rear-axle nominal level code (J1939 ASC1: 1 NL1, 2 NL2, 3 NL3, 4 preset).
     level_change : SampledSignal, optional
@@ -134,7 +134,7 @@ def bus_signals_from_drive(
         pressure=pressure,
         speed=_truth(t, speed, "speed", "m/s"),
         axle_weight=_truth(
-            t, _running_mean(rear_load, max(1, round(1.0 / (t[1] - t[0])))), "axle_weight", "kg"
+            t, _running_mean(rear_load, max(1, round(5.0 / (t[1] - t[0])))), "axle_weight", "kg"
         ),
         nominal_level=_truth(t, np.where(cmd < nl2_threshold, 2.0, 1.0), "nominal_level", "-"),
         level_change=_truth(t, np.sign(valve), "level_change", "-"),
@@ -157,7 +157,7 @@ def bus_signals_from_drive(
 
 
 def _running_mean(x: NDArray, n: int) -> NDArray:
-    # Trailing mean over n samples: on-board weighing averages over about a second.
+    # Trailing mean over n samples: on-board weighing averages out the ride motion.
     c = np.concatenate([[0.0], np.cumsum(x)])
     k = np.arange(x.size)
     lo = np.maximum(0, k - n + 1)
