@@ -11,7 +11,13 @@ FORBIDDEN = ("mujoco", "gymnasium", "can", "cantools", "torch", "matplotlib")
 
 @pytest.mark.parametrize(
     "module",
-    ["truckroad_sim", "truckroad_sim.road", "truckroad_sim.scenario", "truckroad_sim.sensors"],
+    [
+        "truckroad_sim",
+        "truckroad_sim.road",
+        "truckroad_sim.scenario",
+        "truckroad_sim.sensors",
+        "truckroad_sim.estimator",
+    ],
 )
 def test_module_imports_no_engine(module):
     # A fresh interpreter, so modules imported by other tests do not count.

@@ -30,7 +30,14 @@ from truckroad_sim.config import ConfigError, from_dict, load_toml
 from truckroad_sim.resources import scenario_path
 from truckroad_sim.road.spec import RoadSpec
 
-__all__ = ["DriveScenario", "Scenario", "VehicleScenario", "load_scenario"]
+__all__ = [
+    "DriveScenario",
+    "EstimatorScenario",
+    "Scenario",
+    "SensorScenario",
+    "VehicleScenario",
+    "load_scenario",
+]
 
 
 @dataclass(frozen=True)
@@ -47,10 +54,119 @@ class VehicleScenario:
 
     preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
     charge_scale: float = 1.0
+    damper_rear_rebound: float | None = None
+    damper_rear_compression: float | None = None
 
     def __post_init__(self) -> None:
         if not 0.3 <= self.charge_scale <= 2.0:
             raise ValueError(f"charge_scale {self.charge_scale!r} is outside 0.3..2.0")
+        for name in ("damper_rear_rebound", "damper_rear_compression"):
+            v = getattr(self, name)
+            if v is not None and not 0 < v < 1e6:
+                raise ValueError(f"{name} must be a damping rate in N s/m, got {v!r}")
+
+
+@dataclass(frozen=True)
+class SensorScenario:
+    """The level-signal chain the estimator is fed with.
+
+    Parameters
+    ----------
+    level_chain : {"analog", "spec", "thesis_observed", "decimated"}
+        A :mod:`truckroad_sim.sensors` preset; ``"decimated"`` is the thesis's offline
+        path: the 500 Hz analog signal decimated (Matlab ``decimate``) to ``decimate_to``
+        and quantised to ``resolution``.
+    decimate_to : float
+        Output rate of the ``"decimated"`` chain [Hz].
+    resolution : float, optional
+        Quantisation step [m] (overrides the preset's ADC resolution).
+    broadcast_period : float, optional
+        Broadcast period [s] (overrides the preset's; the sample rate is its inverse).
+    ecu_cutoff : float, optional
+        ECU low-pass cut-off while driving [Hz]; 0 removes the ECU filter.
+    ecu_order : {1, 2}
+        ECU filter order when ``ecu_cutoff`` adds or changes a filter.
+    noise_std : float, optional
+        White sensor noise per ADC sample [m].
+    can_log : bool
+        Route the signal through a J1939 BLF log and decode it (as from a real truck).
+    """
+
+    level_chain: Literal["analog", "spec", "thesis_observed", "decimated"] = "spec"
+    decimate_to: float = 10.0
+    resolution: float | None = None
+    broadcast_period: float | None = None
+    ecu_cutoff: float | None = None
+    ecu_order: Literal[1, 2] = 1
+    noise_std: float | None = None
+    can_log: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.decimate_to > 0:
+            raise ValueError(f"decimate_to must be a positive rate in Hz, got {self.decimate_to!r}")
+        for name in ("resolution", "broadcast_period", "noise_std", "ecu_cutoff"):
+            v = getattr(self, name)
+            if v is not None and not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be >= 0 (SI units), got {v!r}")
+        if self.broadcast_period == 0:
+            raise ValueError("broadcast_period must be positive seconds")
+        if self.can_log and self.level_chain in ("analog", "decimated"):
+            raise ValueError(
+                f"can_log needs an ECU chain (spec or thesis_observed), not {self.level_chain!r}"
+            )
+
+
+@dataclass(frozen=True)
+class EstimatorScenario:
+    """How the estimator is set up (and how wrong its model is).
+
+    Parameters
+    ----------
+    procedure : {"thesis", "iso"}
+        ``"thesis"``: third-octaves over 0.02 .. 1/(2 pi) cycles/m (eq. 4.1);
+        ``"iso"``: octaves over the ISO band.
+    model : {"matched", "thesis_table"}
+        ``"matched"``: the quarter-car of the simulated truck's rear corner (its static
+        corner load, unsprung mass, wheel rate, tyre rate and mean damping);
+        ``"thesis_table"``: table 3.1 whatever the truck.
+    ms_error, mus_error, ks_error, kt_error, c_error, speed_error : float
+        Relative errors applied to the model's parameters and to the speed the
+        estimator is told (0.1 = 10 % too high).
+    distance : float, optional
+        Analyse only the first ``distance`` metres of the drive [m].
+    skip : float
+        Metres at the start of the drive left out (settling) [m].
+    smooth : bool
+        Apply the thesis's Kalman + RTS smoother first.
+    method2_band : tuple of float
+        Method 2 band [Hz].
+    """
+
+    procedure: Literal["thesis", "iso"] = "thesis"
+    model: Literal["matched", "thesis_table"] = "matched"
+    ms_error: float = 0.0
+    mus_error: float = 0.0
+    ks_error: float = 0.0
+    kt_error: float = 0.0
+    c_error: float = 0.0
+    speed_error: float = 0.0
+    distance: float | None = None
+    skip: float = 20.0
+    smooth: bool = False
+    method2_band: tuple[float, float] = (0.5, 5.0)
+
+    def __post_init__(self) -> None:
+        for name in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error"):
+            v = getattr(self, name)
+            if not -0.9 < v < 10:
+                raise ValueError(f"{name} = {v!r} is not a plausible relative error (-0.9..10)")
+        if self.distance is not None and not self.distance > 0:
+            raise ValueError(f"distance must be positive metres, got {self.distance!r}")
+        if self.skip < 0:
+            raise ValueError(f"skip must be >= 0 m, got {self.skip!r}")
+        lo, hi = self.method2_band
+        if not 0 < lo < hi:
+            raise ValueError(f"method2_band must satisfy 0 < lo < hi Hz, got {self.method2_band!r}")
 
 
 @dataclass(frozen=True)
@@ -118,6 +234,10 @@ class Scenario:
         The truck and its load.
     drive : DriveScenario
         Speed, level command and integrator.
+    sensors : SensorScenario
+        The level-signal chain.
+    estimator : EstimatorScenario
+        Estimator procedure and model.
     seed : int
         Root seed of the case; every random stage draws from one Generator made from it.
     description : str
@@ -128,6 +248,8 @@ class Scenario:
     road: RoadSpec
     vehicle: VehicleScenario = field(default_factory=VehicleScenario)
     drive: DriveScenario = field(default_factory=DriveScenario)
+    sensors: SensorScenario = field(default_factory=SensorScenario)
+    estimator: EstimatorScenario = field(default_factory=EstimatorScenario)
     seed: int = 0
     description: str = ""
 

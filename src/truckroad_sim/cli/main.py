@@ -14,7 +14,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (subcommands registered by each stage's CLI module)."""
-    from truckroad_sim.cli import can, road, run
+    from truckroad_sim.cli import can, estimate, road, run
 
     parser = argparse.ArgumentParser(
         prog="truckroad",
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.register(sub)
     road.register(sub)
     can.register(sub)
+    estimate.register(sub)
     return parser
 
 

@@ -1,0 +1,130 @@
+"""``truckroad estimate FILE``: road class, Gd(n0), RMS and the Method 2 index of a record."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["load_signal", "register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``estimate`` command."""
+    p = sub.add_parser(
+        "estimate",
+        help="estimate the road class from a level signal (a Drive .npz or a CSV/NPZ log)",
+        description="Method 1 (road PSD through the inverse quarter-car: ISO class, Gd(n0), "
+        "RMS class) and Method 2 (band-pass RMS index) of Lundström 2009. FILE is a Drive "
+        ".npz (t, speed, level) or a .npz/.csv with a time column (time or t [s]), speed "
+        "[m/s] and a level column [m].",
+    )
+    p.add_argument("file", type=Path, help="Drive .npz, or .npz/.csv log")
+    p.add_argument("--level", help="name of the level channel (default: level_rl, level, ...)")
+    p.add_argument("--axle-load", type=float, help="axle load [kg] for the model (Ms = load/2)")
+    p.add_argument("--ecu-cutoff", type=float, help="declared low-pass of the signal chain [Hz]")
+    p.add_argument("--resolution", type=float, help="declared quantisation step [m]")
+    p.add_argument(
+        "--bands",
+        choices=("thesis", "iso"),
+        default="thesis",
+        help="thesis: third-octaves over 0.02-1/(2 pi) cycles/m (default); iso: octaves "
+        "over 2^-6.5-2^1.5",
+    )
+    p.add_argument("--smooth", action="store_true", help="Kalman + RTS smoothing first (5.4)")
+    p.add_argument("--along", type=float, metavar="STEP", help="also estimate every STEP m")
+    p.add_argument("--window", type=float, default=500.0, help="window of --along [m] (500)")
+    p.add_argument("--json", type=Path, help="write the result as JSON")
+    p.add_argument("--plot", type=Path, help="write the estimated road PSD plot")
+    p.add_argument("--sensitivity-plot", type=Path, help="write the sensitivity plot (fig. 6.1)")
+    p.set_defaults(func=_estimate)
+
+
+def load_signal(
+    path: Path,
+    level: str | None = None,
+    axle_load: float | None = None,
+    ecu_cutoff: float | None = None,
+    resolution: float | None = None,
+):
+    """Read a record into a :class:`~truckroad_sim.estimator.LevelSignal`."""
+    import json
+
+    import numpy as np
+
+    from truckroad_sim.estimator import LevelSignal
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        meta = json.loads(str(data.pop("meta"))) if "meta" in data else {}
+    elif path.suffix == ".csv":
+        arr = np.genfromtxt(path, delimiter=",", names=True)
+        data = {k: np.asarray(arr[k], float) for k in arr.dtype.names}
+        meta = {}
+    else:
+        raise ValueError(f"{path}: use a .npz (Drive or log) or a .csv file")
+    data = {k: v for k, v in data.items() if np.ndim(v) == 1}
+    if axle_load is None and isinstance(meta, dict) and meta.get("axle_load"):
+        axle_load = float(meta["axle_load"])
+    return LevelSignal.from_drive(
+        data, level=level, axle_load=axle_load, ecu_cutoff=ecu_cutoff, resolution=resolution
+    )
+
+
+def _estimate(args: argparse.Namespace) -> int:
+    from truckroad_sim.estimator import Method1Config, estimate, estimate_along
+    from truckroad_sim.io import atomic_write_json
+
+    sig = load_signal(args.file, args.level, args.axle_load, args.ecu_cutoff, args.resolution)
+    cfg = Method1Config.iso() if args.bands == "iso" else Method1Config.thesis()
+    res = estimate(sig, config=cfg, smooth=args.smooth)
+    print(f"{args.file}: {sig.length:.0f} m, {sig.duration:.1f} s at {sig.fs:g} Hz")
+    print(res.summary())
+    out = {
+        "file": str(args.file),
+        "method1": None if res.method1 is None else res.method1.to_dict(),
+        "method1_error": res.method1_error,
+        "method2_rms_m": res.method2.rms,
+        "method2_band_hz": list(res.method2.band),
+        "method2_warnings": list(res.method2.warnings),
+        "smoothed": res.smoothed,
+    }
+    if args.along:
+        along = estimate_along(sig, args.along, args.window, config=cfg)
+        print(f"every {args.along:g} m over {args.window:g} m windows:")
+        for a, b, c, g, i in zip(
+            along.start, along.stop, along.iso_class, along.gd_n0, along.index, strict=True
+        ):
+            print(
+                f"  {a:8.0f}-{b:8.0f} m  class {c or '-'}  Gd(n0) {g * 1e6:9.1f}e-6 m^3  "
+                f"index {i * 1e3:.3f} mm"
+            )
+        out["along"] = {
+            "start_m": along.start.tolist(),
+            "stop_m": along.stop.tolist(),
+            "iso_class": list(along.iso_class),
+            "gd_n0_m3": [None if g != g else float(g) for g in along.gd_n0],
+            "valid": along.valid.tolist(),
+            "method2_rms_m": along.index.tolist(),
+        }
+    if args.json:
+        atomic_write_json(args.json, out)
+        print(f"wrote {args.json}")
+    if args.plot and res.method1 is not None:
+        from truckroad_sim.cli.road import _save_figure
+        from truckroad_sim.estimator.plot import plot_estimate
+
+        _save_figure(lambda ax: plot_estimate(res.method1, ax=ax, title=args.file.name), args.plot)
+        print(f"wrote {args.plot}")
+    if args.sensitivity_plot:
+        from truckroad_sim.cli.road import _save_figure
+        from truckroad_sim.estimator import model_for, sensitivity
+        from truckroad_sim.estimator.plot import plot_sensitivity
+
+        model = model_for(sig, None)
+        _save_figure(lambda ax: plot_sensitivity(sensitivity(model), ax), args.sensitivity_plot)
+        print(f"wrote {args.sensitivity_plot}")
+    return 0
