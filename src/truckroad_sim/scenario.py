@@ -140,6 +140,9 @@ class EstimatorScenario:
         Apply the thesis's Kalman + RTS smoother first.
     method2_band : tuple of float
         Method 2 band [Hz].
+    declare_chain : bool
+        Tell the estimator the chain's ECU cut-off and resolution (it then refuses the
+        bands they spoil). False, as in the thesis: the ECU filter was unknown.
     """
 
     procedure: Literal["thesis", "iso"] = "thesis"
@@ -154,6 +157,7 @@ class EstimatorScenario:
     skip: float = 20.0
     smooth: bool = False
     method2_band: tuple[float, float] = (0.5, 5.0)
+    declare_chain: bool = False
 
     def __post_init__(self) -> None:
         for name in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error"):

@@ -14,7 +14,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (subcommands registered by each stage's CLI module)."""
-    from truckroad_sim.cli import can, estimate, road, run
+    from truckroad_sim.cli import can, estimate, road, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="truckroad",
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     road.register(sub)
     can.register(sub)
     estimate.register(sub)
+    sweep.register(sub)
     return parser
 
 

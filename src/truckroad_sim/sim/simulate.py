@@ -73,7 +73,7 @@ def road_heights(road: RoadLike, x_front: np.ndarray, wheelbase: float) -> np.nd
 
 
 def static_state_on_road(
-    tm: TruckModel, heights: np.ndarray, charge_scale: float = 1.0, iterations: int = 8
+    tm: TruckModel, heights: np.ndarray, charge_scale: float = 1.0, iterations: int = 30
 ) -> np.ndarray:
     """Full-physics state of the static equilibrium on road heights ``heights`` (4,) [m].
 
@@ -86,6 +86,13 @@ def static_state_on_road(
     d.ctrl[tm.tyre_ctrl] = heights
     d.act[:] *= charge_scale
     if np.any(heights != 0.0) or charge_scale != 1.0:
+        # Settle first (dynamic relaxation with the truck's own dampers, road held): robust
+        # across the kinks of the piecewise-linear force laws, where Newton from the
+        # keyframe can diverge; Newton then polishes the settled state.
+        d.qvel[:] = 0.0
+        mujoco.mj_step(m, d, nstep=max(1, round(4.0 / m.opt.timestep)))
+        d.qvel[:] = 0.0
+        d.time = 0.0
         eps = 1e-6
         for _ in range(iterations):
             mujoco.mj_forward(m, d)
@@ -99,7 +106,19 @@ def static_state_on_road(
                 d.qpos[i] += eps
                 mujoco.mj_forward(m, d)
                 jac[:, i] = (d.qacc - r0) / eps
-            d.qpos[:] = q0 - np.linalg.lstsq(jac, r0, rcond=None)[0]
+            # Damped Newton: the force laws are piecewise linear (tyre lift-off, bellows
+            # pieces, stops), so a full step can jump to a far kink; halve until the
+            # residual drops (a full step from the keyframe diverged to 1e9 m on class C).
+            step = np.linalg.lstsq(jac, r0, rcond=None)[0]
+            norm0 = float(np.abs(r0).max())
+            for _ in range(30):
+                d.qpos[:] = q0 - step
+                mujoco.mj_forward(m, d)
+                if np.all(np.isfinite(d.qacc)) and float(np.abs(d.qacc).max()) < norm0:
+                    break
+                step *= 0.5
+            else:
+                d.qpos[:] = q0
     mujoco.mj_forward(m, d)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     out = np.empty(mujoco.mj_stateSize(m, spec))

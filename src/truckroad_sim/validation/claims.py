@@ -1,0 +1,395 @@
+"""The thesis's claims T1-T8 (``shared/reference/NOTES.md``) judged on sweep results.
+
+Each judge takes a results :class:`~truckroad_sim.validation.results.Table` and returns
+a :class:`Verdict`: ``confirmed``, ``refuted``, ``partly`` or ``not tested`` (the table
+lacks the cases the claim needs), with the numbers behind it. The thresholds are stated
+in each judge's docstring and in the verdict text.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from truckroad_sim.road.iso8608 import CLASS_NAMES
+from truckroad_sim.validation.results import Table
+
+__all__ = ["CLAIMS", "Verdict", "judge", "judge_all"]
+
+CLAIMS = {
+    "T1": "With a faithful level signal and a matched model, Method 1 recovers the ISO class.",
+    "T2": "The estimate is valid only in a band (about 0.02-1 cycles/m); outside it, it deviates.",
+    "T3": "Sections shorter than about 500 m give unstable estimates.",
+    "T4": "10 Hz and 0.1 mm resolution suffice for Method 1 if no extra ECU filtering is present.",
+    "T5": "An ECU low-pass around 0.2 Hz breaks Method 1.",
+    "T6": "Method 2 still ranks roads correctly on the ECU signal.",
+    "T7": "Chapter 6: 10 % parameter errors give about 40 % (ks, low frequency) and 20 % "
+    "(near the body resonance) error in the road PSD.",
+    "T8": "The linear model misses the asymmetric damper, yet the PSD estimate is good enough "
+    "in its band.",
+}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A judged claim."""
+
+    claim: str
+    status: str
+    text: str
+
+    @property
+    def statement(self) -> str:
+        """The claim itself."""
+        return CLAIMS[self.claim]
+
+
+def _ok(t: Table) -> Table:
+    if "failed" in t.columns:
+        return t.where(~np.asarray(t["failed"], dtype=bool))
+    return t
+
+
+def _col(t: Table, name: str) -> np.ndarray:
+    return t[name] if name in t.columns else np.array([None] * len(t))
+
+
+def _str(t: Table, name: str) -> np.ndarray:
+    return np.array(["" if v is None else str(v) for v in _col(t, name)])
+
+
+def _num(t: Table, name: str) -> np.ndarray:
+    return np.array([math.nan if v is None else float(v) for v in _col(t, name)])
+
+
+def _accuracy(t: Table) -> tuple[float, int]:
+    est, true = _str(t, "m1_class"), _str(t, "true_class")
+    return (float(np.mean(est == true)) if len(t) else math.nan), len(t)
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3:
+        return math.nan
+    return float(spearmanr(a[ok], b[ok]).statistic)
+
+
+def t1(t: Table) -> Verdict:
+    """Accuracy of Method 1 on analog/decimated signals with the matched model, all classes.
+
+    Confirmed if >= 80 % of cases give the true class, partly if >= 50 %.
+    """
+    chain, model = _str(t, "level_chain"), _str(t, "model")
+    errs = _str(t, "model_errors")
+    sel = np.isin(chain, ["analog", "decimated"]) & (model == "matched") & (errs == "{}")
+    sub = t.where(sel)
+    if len(sub) == 0:
+        return Verdict("T1", "not tested", "no faithful-signal, matched-model cases")
+    acc, n = _accuracy(sub)
+    err = _num(sub, "m1_error_db")
+    classes = "".join(c for c in CLASS_NAMES if c in set(_str(sub, "true_class")))
+    status = "confirmed" if acc >= 0.8 else "partly" if acc >= 0.5 else "refuted"
+    return Verdict(
+        "T1",
+        status,
+        f"{100 * acc:.0f} % of {n} cases (classes {classes}) classified as the true "
+        f"class; Gd(n0) error against the same bands on the driven road "
+        f"{np.nanmean(err):+.2f} dB mean, {np.nanstd(err):.2f} dB spread, "
+        f"max |error| {np.nanmax(np.abs(err)):.2f} dB (threshold: 80 %)",
+    )
+
+
+def t2(t: Table) -> Verdict:
+    """Per third-octave error of the estimated road PSD on faithful signals.
+
+    The valid band is where the mean |error| is below 1.5 dB. Confirmed if it spans
+    roughly 0.02-1 cycles/m (its edges within a factor 2 of 0.02 and 1) and errors grow
+    outside it.
+    """
+    chain = _str(t, "level_chain")
+    sub = t.where(np.isin(chain, ["analog", "decimated"]))
+    if len(sub) == 0 or "m1_band_error_db" not in sub.columns:
+        return Verdict("T2", "not tested", "no faithful-signal cases with band errors")
+    per: dict[float, list[float]] = {}
+    for s in _str(sub, "m1_band_error_db"):
+        for k, v in (json.loads(s) if s else {}).items():
+            per.setdefault(float(k), []).append(v)
+    if not per:
+        return Verdict("T2", "not tested", "no band errors recorded")
+    centres = np.array(sorted(per))
+    mean_abs = np.array([np.mean(np.abs(per[c])) for c in centres])
+    good = centres[mean_abs < 1.5]
+    if good.size == 0:
+        return Verdict("T2", "refuted", "no band is within 1.5 dB on average")
+    lo, hi = float(good.min()), float(good.max())
+    outside = mean_abs[(centres < lo) | (centres > hi)]
+    grows = outside.size > 0 and float(np.max(outside)) > 3.0
+    near = 0.01 <= lo <= 0.04 and 0.5 <= hi <= 2.0
+    status = "confirmed" if near and grows else "partly" if (near or grows) else "refuted"
+    worst = f", up to {np.max(outside):.1f} dB outside" if outside.size else ""
+    return Verdict(
+        "T2",
+        status,
+        f"mean |error| < 1.5 dB from {lo:.3g} to {hi:.3g} cycles/m over {len(sub)} "
+        f"cases{worst} (claim: about 0.02-1 cycles/m)",
+    )
+
+
+def t3(t: Table) -> Verdict:
+    """Spread of the Gd(n0) error against the analysed distance.
+
+    Confirmed if the error spread (std over seeds) of sections under 500 m exceeds 1.5 x
+    that of sections of 500 m and more.
+    """
+    d = _num(t, "distance")
+    if len(np.unique(np.round(d, -1))) < 2:
+        return Verdict("T3", "not tested", "no distance variation in the results")
+    err = _num(t, "m1_error_db")
+    short, long = err[d < 490], err[d >= 490]
+    if short.size < 2 or long.size < 2:
+        return Verdict("T3", "not tested", "need cases both under and over 500 m")
+    s_short, s_long = np.nanstd(short), np.nanstd(long)
+    ratio = s_short / s_long if s_long > 0 else math.inf
+    by_d = []
+    for dist in np.unique(np.round(d, -1)):
+        sel = np.round(d, -1) == dist
+        by_d.append(f"{dist:.0f} m: {np.nanstd(err[sel]):.2f} dB")
+    status = "confirmed" if ratio > 1.5 else "partly" if ratio > 1.1 else "refuted"
+    return Verdict(
+        "T3",
+        status,
+        f"error spread {s_short:.2f} dB under 500 m vs {s_long:.2f} dB from 500 m "
+        f"(ratio {ratio:.2f}, threshold 1.5); by distance: {'; '.join(by_d)}",
+    )
+
+
+def _paired(t: Table, a_sel: np.ndarray, b_sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Method 1 errors of two chains matched by (seed index, requested class, speed)."""
+    keys = list(
+        zip(
+            _num(t, "seed_index"),
+            _str(t, "requested_class"),
+            np.round(_num(t, "speed"), 3),
+            strict=True,
+        )
+    )
+    err = _num(t, "m1_error_db")
+    a = {k: e for k, e, s in zip(keys, err, a_sel, strict=True) if s}
+    b = {k: e for k, e, s in zip(keys, err, b_sel, strict=True) if s}
+    common = sorted(set(a) & set(b))
+    return np.array([a[k] for k in common]), np.array([b[k] for k in common])
+
+
+def t4(t: Table) -> Verdict:
+    """Decimated 10 Hz / 0.1 mm against the analog signal, paired by road and speed.
+
+    Confirmed if the decimated estimates differ from the analog ones by < 0.5 dB on
+    average and classify as well (accuracy within 10 points).
+    """
+    chain, fs = _str(t, "level_chain"), _num(t, "fs")
+    analog = chain == "analog"
+    low = (chain == "decimated") & (np.abs(fs - 10.0) < 1e-6)
+    a, b = _paired(t, analog, low)
+    if a.size == 0:
+        return Verdict("T4", "not tested", "no paired analog / decimated-10 Hz cases")
+    diff = np.nanmean(np.abs(b - a))
+    acc_a, _ = _accuracy(t.where(analog))
+    acc_b, _ = _accuracy(t.where(low))
+    status = (
+        "confirmed"
+        if diff < 0.5 and acc_b >= acc_a - 0.1
+        else "partly"
+        if diff < 1.5
+        else "refuted"
+    )
+    return Verdict(
+        "T4",
+        status,
+        f"10 Hz / 0.1 mm vs analog 500 Hz: mean |difference| {diff:.2f} dB over "
+        f"{a.size} paired cases; accuracy {100 * acc_b:.0f} % vs {100 * acc_a:.0f} % "
+        "(threshold 0.5 dB)",
+    )
+
+
+def t5(t: Table) -> Verdict:
+    """Method 1 on the thesis-observed ECU chain (0.2 Hz low-pass, undeclared).
+
+    Confirmed ("breaks") if accuracy < 50 % or the mean |error| exceeds 3 dB.
+    """
+    sel = _str(t, "level_chain") == "thesis_observed"
+    sub = t.where(sel)
+    if len(sub) == 0:
+        return Verdict("T5", "not tested", "no thesis_observed cases")
+    acc, n = _accuracy(sub)
+    err = _num(sub, "m1_error_db")
+    invalid = float(np.mean(~np.asarray(_col(sub, "m1_valid"), dtype=bool)))
+    broken = acc < 0.5 or np.nanmean(np.abs(err)) > 3.0
+    status = "confirmed" if broken else "refuted"
+    return Verdict(
+        "T5",
+        status,
+        f"thesis-observed ECU signal: {100 * acc:.0f} % of {n} cases right, mean "
+        f"|error| {np.nanmean(np.abs(err)):.1f} dB, {100 * invalid:.0f} % flagged "
+        "invalid by the estimator's own checks (breaks if accuracy < 50 % or "
+        "|error| > 3 dB)",
+    )
+
+
+def t6(t: Table) -> Verdict:
+    """Spearman rank correlation of the Method 2 index with the true Gd(n0) on ECU signals,
+    per speed. Confirmed if every speed's correlation is >= 0.9, partly if >= 0.7."""
+    sel = np.isin(_str(t, "level_chain"), ["thesis_observed", "spec"])
+    sub = t.where(sel)
+    if len(sub) < 3:
+        return Verdict("T6", "not tested", "no ECU-signal cases")
+    speeds = np.round(_num(sub, "speed"), 3)
+    rhos = []
+    for v in np.unique(speeds):
+        part = sub.where(speeds == v)
+        rhos.append((v, _spearman(_num(part, "m2_rms"), _num(part, "true_gd_n0"))))
+    worst = min(r for _, r in rhos)
+    status = "confirmed" if worst >= 0.9 else "partly" if worst >= 0.7 else "refuted"
+    text = ", ".join(f"{v:g} m/s: {r:.2f}" for v, r in rhos)
+    return Verdict(
+        "T6",
+        status,
+        f"rank correlation of the Method 2 index with the true "
+        f"Gd(n0) on the ECU signal: {text} (threshold 0.9)",
+    )
+
+
+def _predicted_ratio(errors: dict[str, float], speed: float) -> float:
+    """Exact analytic effect of model errors on the w = 2 fit over the thesis band.
+
+    The estimate is ``v Phi_Y / |G_model|^2`` while the data follow ``G_true``, so each
+    third-octave is off by ``|G_true|^2 / |G_model|^2``; the fit averages the log over the
+    bands of 0.02 .. 1/(2 pi) cycles/m at the case's speed.
+    """
+    from truckroad_sim.estimator import QuarterCar
+    from truckroad_sim.road.iso8608 import frequency_bands
+
+    true = QuarterCar()
+    wrong = true.with_(
+        **{
+            k.removesuffix("_error"): getattr(true, k.removesuffix("_error")) * (1 + v)
+            for k, v in errors.items()
+            if k != "speed_error"
+        }
+    )
+    centres = frequency_bands(3, 0.02, 1 / (2 * np.pi)).centres * speed
+    g_t, g_w = np.abs(true.response(centres)), np.abs(wrong.response(centres))
+    ratio = float(np.exp(np.mean(np.log(g_t**2 / g_w**2))))
+    if "speed_error" in errors:  # Phi = v Phi_Y(f) at n = f / v: w = 2 gives (1 + e)^-1
+        ratio /= 1 + errors["speed_error"]
+    return ratio
+
+
+def t7(t: Table) -> Verdict:
+    """Simulated effect of 10 % model errors on the fitted Gd(n0) (paired with the matched
+    model on the same drives) against the exact analytic prediction and the thesis's
+    printed figures (40 % for ks at low frequency, 20 % near the body resonance).
+
+    Confirmed if the ks effect is about 40 % (> 30 %); refuted if it is near the exact
+    prediction instead and below 30 %; every parameter's simulated and predicted values
+    are listed.
+    """
+    errs = _str(t, "model_errors")
+    base = errs == "{}"
+    if not base.any() or base.all():
+        return Verdict("T7", "not tested", "need matched and 10 %-error cases")
+    lines, ks_sim = [], None
+    speed = float(np.nanmean(_num(t, "speed")))
+    for e in sorted(set(errs[~base])):
+        a, b = _paired(t, base, errs == e)
+        if not a.size:
+            continue
+        sim = 100 * (float(np.mean(10 ** ((b - a) / 10))) - 1)
+        pred = 100 * (_predicted_ratio(json.loads(e), speed) - 1)
+        lines.append(f"{e}: simulated {sim:+.1f} %, exact prediction {pred:+.1f} % (n={a.size})")
+        if set(json.loads(e)) == {"ks_error"}:
+            ks_sim = sim
+    text = "; ".join(lines) if lines else "no pairs"
+    # confirmed only if the simulated ks effect reaches the thesis's 40 % (> 30 %)
+    status = "partly" if ks_sim is None else "confirmed" if abs(ks_sim) > 30 else "refuted"
+    return Verdict("T7", "not tested", "need matched and 10 %-error cases")
+    lines, ks_sim = [], None
+    speed = float(np.nanmean(_num(t, "speed")))
+    for e in sorted(set(errs[~base])):
+        a, b = _paired(t, base, errs == e)
+        if not a.size:
+            continue
+        sim = 100 * (float(np.mean(10 ** ((b - a) / 10))) - 1)
+        pred = 100 * (_predicted_ratio(json.loads(e), speed) - 1)
+        lines.append(f"{e}: simulated {sim:+.1f} %, exact prediction {pred:+.1f} % (n={a.size})")
+        if set(json.loads(e)) == {"ks_error"}:
+            ks_sim = sim
+    text = "; ".join(lines) if lines else "no pairs"
+    status = "partly" if ks_sim is None else "confirmed" if abs(ks_sim) > 30 else "refuted"
+    return Verdict(
+        "T7",
+        status,
+        f"effect of model errors on the fitted Gd(n0) in the thesis "
+        f"band: {text} (thesis: about 40 % for ks, 20 % near resonance)",
+    )
+
+
+def _asymmetric(scenario_json: str) -> bool:
+    v = json.loads(scenario_json).get("vehicle", {}) if scenario_json else {}
+    reb, comp = v.get("damper_rear_rebound"), v.get("damper_rear_compression")
+    return reb is not None and comp is not None and abs(reb - comp) > 1e-6 * max(reb, comp)
+
+
+def t8(t: Table) -> Verdict:
+    """Asymmetric vs linear rear damper (same mean damping), both estimated with the linear
+    model. Confirmed if the asymmetric truck's mean |error| stays below 1.5 dB ("good
+    enough in its band") while it differs measurably (> 0.2 dB) from the linear truck.
+    """
+    asym = np.array([_asymmetric(s) for s in _str(t, "scenario_json")])
+    if not asym.any() or asym.all():
+        return Verdict("T8", "not tested", "need asymmetric and linear damper cases")
+    a, b = _paired(t, ~asym, asym)
+    if a.size == 0:
+        return Verdict("T8", "not tested", "no paired cases")
+    mean_lin, mean_asym = np.nanmean(np.abs(a)), np.nanmean(np.abs(b))
+    shift = np.nanmean(b - a)
+    status = (
+        "confirmed"
+        if mean_asym < 1.5 and abs(shift) > 0.2
+        else "partly"
+        if mean_asym < 1.5
+        else "refuted"
+    )
+    return Verdict(
+        "T8",
+        status,
+        f"linear damper: mean |error| {mean_lin:.2f} dB; asymmetric damper: {mean_asym:.2f} dB "
+        f"(shift {shift:+.2f} dB) over {a.size} paired cases (good enough if < 1.5 dB)",
+    )
+
+
+_JUDGES: dict[str, Callable[[Table], Verdict]] = {
+    "T1": t1,
+    "T2": t2,
+    "T3": t3,
+    "T4": t4,
+    "T5": t5,
+    "T6": t6,
+    "T7": t7,
+    "T8": t8,
+}
+
+
+def judge(claim: str, table: Table) -> Verdict:
+    """Judge one claim on a results table (failed cases left out)."""
+    return _JUDGES[claim](_ok(table))
+
+
+def judge_all(table: Table, claims: tuple[str, ...] | list[str] = tuple(_JUDGES)) -> list[Verdict]:
+    """Judge several claims."""
+    return [judge(c, table) for c in claims]
