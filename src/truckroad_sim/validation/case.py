@@ -34,7 +34,15 @@ from truckroad_sim.scenario import Scenario, SensorScenario
 from truckroad_sim.sensors import Broadcast, LowPass, SignalChain, chain_preset, decimate, quantise
 from truckroad_sim.validation.sweep import Case
 
-__all__ = ["level_chain", "matched_quarter_car", "run_case", "vehicle_params"]
+__all__ = [
+    "level_chain",
+    "matched_quarter_car",
+    "run_case",
+    "run_group",
+    "simulate_case",
+    "simulation_key",
+    "vehicle_params",
+]
 
 G = 9.80665
 
@@ -144,17 +152,22 @@ def _num(x: Any) -> float:
     return float(x) if x is not None and np.isfinite(x) else math.nan
 
 
-def run_case(case: Case) -> dict[str, Any]:
-    """Run one case end to end and return its result row.
+def simulation_key(case: Case) -> str:
+    """What determines a case's drive: road, vehicle, driving and seed (not the sensor
+    chain or the estimator), as canonical JSON. Cases with equal keys share one drive."""
+    sc = case.scenario
+    return json.dumps(
+        [to_dict(sc.road), to_dict(sc.vehicle), to_dict(sc.drive), case.seed], sort_keys=True
+    )
 
-    The row's keys: ``case_id``, ``sweep``, ``index``, ``seed_index``, ``seed``,
-    ``overrides`` (JSON), input columns (``speed``, ``preset``, ``level_chain``, ``fs``,
-    ``resolution``, ``ecu_cutoff``, ``distance``, ...), truth (``true_class``,
-    ``true_gd_n0``: ISO procedure on the driven part of the left track;
-    ``true_gd_n0_band``: the estimator's own bands on the same road), Method 1
-    (``m1_class``, ``m1_gd_n0``, ``m1_error_db``, ``m1_waviness``, ``m1_rms``,
-    ``m1_rms_class``, ``m1_valid``, ``m1_errors``, ``m1_warnings``), Method 2 (``m2_rms``,
-    ``m2c_gd_n0``, ``m2c_class``), timings [s] and provenance.
+
+def simulate_case(case: Case) -> tuple[Any, Any, Any, float, float]:
+    """Generate the case's road and drive the truck over it.
+
+    Returns
+    -------
+    road, params, drive, t_road, t_sim
+        The RoadProfile, VehicleParams, Drive and the two timings [s].
     """
     from truckroad_sim.sim import simulate
 
@@ -162,7 +175,6 @@ def run_case(case: Case) -> dict[str, Any]:
     t0 = time.perf_counter()
     road = generate(sc.road, case.seed)
     t_road = time.perf_counter() - t0
-
     params = vehicle_params(sc)
     d = sc.drive
     speed: Any = (
@@ -183,7 +195,40 @@ def run_case(case: Case) -> dict[str, Any]:
         case=f"{case.sweep}/{case.case_id}",
         seed=case.seed,
     )
-    t_sim = time.perf_counter() - t1
+    return road, params, drive, t_road, time.perf_counter() - t1
+
+
+def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
+    """Run one case end to end and return its result row.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    simulated : tuple, optional
+        The output of :func:`simulate_case` for a case with the same
+        :func:`simulation_key` (reused instead of simulating again).
+
+    Returns
+    -------
+    dict
+        The row's keys: ``case_id``, ``sweep``, ``index``, ``seed_index``, ``seed``,
+        ``overrides`` (JSON), input columns (``speed``, ``preset``, ``level_chain``,
+        ``fs``, ``resolution``, ``ecu_cutoff``, ``distance``, ...), truth
+        (``true_class``, ``true_gd_n0``: ISO procedure on the driven part of the left
+        track; ``true_gd_n0_band``: the estimator's own bands on the same road), Method 1
+        (``m1_class``, ``m1_gd_n0``, ``m1_error_db``, ``m1_waviness``, ``m1_rms``,
+        ``m1_rms_class``, ``m1_valid``, ``m1_errors``, ``m1_warnings``,
+        ``m1_band_error_db``), Method 2 (``m2_rms``, ``m2c_gd_n0``, ``m2c_class``),
+        timings [s] (``t_sim`` is 0 for a reused drive) and provenance.
+    """
+    sc = case.scenario
+    t0 = time.perf_counter()
+    if simulated is None:
+        road, params, drive, t_road, t_sim = simulate_case(case)
+    else:
+        road, params, drive = simulated[:3]
+        t_road = t_sim = 0.0
 
     t2 = time.perf_counter()
     rng = np.random.default_rng([case.seed, 1])
@@ -309,6 +354,7 @@ def run_case(case: Case) -> dict[str, Any]:
         "lift_off_share": float(np.mean(drive.lift_off[:, 2:])),
         "sim_seconds": float(drive.t[-1] - drive.t[0]),
         "sim_km": float((drive.x[-1] - drive.x[0]) / 1000.0),
+        "drive_reused": simulated is not None,
         "t_road": t_road,
         "t_sim": t_sim,
         "t_estimate": t_est,
@@ -318,3 +364,17 @@ def run_case(case: Case) -> dict[str, Any]:
         "scenario_json": json.dumps(to_dict(sc), sort_keys=True),
     }
     return row
+
+
+def run_group(cases: list[Case]) -> list[dict[str, Any]]:
+    """Run cases that share one :func:`simulation_key`: one drive, several evaluations."""
+    simulated = simulate_case(cases[0])
+    rows = []
+    for i, case in enumerate(cases):
+        row = run_case(case, simulated)
+        if i == 0:  # the drive is this case's own; later cases reuse it
+            row["t_road"], row["t_sim"] = simulated[3], simulated[4]
+            row["drive_reused"] = False
+            row["t_total"] += simulated[3] + simulated[4]
+        rows.append(row)
+    return rows

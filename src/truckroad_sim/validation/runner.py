@@ -9,6 +9,7 @@ skips every case that already has a result. A failed case is recorded as a row w
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import sys
@@ -20,7 +21,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from truckroad_sim.config import to_dict
-from truckroad_sim.validation.case import run_case
+from truckroad_sim.validation.case import run_group, simulation_key
 from truckroad_sim.validation.results import ResultStore, Table
 from truckroad_sim.validation.sweep import Case, Sweep
 
@@ -82,38 +83,49 @@ class SweepRun:
     wall: float
 
 
-def _safe(fn: Callable[[Case], dict[str, Any]], case: Case) -> dict[str, Any]:
-    """Run a case; a failure becomes a row that says what went wrong."""
+def _failed_row(case: Case, exc: BaseException) -> dict[str, Any]:
+    return {
+        "case_id": case.case_id,
+        "sweep": case.sweep,
+        "index": case.index,
+        "seed_index": case.seed_index,
+        "seed": case.seed,
+        "overrides": json.dumps(case.overrides, sort_keys=True),
+        "failed": True,
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": traceback.format_exc(limit=8),
+    }
+
+
+def _safe(fn: Callable[[list[Case]], list[dict[str, Any]]], cases: list[Case]) -> list[dict]:
+    """Run a group of cases; a failure becomes rows that say what went wrong.
+
+    The group is retried case by case when it fails as a whole, so one bad evaluation
+    does not take the others (sharing its drive) with it.
+    """
     try:
-        row = fn(case)
+        rows = fn(cases)
+    except Exception as exc:  # one failure must not stop the sweep
+        if len(cases) == 1:
+            return [_failed_row(cases[0], exc)]
+        return [row for c in cases for row in _safe(fn, [c])]
+    for row in rows:
         row.setdefault("failed", False)
         row.setdefault("error", "")
-        return row
-    except Exception as exc:
-        return {
-            "case_id": case.case_id,
-            "sweep": case.sweep,
-            "index": case.index,
-            "seed_index": case.seed_index,
-            "seed": case.seed,
-            "overrides": __import__("json").dumps(case.overrides, sort_keys=True),
-            "failed": True,
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(limit=8),
-        }
+    return rows
 
 
-def _local(cases: list[Case], fn, workers: int) -> Iterable[dict[str, Any]]:
+def _local(tasks: list[list[Case]], fn, workers: int) -> Iterable[list[dict[str, Any]]]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     if workers <= 1:
-        for c in cases:
-            yield _safe(fn, c)
+        for group in tasks:
+            yield _safe(fn, group)
         return
     # spawn, not fork: MuJoCo and BLAS thread pools do not survive a fork reliably
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(_safe, fn, c) for c in cases]
+        futures = [pool.submit(_safe, fn, group) for group in tasks]
         try:
             for fut in as_completed(futures):
                 yield fut.result()
@@ -123,7 +135,7 @@ def _local(cases: list[Case], fn, workers: int) -> Iterable[dict[str, Any]]:
             raise
 
 
-def _dask(cases: list[Case], fn, scheduler: str) -> Iterable[dict[str, Any]]:
+def _dask(tasks: list[list[Case]], fn, scheduler: str) -> Iterable[list[dict[str, Any]]]:
     try:
         from dask.distributed import Client, as_completed
     except ImportError as exc:
@@ -131,9 +143,17 @@ def _dask(cases: list[Case], fn, scheduler: str) -> Iterable[dict[str, Any]]:
             "running on a Dask cluster needs dask.distributed: pip install 'truckroad_sim[cluster]'"
         ) from exc
     with Client(scheduler, timeout="30s") as client:
-        futures = client.map(_safe, [fn] * len(cases), cases, pure=False)
+        futures = client.map(_safe, [fn] * len(tasks), tasks, pure=False)
         for fut in as_completed(futures):
             yield fut.result()
+
+
+def _groups(cases: list[Case], max_group: int = 8) -> list[list[Case]]:
+    """Cases sharing a drive, together (at most ``max_group`` per task, for balance)."""
+    by_key: dict[str, list[Case]] = {}
+    for c in cases:
+        by_key.setdefault(simulation_key(c), []).append(c)
+    return [g[i : i + max_group] for g in by_key.values() for i in range(0, len(g), max_group)]
 
 
 def run_sweep(
@@ -144,7 +164,7 @@ def run_sweep(
     retry_failed: bool = False,
     scheduler: str | None = None,
     workers: int | None = None,
-    case_fn: Callable[[Case], dict[str, Any]] = run_case,
+    group_fn: Callable[[list[Case]], list[dict[str, Any]]] = run_group,
     progress: bool | TextIO = True,
     limit: int | None = None,
 ) -> SweepRun:
@@ -165,9 +185,10 @@ def run_sweep(
         Dask scheduler address (``tcp://host:8786``); local process pool when None.
     workers : int, optional
         Local worker processes (default: all cores).
-    case_fn : callable
-        The per-case function (default :func:`~truckroad_sim.validation.case.run_case`);
-        must be importable (picklable) for the pool.
+    group_fn : callable
+        Runs a list of cases that share one drive and returns their rows (default
+        :func:`~truckroad_sim.validation.case.run_group`); must be importable
+        (picklable) for the pool.
     progress : bool or text stream
         Progress bar on stderr (or the given stream); False for none.
     limit : int, optional
@@ -211,16 +232,18 @@ def run_sweep(
     bar = Progress(len(pending), stream, sweep.name) if progress is not False else None
     t0 = time.perf_counter()
     n_failed = 0
-    rows = (
-        _dask(pending, case_fn, scheduler)
+    tasks = _groups(pending)
+    results = (
+        _dask(tasks, group_fn, scheduler)
         if scheduler
-        else _local(pending, case_fn, workers or os.cpu_count() or 1)
+        else _local(tasks, group_fn, workers or os.cpu_count() or 1)
     )
-    for row in rows:
-        store.write(row)
-        n_failed += int(bool(row.get("failed")))
-        if bar:
-            bar.update(bool(row.get("failed")))
+    for rows in results:
+        for row in rows:
+            store.write(row)
+            n_failed += int(bool(row.get("failed")))
+            if bar:
+                bar.update(bool(row.get("failed")))
     store.consolidate()
     return SweepRun(
         store.table(), len(pending), len(cases) - len(pending), n_failed, time.perf_counter() - t0

@@ -1,0 +1,56 @@
+"""Sweep throughput, measured (not asserted).
+
+Run: ``python benchmarks/bench_sweep.py [--quick]``.
+
+A 64-case closed-loop sweep (ISO classes A-D x 4 speeds x 4 seeds, 1 km roads, the
+thesis truck, analog and spec chains alternating) run on 1 and 2 local workers: cases
+per minute, simulated kilometres per wall-clock second, and the scaling from 1 to 2
+workers (same process, same machine: the ratio is the trustworthy part).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from truckroad_sim.validation.runner import run_sweep
+from truckroad_sim.validation.sweep import load_sweep
+
+SWEEP = """
+name = "bench64"
+scenario = "iso_c_1km"
+seeds = {seeds}
+seed = 1
+[grid]
+"road.segments.0.length" = [{length}]
+"road.segments.0.iso_class" = ["A", "B", "C", "D"]
+"drive.speed" = [12.0, 18.0, 24.0, 30.0]
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="16 cases of 400 m")
+    args = ap.parse_args()
+    seeds, length = (1, 400.0) if args.quick else (4, 1000.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.toml"
+        path.write_text(SWEEP.format(seeds=seeds, length=length))
+        sweep = load_sweep(path)
+        results = {}
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            run = run_sweep(sweep, Path(tmp) / f"w{workers}", workers=workers, progress=False)
+            wall = time.perf_counter() - t0
+            km = sum(r["sim_km"] for r in run.table.rows() if not r["drive_reused"])
+            results[workers] = wall
+            print(f"{workers} worker(s): {sweep.n_cases} cases in {wall:.1f} s = "
+                  f"{60 * sweep.n_cases / wall:.1f} cases/min, {km / wall:.2f} simulated km per "
+                  f"wall-clock second ({run.failed} failed)")
+        print(f"scaling 1 -> 2 workers: {results[1] / results[2]:.2f}x (ideal 2.00x)")
+
+
+if __name__ == "__main__":
+    main()
