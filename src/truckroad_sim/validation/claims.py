@@ -243,19 +243,26 @@ def t5(t: Table) -> Verdict:
 
 def t6(t: Table) -> Verdict:
     """Spearman rank correlation of the Method 2 index with the true Gd(n0) on ECU signals,
-    per speed. Confirmed if every speed's correlation is >= 0.9, partly if >= 0.7."""
+    per chain and speed. Confirmed if every correlation is >= 0.9, partly if >= 0.7."""
     sel = np.isin(_str(t, "level_chain"), ["thesis_observed", "spec"])
     sub = t.where(sel)
     if len(sub) < 3:
         return Verdict("T6", "not tested", "no ECU-signal cases")
     speeds = np.round(_num(sub, "speed"), 3)
+    chains = _str(sub, "level_chain")
     rhos = []
-    for v in np.unique(speeds):
-        part = sub.where(speeds == v)
-        rhos.append((v, _spearman(_num(part, "m2_rms"), _num(part, "true_gd_n0"))))
+    # per chain and speed: the index is uncompensated, so only like is ranked with like
+    for chain in sorted(set(chains)):
+        for v in np.unique(speeds):
+            part = sub.where((speeds == v) & (chains == chain))
+            if len(set(_str(part, "true_class"))) >= 3:  # a ranking needs several classes
+                rho = _spearman(_num(part, "m2_rms"), _num(part, "true_gd_n0"))
+                rhos.append((f"{chain} {v:g} m/s", rho))
+    if not rhos:
+        return Verdict("T6", "not tested", "no speed with three or more true classes")
     worst = min(r for _, r in rhos)
     status = "confirmed" if worst >= 0.9 else "partly" if worst >= 0.7 else "refuted"
-    text = ", ".join(f"{v:g} m/s: {r:.2f}" for v, r in rhos)
+    text = ", ".join(f"{v}: {r:.2f}" for v, r in rhos)
     return Verdict(
         "T6",
         status,

@@ -9,6 +9,7 @@ skips every case that already has a result. A failed case is recorded as a row w
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
@@ -125,7 +126,8 @@ def _local(tasks: list[list[Case]], fn, workers: int) -> Iterable[list[dict[str,
     # spawn, not fork: MuJoCo and BLAS thread pools do not survive a fork reliably
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(_safe, fn, group) for group in tasks]
+        with _main_hidden():
+            futures = [pool.submit(_safe, fn, group) for group in tasks]
         try:
             for fut in as_completed(futures):
                 yield fut.result()
@@ -133,6 +135,29 @@ def _local(tasks: list[list[Case]], fn, workers: int) -> Iterable[list[dict[str,
             for f in futures:
                 f.cancel()
             raise
+
+
+@contextlib.contextmanager
+def _main_hidden():
+    """Start spawned workers without re-running the calling script.
+
+    A spawned worker imports the parent's ``__main__`` file to find its functions; for a
+    script or a notebook run as one (no ``if __name__ == "__main__"`` guard) that reruns
+    the whole script in every worker. The task functions live in this package, so the
+    workers do not need ``__main__``: hide its file while the workers start (they all
+    start in the submit loop).
+    """
+    main = sys.modules.get("__main__")
+    saved = {k: getattr(main, k) for k in ("__file__", "__spec__") if hasattr(main, k)}
+    try:
+        if "__file__" in saved:
+            delattr(main, "__file__")
+        if "__spec__" in saved:
+            main.__spec__ = None  # spawn reads it; None means "not imported from a module"
+        yield
+    finally:
+        for k, v in saved.items():
+            setattr(main, k, v)
 
 
 def _dask(tasks: list[list[Case]], fn, scheduler: str) -> Iterable[list[dict[str, Any]]]:
