@@ -125,10 +125,14 @@ class EstimatorScenario:
     procedure : {"thesis", "iso"}
         ``"thesis"``: third-octaves over 0.02 .. 1/(2 pi) cycles/m (eq. 4.1);
         ``"iso"``: octaves over the ISO band.
-    model : {"matched", "thesis_table"}
-        ``"matched"``: the quarter-car of the simulated truck's rear corner (its static
-        corner load, unsprung mass, wheel rate, tyre rate and mean damping);
-        ``"thesis_table"``: table 3.1 whatever the truck.
+    model : {"corner", "identified", "thesis_table"}
+        ``"corner"``: the quarter-car of the simulated truck's rear-corner parameters
+        (static corner load, unsprung mass, wheel rate, tyre rate, mean damping) -- the
+        exact model of the ``thesis`` preset, whose rear end is decoupled and linear;
+        ``"identified"``: the road-to-level gain identified from an independent drive of
+        the same truck at the same speed (a 5 km class C road), which includes pitch and
+        roll coupling and damper asymmetry; ``"thesis_table"``: table 3.1 whatever the
+        truck.
     ms_error, mus_error, ks_error, kt_error, c_error, speed_error : float
         Relative errors applied to the model's parameters and to the speed the
         estimator is told (0.1 = 10 % too high).
@@ -146,7 +150,7 @@ class EstimatorScenario:
     """
 
     procedure: Literal["thesis", "iso"] = "thesis"
-    model: Literal["matched", "thesis_table"] = "matched"
+    model: Literal["corner", "identified", "thesis_table"] = "corner"
     ms_error: float = 0.0
     mus_error: float = 0.0
     ks_error: float = 0.0

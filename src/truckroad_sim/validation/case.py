@@ -9,6 +9,7 @@ pool and on a Dask cluster.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import platform
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.config import to_dict
+from truckroad_sim.config import from_dict, to_dict
 from truckroad_sim.estimator import (
     LevelSignal,
     Method1Config,
@@ -35,6 +36,7 @@ from truckroad_sim.sensors import Broadcast, LowPass, SignalChain, chain_preset,
 from truckroad_sim.validation.sweep import Case
 
 __all__ = [
+    "identified_response",
     "level_chain",
     "matched_quarter_car",
     "run_case",
@@ -83,6 +85,47 @@ def matched_quarter_car(params) -> QuarterCar:
         ks=dv.wheel_rate_rear,
         kt=params.tyre_rear.stiffness,
         c=0.5 * (d.rebound + d.compression),
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def identified_response(vehicle_json: str, speed: float, length: float = 5000.0):
+    """Road-to-level gain of a truck identified from an independent drive (cached).
+
+    The truck drives a 5 km class C road of its own seed (8608) at ``speed``;
+    ``|G(f)| = sqrt(S_yy / S_uu)`` from Welch PSDs of the rear-left level and the road
+    under the rear-left wheel, smoothed over 1/12 octave. That is the gain Method 1
+    needs, with whatever pitch and roll coupling, damper asymmetry and track coherence
+    the truck and the road have, and no road of the case itself.
+    """
+    from scipy import signal
+
+    from truckroad_sim.road import RoadSpec
+    from truckroad_sim.scenario import VehicleScenario
+    from truckroad_sim.sim import simulate
+
+    vs = from_dict(VehicleScenario, json.loads(vehicle_json))
+    params = vehicle_params(Scenario("identify", RoadSpec.iso("C", 100.0), vehicle=vs))
+    road = generate(RoadSpec.iso("C", length), 8608)
+    drive = simulate(road, speed, params, case="identification")
+    fs = 1.0 / drive.dt
+    nper = round(20.0 * fs)
+    f, suu = signal.welch(drive.road[:, 2], fs=fs, nperseg=nper)
+    _, syy = signal.welch(drive.level, fs=fs, nperseg=nper)
+    spec = road.spec
+    # only where the identification road has content (its band, at this speed)
+    keep = (f > 2 * spec.n_min * speed) & (f < 0.5 * spec.n_max * speed) & (f < 0.4 * fs)
+    f, ratio = f[keep], syy[keep] / suu[keep]
+    # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
+    logf = np.log2(f)
+    smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
+    from truckroad_sim.estimator import TabulatedResponse
+
+    return TabulatedResponse(
+        f,
+        np.sqrt(smooth),
+        np.zeros(f.size),
+        source=f"identified: {vs.preset} at {speed:g} m/s, 5 km class C",
     )
 
 
@@ -249,14 +292,27 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
             "the road"
         )
     chain = level_chain(sc.sensors)
-    model = matched_quarter_car(params) if e.model == "matched" else QuarterCar()
-    model = model.with_(
-        ms=model.ms * (1 + e.ms_error),
-        mus=model.mus * (1 + e.mus_error),
-        ks=model.ks * (1 + e.ks_error),
-        kt=model.kt * (1 + e.kt_error),
-        c=model.c * (1 + e.c_error),
-    )
+    if e.model == "identified":
+        model = identified_response(
+            json.dumps(to_dict(sc.vehicle), sort_keys=True), round(float(np.mean(drive.speed)), 3)
+        )
+    else:
+        model = matched_quarter_car(params) if e.model == "corner" else QuarterCar()
+    errors = {
+        k: getattr(e, k) for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error")
+    }
+    if isinstance(model, QuarterCar):
+        model = model.with_(
+            **{
+                k.removesuffix("_error"): getattr(model, k.removesuffix("_error")) * (1 + v)
+                for k, v in errors.items()
+            }
+        )
+    elif any(errors.values()):
+        raise ValueError(
+            f"case {case.case_id}: parameter errors need a parametric model (corner or "
+            "thesis_table), not an identified response"
+        )
     resolution = (
         sc.sensors.resolution
         if sc.sensors.resolution

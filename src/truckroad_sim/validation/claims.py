@@ -87,7 +87,8 @@ def t1(t: Table) -> Verdict:
     """
     chain, model = _str(t, "level_chain"), _str(t, "model")
     errs = _str(t, "model_errors")
-    sel = np.isin(chain, ["analog", "decimated"]) & (model == "matched") & (errs == "{}")
+    sel = np.isin(chain, ["analog", "decimated"]) & np.isin(model, ["corner", "identified"])
+    sel &= errs == "{}"
     sub = t.where(sel)
     if len(sub) == 0:
         return Verdict("T1", "not tested", "no faithful-signal, matched-model cases")
@@ -187,58 +188,88 @@ def _paired(t: Table, a_sel: np.ndarray, b_sel: np.ndarray) -> tuple[np.ndarray,
 
 
 def t4(t: Table) -> Verdict:
-    """Decimated 10 Hz / 0.1 mm against the analog signal, paired by road and speed.
+    """10 Hz / 0.1 mm signals without ECU filtering.
 
-    Confirmed if the decimated estimates differ from the analog ones by < 0.5 dB on
-    average and classify as well (accuracy within 10 points).
+    With analog cases on the same roads: confirmed if the decimated 10 Hz / 0.1 mm
+    estimates differ from the analog ones by < 0.5 dB on average and classify as well
+    (accuracy within 10 points). Otherwise, on unfiltered 10 Hz / 0.1 mm ECU cases:
+    confirmed if >= 80 % are right with mean |error| < 1 dB against the driven road.
     """
     chain, fs = _str(t, "level_chain"), _num(t, "fs")
+    res, cutoff = _num(t, "resolution"), _num(t, "ecu_cutoff")
     analog = chain == "analog"
     low = (chain == "decimated") & (np.abs(fs - 10.0) < 1e-6)
     a, b = _paired(t, analog, low)
-    if a.size == 0:
-        return Verdict("T4", "not tested", "no paired analog / decimated-10 Hz cases")
-    diff = np.nanmean(np.abs(b - a))
-    acc_a, _ = _accuracy(t.where(analog))
-    acc_b, _ = _accuracy(t.where(low))
-    status = (
-        "confirmed"
-        if diff < 0.5 and acc_b >= acc_a - 0.1
-        else "partly"
-        if diff < 1.5
-        else "refuted"
+    if a.size:
+        diff = np.nanmean(np.abs(b - a))
+        acc_a, _ = _accuracy(t.where(analog))
+        acc_b, _ = _accuracy(t.where(low))
+        status = (
+            "confirmed"
+            if diff < 0.5 and acc_b >= acc_a - 0.1
+            else "partly"
+            if diff < 1.5
+            else "refuted"
+        )
+        return Verdict(
+            "T4",
+            status,
+            f"10 Hz / 0.1 mm vs analog 500 Hz: mean |difference| {diff:.2f} dB over "
+            f"{a.size} paired cases; accuracy {100 * acc_b:.0f} % vs "
+            f"{100 * acc_a:.0f} % (threshold 0.5 dB)",
+        )
+    spec = (
+        (chain == "spec") & (np.abs(fs - 10.0) < 1e-6) & (np.abs(res - 1e-4) < 1e-9) & ~(cutoff > 0)
     )
+    if not spec.any():
+        return Verdict("T4", "not tested", "no 10 Hz / 0.1 mm cases")
+    sub = t.where(spec)
+    acc, n = _accuracy(sub)
+    err = np.nanmean(np.abs(_num(sub, "m1_error_db")))
+    others = []
+    for r in sorted(set(np.round(res[chain == "spec"], 6))):
+        for f in sorted(set(np.round(fs[chain == "spec"], 3))):
+            sel = (chain == "spec") & (np.round(res, 6) == r) & (np.round(fs, 3) == f)
+            if sel.any():
+                e = np.nanmean(np.abs(_num(t.where(sel), "m1_error_db")))
+                others.append(f"{1e3 * r:g} mm @ {f:g} Hz: {e:.2f} dB")
+    status = "confirmed" if acc >= 0.8 and err < 1.0 else "partly" if acc >= 0.5 else "refuted"
     return Verdict(
         "T4",
         status,
-        f"10 Hz / 0.1 mm vs analog 500 Hz: mean |difference| {diff:.2f} dB over "
-        f"{a.size} paired cases; accuracy {100 * acc_b:.0f} % vs {100 * acc_a:.0f} % "
-        "(threshold 0.5 dB)",
+        f"unfiltered 10 Hz / 0.1 mm ECU signal: {100 * acc:.0f} % of {n} right, "
+        f"mean |error| {err:.2f} dB (threshold 80 %, 1 dB); mean |error| by "
+        f"resolution and rate: {'; '.join(others)}",
     )
 
 
 def t5(t: Table) -> Verdict:
-    """Method 1 on the thesis-observed ECU chain (0.2 Hz low-pass, undeclared).
-
-    Confirmed ("breaks") if accuracy < 50 % or the mean |error| exceeds 3 dB.
-    """
-    sel = _str(t, "level_chain") == "thesis_observed"
+    """Method 1 on signals behind an undeclared ECU low-pass of 0.3 Hz or less (the
+    thesis-observed chain has 0.2 Hz). Confirmed ("breaks") if accuracy < 50 % or the mean
+    |error| exceeds 3 dB; errors by cut-off are listed when the sweep varies it."""
+    cutoff = _num(t, "ecu_cutoff")
+    sel = (cutoff > 0) & (cutoff <= 0.3)
     sub = t.where(sel)
     if len(sub) == 0:
-        return Verdict("T5", "not tested", "no thesis_observed cases")
+        return Verdict("T5", "not tested", "no cases behind a <= 0.3 Hz ECU low-pass")
     acc, n = _accuracy(sub)
     err = _num(sub, "m1_error_db")
     invalid = float(np.mean(~np.asarray(_col(sub, "m1_valid"), dtype=bool)))
     broken = acc < 0.5 or np.nanmean(np.abs(err)) > 3.0
-    status = "confirmed" if broken else "refuted"
-    return Verdict(
-        "T5",
-        status,
-        f"thesis-observed ECU signal: {100 * acc:.0f} % of {n} cases right, mean "
-        f"|error| {np.nanmean(np.abs(err)):.1f} dB, {100 * invalid:.0f} % flagged "
-        "invalid by the estimator's own checks (breaks if accuracy < 50 % or "
-        "|error| > 3 dB)",
+    by_cut = []
+    for c in sorted(set(np.round(cutoff, 4))):
+        part = t.where(np.round(cutoff, 4) == c)
+        a, _ = _accuracy(part)
+        e = np.nanmean(np.abs(_num(part, "m1_error_db")))
+        by_cut.append(f"{'none' if c == 0 else f'{c:g} Hz'}: {100 * a:.0f} % right, {e:.1f} dB")
+    text = (
+        f"behind a <= 0.3 Hz ECU low-pass: {100 * acc:.0f} % of {n} cases right, mean "
+        f"|error| {np.nanmean(np.abs(err)):.1f} dB, {100 * invalid:.0f} % flagged invalid by "
+        "the estimator's own checks (breaks if accuracy < 50 % or |error| > 3 dB)"
     )
+    if len(by_cut) > 1:
+        text += "; by cut-off: " + "; ".join(by_cut)
+    return Verdict("T5", "confirmed" if broken else "refuted", text)
 
 
 def t6(t: Table) -> Verdict:
@@ -323,20 +354,6 @@ def t7(t: Table) -> Verdict:
             ks_sim = sim
     text = "; ".join(lines) if lines else "no pairs"
     # confirmed only if the simulated ks effect reaches the thesis's 40 % (> 30 %)
-    status = "partly" if ks_sim is None else "confirmed" if abs(ks_sim) > 30 else "refuted"
-    return Verdict("T7", "not tested", "need matched and 10 %-error cases")
-    lines, ks_sim = [], None
-    speed = float(np.nanmean(_num(t, "speed")))
-    for e in sorted(set(errs[~base])):
-        a, b = _paired(t, base, errs == e)
-        if not a.size:
-            continue
-        sim = 100 * (float(np.mean(10 ** ((b - a) / 10))) - 1)
-        pred = 100 * (_predicted_ratio(json.loads(e), speed) - 1)
-        lines.append(f"{e}: simulated {sim:+.1f} %, exact prediction {pred:+.1f} % (n={a.size})")
-        if set(json.loads(e)) == {"ks_error"}:
-            ks_sim = sim
-    text = "; ".join(lines) if lines else "no pairs"
     status = "partly" if ks_sim is None else "confirmed" if abs(ks_sim) > 30 else "refuted"
     return Verdict(
         "T7",
