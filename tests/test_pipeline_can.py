@@ -66,3 +66,20 @@ def test_cli_can_export_and_decode(drive, tmp_path, capsys):
     with np.load(tmp_path / "dec.npz") as z:
         assert "ASC3.RelativeLevelRearAxleLeft.value" in z.files
     assert main(["can", "export", str(tmp_path / "missing.npz"), "-o", "x.blf"]) == 2
+
+
+def test_cli_estimate_reads_a_drive_and_a_can_log(drive, tmp_path, capsys):
+    import json
+
+    path = drive.save(tmp_path / "drive.npz")
+    assert main(["can", "export", str(path), "-o", str(tmp_path / "d.blf")]) == 0
+    capsys.readouterr()
+    levels = []
+    for f in (path, tmp_path / "d.blf"):
+        assert main(["estimate", str(f), "--json", str(tmp_path / "e.json")]) == 0
+        out = capsys.readouterr().out
+        assert "Method 1" in out and "Method 2" in out
+        levels.append(json.loads((tmp_path / "e.json").read_text())["method1"]["gd_n0_m3"])
+    # the 1 kHz truth and the 10 Hz / 0.1 mm bus signal give the same road level within
+    # 1 dB (T4 on one drive; the axle load comes from the tyre forces and from VW)
+    assert abs(10 * np.log10(levels[1] / levels[0])) < 1.0

@@ -12,13 +12,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``estimate`` command."""
     p = sub.add_parser(
         "estimate",
-        help="estimate the road class from a level signal (a Drive .npz or a CSV/NPZ log)",
+        help="estimate the road class from a level signal (a Drive, a CAN log, a CSV/NPZ)",
         description="Method 1 (road PSD through the inverse quarter-car: ISO class, Gd(n0), "
         "RMS class) and Method 2 (band-pass RMS index) of Lundström 2009. FILE is a Drive "
-        ".npz (t, speed, level) or a .npz/.csv with a time column (time or t [s]), speed "
-        "[m/s] and a level column [m].",
+        ".npz (t, speed, level), a J1939 CAN log (.blf, .asc, .trc, .log, python-can .csv: "
+        "ASC3 level, CCVS1 speed, VW axle weight, decoded with the shipped DBC), or a "
+        ".npz/.csv with a time column (time or t [s]), speed [m/s] and a level column [m].",
     )
-    p.add_argument("file", type=Path, help="Drive .npz, or .npz/.csv log")
+    p.add_argument("file", type=Path, help="Drive .npz, CAN log, or .npz/.csv series")
     p.add_argument("--level", help="name of the level channel (default: level_rl, level, ...)")
     p.add_argument("--axle-load", type=float, help="axle load [kg] for the model (Ms = load/2)")
     p.add_argument("--ecu-cutoff", type=float, help="declared low-pass of the signal chain [Hz]")
@@ -56,6 +57,8 @@ def load_signal(
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such file: {path}")
+    if _is_can_log(path):
+        return _signal_from_can_log(path, axle_load, ecu_cutoff, resolution)
     if path.suffix == ".npz":
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
@@ -66,11 +69,52 @@ def load_signal(
         meta = {}
     else:
         raise ValueError(f"{path}: use a .npz (Drive or log) or a .csv file")
+    if axle_load is None and "tyre_force" in data and np.ndim(data["tyre_force"]) == 2:
+        # a Drive: the rear axle load is the mean rear tyre force over g
+        axle_load = float(np.mean(np.sum(data["tyre_force"][:, 2:], axis=1)) / 9.80665)
     data = {k: v for k, v in data.items() if np.ndim(v) == 1}
     if axle_load is None and isinstance(meta, dict) and meta.get("axle_load"):
         axle_load = float(meta["axle_load"])
     return LevelSignal.from_drive(
         data, level=level, axle_load=axle_load, ecu_cutoff=ecu_cutoff, resolution=resolution
+    )
+
+
+_CAN_SUFFIXES = (".blf", ".asc", ".trc", ".log", ".mf4")
+
+
+def _is_can_log(path: Path) -> bool:
+    if path.suffix.lower() in _CAN_SUFFIXES:
+        return True
+    if path.suffix.lower() == ".csv":  # python-can's CSV log, not a table of series
+        with path.open() as fh:
+            return fh.readline().startswith("timestamp,arbitration_id")
+    return False
+
+
+def _signal_from_can_log(path: Path, axle_load, ecu_cutoff, resolution):
+    """A J1939 log decoded with the shipped DBC: ASC3 rear-left level, CCVS1 speed and
+    (when on the bus) the VW axle weight, resampled onto the level's own rate."""
+    import numpy as np
+
+    from truckroad_sim.can import decode, read_log
+    from truckroad_sim.estimator import LevelSignal
+
+    log = decode(read_log(path))
+    t_level, level = log.series("ASC3.RelativeLevelRearAxleLeft")
+    if t_level.size < 8:
+        raise ValueError(f"{path}: fewer than 8 valid ASC3 rear-left level frames")
+    fs = 1.0 / float(np.median(np.diff(t_level)))
+    if axle_load is None and "VW.AxleWeight" in log.signals:
+        _, w = log.series("VW.AxleWeight")
+        axle_load = float(np.mean(w)) if w.size else None
+    return LevelSignal.from_mapping(
+        {"level": (t_level, level), "speed": log.series("CCVS1.WheelBasedVehicleSpeed")},
+        time=None,
+        fs=round(fs, 6),
+        axle_load=axle_load,
+        ecu_cutoff=ecu_cutoff,
+        resolution=resolution,
     )
 
 

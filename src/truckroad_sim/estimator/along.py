@@ -29,11 +29,17 @@ __all__ = ["AlongResult", "Estimate", "estimate", "estimate_along", "model_for"]
 
 
 def model_for(signal: LevelSignal, model: FrequencyResponse | None) -> FrequencyResponse:
-    """The model to use: ``model`` if given, else the quarter-car for the signal's axle load."""
+    """The model to use: ``model`` if given, else the quarter-car for the signal's axle load.
+
+    The axle load on the bus (VW) includes the axle itself, so the sprung mass per side is
+    half the load minus the unsprung mass (6382 kg -> 2591 kg for the thesis truck as
+    simulated here). The thesis took half the load without subtracting (section 3.1.1);
+    pass ``QuarterCar.from_axle_load(load)`` explicitly for that convention.
+    """
     if model is not None:
         return model
     if signal.axle_load is not None:
-        return QuarterCar.from_axle_load(signal.axle_load)
+        return QuarterCar.from_axle_load(signal.axle_load, subtract_unsprung=True)
     return QuarterCar()
 
 
