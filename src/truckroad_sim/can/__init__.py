@@ -11,6 +11,7 @@ from truckroad_sim.can.codec import FRAME_TIME, DecodedLog, DecodedSignal, decod
 from truckroad_sim.can.dbc import PGN_MASK, dbc_path, layouts, load_database, pack, unpack
 from truckroad_sim.can.frames import Frames, j1939_id, pgn_of, read_log, write_log
 from truckroad_sim.can.replay import replay
+from truckroad_sim.can.requests import encode_level_requests, level_schedule
 
 __all__ = [
     "FRAME_TIME",
@@ -21,8 +22,10 @@ __all__ = [
     "dbc_path",
     "decode",
     "encode",
+    "encode_level_requests",
     "j1939_id",
     "layouts",
+    "level_schedule",
     "load_database",
     "pack",
     "pgn_of",
