@@ -1,13 +1,17 @@
 """Benchmark: a 10 km drive at 25 m/s (400 s, 400 k physics steps at 1 ms).
 
-Prints steps/s and real-time factor of ``simulate()`` (ECU on, full-rate Drive output)
-against, in the same process and on the same model:
+Prints steps/s and real-time factor of ``simulate()`` (ECU on, full-rate Drive output, and
+decimated to 100 Hz records) against, in the same process and on the same model:
 
 - bare ``mj_step(m, d, nstep=N)`` (constant ctrl, one C call): the ceiling;
 - ``mujoco.rollout`` with the per-step road ctrl array alone (no ECU, no output copy);
 - a Python loop of ``mj_step`` writing the road ctrl each step (the baseline to beat);
 - ``scipy.integrate.solve_ivp`` (RK45) of the same model linearised (7-DOF linear ride
-  model, continuous time), on a 20 s section.
+  model, continuous time), on a 5 s section;
+- ``simulate_batch`` of ``--batch`` drives (different roads, speeds and loads) with the
+  same total number of steps on 2 threads, and the bare ``Batch.rollout`` of the same
+  number of steps (road ctrl and sensordata only) as its ceiling. "vs bare" of the batch
+  rows compares total steps/s on 2 threads with single-thread bare ``mj_step``.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_drive.py [--repeats 3] [--km 10]``.
 Timings are medians over round-robin repeats; ratios are the trustworthy part.
@@ -16,17 +20,28 @@ Timings are medians over round-robin repeats; ratios are the trustworthy part.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from types import SimpleNamespace
 
 import mujoco
+import mujoco.batch
 import mujoco.rollout
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from truckroad_sim.sim import road_heights, simulate
+from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
+
+
+def _clock() -> np.ndarray:
+    """(wall, process CPU) time [s]."""
+    return np.array([time.perf_counter(), time.process_time()])
+
+
+def _since(t0: np.ndarray) -> np.ndarray:
+    return _clock() - t0
 
 
 def make_road(length_m: float, seed: int = 1) -> SimpleNamespace:
@@ -75,6 +90,7 @@ def main() -> None:
     ap.add_argument(
         "--loop-steps", type=int, default=100_000, help="steps of the Python-loop baseline"
     )
+    ap.add_argument("--batch", type=int, default=8, help="drives in the batch benchmark (8)")
     args = ap.parse_args()
 
     v = 25.0
@@ -91,23 +107,28 @@ def main() -> None:
     s0 = tm.static_state()[None]
     sens = np.empty((1, n, m.nsensordata))
 
-    def t_simulate() -> float:
-        t0 = time.perf_counter()
+    def t_simulate() -> np.ndarray:
+        t0 = _clock()
         simulate(road, v, tm, duration=duration)
-        return time.perf_counter() - t0
+        return _since(t0)
 
-    def t_bare() -> float:
+    def t_simulate_dec() -> np.ndarray:
+        t0 = _clock()
+        simulate(road, v, tm, duration=duration, record_every=10)
+        return _since(t0)
+
+    def t_bare() -> np.ndarray:
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-        t0 = time.perf_counter()
+        t0 = _clock()
         mujoco.mj_step(m, d, nstep=n)
-        return time.perf_counter() - t0
+        return _since(t0)
 
     roller = mujoco.rollout.Rollout(nthread=0)
     dr = mujoco.MjData(m)
 
-    def t_rollout() -> float:
-        t0 = time.perf_counter()
+    def t_rollout() -> np.ndarray:
+        t0 = _clock()
         for a in range(0, n, 20_000):  # 20 s chunks, as simulate()
             b = min(n, a + 20_000)
             roller.rollout(
@@ -120,26 +141,26 @@ def main() -> None:
                 skip_checks=True,
                 state=None,
             )
-        return time.perf_counter() - t0
+        return _since(t0)
 
     nl = min(args.loop_steps, n)
 
-    def t_loop() -> float:
+    def t_loop() -> np.ndarray:
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
         cols = tm.tyre_ctrl
         h = heights[:nl]
-        t0 = time.perf_counter()
+        t0 = _clock()
         for i in range(nl):
             d.ctrl[cols] = h[i]
             mujoco.mj_step(m, d)
-        return (time.perf_counter() - t0) * n / nl
+        return _since(t0) * (n / nl)
 
     a_lin, b_lin = linear_model(tm)
-    t_ivp_s = 20.0
+    t_ivp_s = 5.0
     n_ivp = int(t_ivp_s / dt)
 
-    def t_ivp() -> float:
+    def t_ivp() -> np.ndarray:
         tt = np.arange(n_ivp) * dt
         hh = heights[:n_ivp]
 
@@ -147,7 +168,7 @@ def main() -> None:
             u = np.array([np.interp(t, tt, hh[:, j]) for j in range(4)])
             return a_lin @ y + b_lin @ u
 
-        t0 = time.perf_counter()
+        t0 = _clock()
         solve_ivp(
             rhs,
             (0.0, tt[-1]),
@@ -157,32 +178,92 @@ def main() -> None:
             rtol=1e-6,
             atol=1e-9,
         )
-        return (time.perf_counter() - t0) * n / n_ivp
+        return _since(t0) * (n / n_ivp)
+
+    # Batch: the same total number of steps as nbatch drives of duration / nbatch each,
+    # different roads, speeds and loads, on 2 threads.
+    nb = args.batch
+    per = duration / nb
+    models = {name: build_model(name) for name in ("unladen", "laden_40t")}
+    cases = [
+        Case(
+            make_road(per * 27.0 + 20.0, seed=10 + i),
+            22.0 + i % 5,
+            models["unladen" if i % 2 else "laden_40t"],
+            name=f"b{i}",
+            duration=per,
+        )
+        for i in range(nb)
+    ]
+
+    def t_batch() -> np.ndarray:
+        t0 = _clock()
+        simulate_batch(cases, nthread=2)
+        return _since(t0)
+
+    bctrl = np.repeat(ctrl[:, : n // nb], nb, axis=0)
+    batch = mujoco.batch.Batch(m, nb, nthread=2)
+    bsens = np.empty((nb, n // nb, m.nsensordata))
+
+    def t_batch_bare() -> np.ndarray:
+        batch.reset(keyframe=tm.key_static)
+        t0 = _clock()
+        batch.rollout(n // nb, bctrl, record=("sensordata",), out={"sensordata": bsens})
+        return _since(t0)
 
     tests = {
         "simulate()": t_simulate,
+        "simulate(record_every=10)": t_simulate_dec,
         "bare mj_step(nstep)": t_bare,
         "rollout, road ctrl only": t_rollout,
         "Python mj_step loop": t_loop,
         "solve_ivp linear 7-DOF": t_ivp,
+        f"simulate_batch, {nb} drives, 2 thr": t_batch,
+        f"Batch.rollout bare, {nb}, 2 thr": t_batch_bare,
     }
-    times: dict[str, list[float]] = {k: [] for k in tests}
+    times: dict[str, list[np.ndarray]] = {k: [] for k in tests}
+    load0 = f"{os.getloadavg()[0]:.2f}"
     simulate(make_road(200.0), v, tm, duration=1.0)  # warm-up (bellows fit cached, pages touched)
     for _ in range(args.repeats):
         for k, f in tests.items():
             times[k].append(f())
     roller.close()
 
-    med = {k: statistics.median(vals) for k, vals in times.items()}
-    bare = med["bare mj_step(nstep)"]
+    # Wall and CPU medians separately. On a machine shared with other jobs, wall time of a
+    # single-threaded method is inflated by whatever else runs; its process CPU time is
+    # not, so single-thread ratios are given on CPU time too. The batch uses 2 threads: its
+    # CPU time is the sum over both (steps per CPU-second: the parallel efficiency), its
+    # wall time the throughput actually obtained.
+    med_w = {k: statistics.median(float(v[0]) for v in vals) for k, vals in times.items()}
+    med_c = {k: statistics.median(float(v[1]) for v in vals) for k, vals in times.items()}
+    # Best (minimum) CPU time: the least disturbed repeat, the best estimate of the
+    # intrinsic cost when other jobs share the machine.
+    min_c = {k: min(float(v[1]) for v in vals) for k, vals in times.items()}
+    bare_w, bare_c = med_w["bare mj_step(nstep)"], med_c["bare mj_step(nstep)"]
+    bare_b = min_c["bare mj_step(nstep)"]
     print(
         f"truck_4x2 unladen: nq={m.nq} nu={m.nu} na={m.na} nsensordata={m.nsensordata}; "
         f"{args.km:g} km at {v} m/s = {duration:g} s = {n} steps of {dt * 1e3:g} ms; "
-        f"median of {args.repeats}"
+        f"median of {args.repeats}; load average before/after {load0} / {os.getloadavg()[0]:.2f}"
     )
-    print(f"{'method':28s} {'steps/s':>12s} {'real-time x':>12s} {'vs bare':>8s}")
-    for k, t in med.items():
-        print(f"{k:28s} {n / t:12,.0f} {duration / t:12,.0f} {bare / t:8.2f}")
+    print(
+        f"{'method':34s} {'steps/s wall':>13s} {'real-time x':>12s} {'vs bare wall':>13s}"
+        f" {'steps/CPU-s':>12s} {'vs bare CPU':>12s} {'best CPU':>9s}"
+    )
+    for k in tests:
+        steps = nb * (n // nb) if "Batch.rollout" in k else n
+        tw, tc, tb = med_w[k], med_c[k], min_c[k]
+        f = steps / n
+        print(
+            f"{k:34s} {steps / tw:13,.0f} {steps * dt / tw:12,.0f} {bare_w * f / tw:13.2f}"
+            f" {steps / tc:12,.0f} {bare_c * f / tc:12.2f} {bare_b * f / tb:9.2f}"
+        )
+    ro = "rollout, road ctrl only"
+    print(
+        f"simulate() / rollout with road ctrl only: wall {med_w[ro] / med_w['simulate()']:.3f},"
+        f" CPU {med_c[ro] / med_c['simulate()']:.3f},"
+        f" best CPU {min_c[ro] / min_c['simulate()']:.3f}"
+    )
     print(
         "(Python loop timed on",
         nl,

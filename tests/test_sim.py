@@ -68,6 +68,9 @@ def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
         noise_road(200.0), 20.0, unladen, duration=2.0, seed=11, scenario={"name": "noise"}
     )
     path = d.save(tmp_path / "drive.npz")
+    assert d.save(tmp_path / "other.bin") == tmp_path / "other.bin.npz"  # as numpy.savez
+    # Written atomically (temporary file + rename): nothing else is left in the folder.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drive.npz", "other.bin.npz"]
     back = Drive.load(path)
     assert back.equals(d)
     prov = back.meta["provenance"]
@@ -83,6 +86,14 @@ def test_symmetric_road_gives_no_roll(unladen) -> None:
     np.testing.assert_allclose(d.extension[:, 0], d.extension[:, 1], atol=1e-12)
     np.testing.assert_allclose(d.extension[:, 2], d.extension[:, 3], atol=1e-12)
     assert np.abs(d.angacc_chassis[:, 0]).max() < 1e-8  # roll acceleration
+
+
+def test_accelerations_exclude_gravity(unladen) -> None:
+    """Standing on a flat road, every recorded acceleration is zero (not +g)."""
+    flat = Road(0.0, 0.05, np.zeros(400), np.zeros(400))
+    d = simulate(flat, 0.0, unladen, duration=0.5, ecu=False)
+    for a in (d.acc_chassis, d.acc_seat, d.acc_axle, d.angacc_chassis):
+        assert np.abs(a).max() < 1e-6
 
 
 def test_rear_wheels_see_front_track_delayed(unladen) -> None:
@@ -113,7 +124,8 @@ def test_lift_off_on_a_drop(unladen) -> None:
     assert np.all(d.tyre_force >= 0.0)
 
 
-def test_diverging_simulation_names_the_case() -> None:
+def test_diverging_simulation_names_the_case(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
     # 50 ms is beyond the explicit stability limit of the ~10 Hz axle modes (omega h > 2).
     with pytest.raises(SimulationDivergedError, match="coarse-dt"):
         simulate(noise_road(100.0), 20.0, "unladen", duration=3.0, timestep=0.05, case="coarse-dt")
@@ -167,3 +179,46 @@ def test_record_every_decimates(unladen) -> None:
     dec = simulate(road, 20.0, unladen, duration=2.0, record_every=2)
     np.testing.assert_array_equal(dec.extension, full.extension[::2])
     np.testing.assert_array_equal(dec.t, full.t[::2])
+
+
+def test_default_mode_error_on_rough_road_with_lift_off() -> None:
+    """Default implicitfast 1 ms vs the reference mode RK4 2 ms on 125 m of ISO D at 25 m/s,
+    laden (wheels lift off several % of the time): worst-corner RMS deflection error < 3 %
+    (measured 1.5 %). The reference itself is within 0.5 % of RK4 at 1 ms."""
+    from truckroad_sim.road import RoadSpec, generate
+    from truckroad_sim.sim.convergence import convergence_errors
+
+    road = generate(RoadSpec.iso("D", 200.0), 3)
+    errs, ref = convergence_errors(
+        road,
+        25.0,
+        "laden_40t",
+        5.0,
+        modes=[("implicitfast", 0.001), ("RK4", 0.001)],
+        reference=("RK4", 0.002),
+    )
+    assert ref.lift_off.any(axis=1).mean() > 0.01, "the test needs lift-off"
+    default, rk4_fine = errs
+    assert default.rms_error < 0.03
+    assert default.rms_error_tyre < 0.04
+    assert rk4_fine.rms_error < 0.005
+
+
+@pytest.mark.slow
+def test_convergence_study() -> None:
+    """The study of models/README.md: 20 s of ISO D at 25 m/s, unladen (lift-off ~60 % of
+    the time) and laden_40t (~6 %), against RK4 at 0.25 ms."""
+    from truckroad_sim.road import RoadSpec, generate
+    from truckroad_sim.sim.convergence import convergence_errors
+
+    road = generate(RoadSpec.iso("D", 600.0), 1)
+    for vehicle, bound_default in (("unladen", 0.06), ("laden_40t", 0.025)):
+        errs, ref = convergence_errors(road, 25.0, vehicle, 20.0)
+        by = {(e.integrator, e.timestep): e.rms_error for e in errs}
+        assert ref.lift_off.any(axis=1).mean() > 0.03
+        assert by[("implicitfast", 0.001)] < bound_default
+        # implicitfast is first order: halving dt halves the error.
+        ratio = by[("implicitfast", 0.002)] / by[("implicitfast", 0.001)]
+        assert 1.6 < ratio < 2.4
+        assert by[("RK4", 0.002)] < 0.006
+        assert by[("RK4", 0.002)] < by[("implicitfast", 0.0005)] / 4

@@ -14,7 +14,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (subcommands registered by each stage's CLI module)."""
-    from truckroad_sim.cli import can, estimate, road, run, sweep
+    from truckroad_sim.cli import can, drive, estimate, road, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="truckroad",
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     run.register(sub)
     road.register(sub)
+    drive.register(sub)
     can.register(sub)
     estimate.register(sub)
     sweep.register(sub)

@@ -1,5 +1,7 @@
-"""Drive simulation: ``simulate(road, speed, vehicle) -> Drive``."""
+"""Drive simulation: ``simulate(road, speed, vehicle) -> Drive``; many in parallel with
+``simulate_batch(cases)``."""
 
+from truckroad_sim.sim.batch import Case, simulate_batch
 from truckroad_sim.sim.drive import Drive, provenance
 from truckroad_sim.sim.simulate import (
     RoadLike,
@@ -10,11 +12,13 @@ from truckroad_sim.sim.simulate import (
 )
 
 __all__ = [
+    "Case",
     "Drive",
     "RoadLike",
     "SimulationDivergedError",
     "provenance",
     "road_heights",
     "simulate",
+    "simulate_batch",
     "static_state_on_road",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import platform
 from dataclasses import dataclass, field, fields
@@ -9,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from truckroad_sim.io import atomic_write_bytes
 
 __all__ = ["ARRAY_FIELDS", "Drive", "provenance"]
 
@@ -130,12 +133,19 @@ class Drive:
         return strip(self.meta) == strip(other.meta)
 
     def save(self, path: str | Path) -> Path:
-        """Write a compressed NPZ; metadata goes in as a JSON string under ``meta``."""
+        """Write a compressed NPZ atomically; metadata goes in as JSON under ``meta``.
+
+        ``.npz`` is appended if ``path`` has another suffix (as ``numpy.savez`` does).
+        The file appears complete or not at all (temporary file and rename).
+        """
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz")
+        buf = io.BytesIO()
         np.savez_compressed(
-            path, meta=np.array(json.dumps(self.meta, default=_json_default)), **self.arrays()
+            buf, meta=np.array(json.dumps(self.meta, default=_json_default)), **self.arrays()
         )
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> Drive:

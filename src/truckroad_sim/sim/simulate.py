@@ -4,9 +4,11 @@ The truck stands still in x ("shaker rig"): per physics step, the road height un
 wheel is the ctrl of its tyre actuator, the rear wheels seeing the profile at
 ``x - wheelbase``. A drive is cut into chunks (``chunk_duration``) so memory stays
 bounded; each chunk is one ``rollout`` call with per-step ctrl arrays, continued from the
-final full-physics state of the previous chunk (bit-identical to one long call). The ECU
-(``vehicle.ecu``) runs on each chunk's output and may shorten it to the start of a valve
-pulse it decides (speculative execution, exact).
+full-physics state where the previous chunk ended (bit-identical to one long call). The
+ECU (``vehicle.ecu``) runs on each chunk's output and may shorten it to the start of a
+valve pulse it decides (speculative execution, exact: the next chunk starts from the
+full-physics state the rollout recorded at the pulse start). ``sim.batch`` runs many
+drives the same way on ``mujoco.batch``.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from truckroad_sim.sim.drive import Drive, provenance
 from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
-from truckroad_sim.vehicle.model import CORNERS, TruckModel, build_model
+from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel, build_model
 from truckroad_sim.vehicle.params import VehicleParams
 
 __all__ = [
@@ -168,9 +170,415 @@ def _meta_json(obj: Any) -> Any:
     )
 
 
+Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray]
+
+#: Drive fields copied straight from sensordata: (field, sensor names).
+_SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("extension", tuple(f"extension_{c}" for c in CORNERS)),
+    ("wheel", tuple(f"wheel_{c}" for c in CORNERS)),
+    ("damper_velocity", tuple(f"damper_velocity_{c}" for c in CORNERS)),
+    ("tyre_force", tuple(f"tyre_force_{c}" for c in CORNERS)),
+    ("damper_force", tuple(f"damper_force_{c}" for c in CORNERS)),
+    ("bumpstop_force", tuple(f"bumpstop_force_{c}" for c in CORNERS)),
+    ("bellows_force", ("bellows_force_rear_left", "bellows_force_rear_right")),
+    ("bellows_extension", ("bellows_extension_rear_left", "bellows_extension_rear_right")),
+    ("acc_chassis", ("acc_chassis",)),
+    ("angacc_chassis", ("angacc_chassis",)),
+    ("acc_seat", ("acc_seat_driver",)),
+)
+
+
+class _Run:
+    """One drive between rollout chunks; :func:`simulate` and ``simulate_batch`` step it.
+
+    The caller loop is::
+
+        while not run.done:
+            ns = run.prepare()          # fills run.ctrl[:ns]
+            <roll ns steps from the current state with run.ctrl[:ns], record sensordata
+             and the state after every step>
+            valid = run.accept(sd, warned)   # checks, ECU, records rows [k, k + valid)
+            <the state after `valid` steps is the next chunk's start state>
+        drive = run.finish()
+
+    The chunk is rolled speculatively with the current valve plan; if the ECU decides a
+    new pulse starting inside it, the rows up to the pulse start are still exact (same
+    state, same ctrl) and the rest is discarded.
+    """
+
+    def __init__(
+        self,
+        road: RoadLike,
+        speed: Speed,
+        tm: TruckModel,
+        *,
+        duration: float | None,
+        start: float | None,
+        level: LevelCommand,
+        ecu: bool,
+        charge_scale: float,
+        chunk_duration: float,
+        record_every: int,
+        case: str,
+        seed: int | None,
+        scenario: Any,
+        ctrl: np.ndarray | None = None,
+        direct: bool = False,
+    ) -> None:
+        m, p, dv = tm.model, tm.params, tm.derived
+        self.tm, self.road, self.case, self.level = tm, road, case, level
+        self.ecu, self.charge_scale, self.record_every = ecu, charge_scale, record_every
+        self.seed, self.scenario = seed, scenario
+        if record_every < 1:
+            raise ValueError(f"{case}: record_every must be >= 1")
+        self.dt = dt = float(m.opt.timestep)
+        self.midpoint = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self.wb = wb = p.geometry.wheelbase
+        n_road = len(road.left)
+        if len(road.right) != n_road or n_road < 2:
+            raise ValueError(f"{case}: road tracks must have equal length >= 2")
+        x_end = road.x0 + road.dx * (n_road - 1)
+        self.x_start = x_start = road.x0 + wb if start is None else float(start)
+        if duration is None:
+            if not isinstance(speed, (int, float)) or speed <= 0:
+                raise ValueError(f"{case}: give a duration for a speed profile or zero speed")
+            duration = (x_end - x_start) / float(speed)
+        self.n = n = round(duration / dt)
+        if n < 1:
+            raise ValueError(f"{case}: duration {duration} s is shorter than one step")
+        self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
+        if kin.x_row[0] - wb < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
+            raise ValueError(
+                f"{case}: the drive leaves the road profile [{road.x0}, {x_end}] m "
+                f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, wheelbase {wb} m)"
+            )
+
+        # ECU samples and their targets are known in advance (time and speed only).
+        self.ctl = ctl = LevelController(
+            p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt
+        )
+        self.samples = ctl.samples_in(0, n)
+        v_s = kin.v_row[self.samples]
+        self.tgt_s = level_targets(level, p.ecu, self.samples * dt, v_s)
+        self.moving_s = v_s > p.ecu.standstill_speed
+
+        self.state0 = static_state_on_road(
+            tm, road_heights(road, np.array([kin.x_row[0]]), wb)[0], charge_scale
+        )
+        # The filter starts at the initial level (as after the ECU's start-up).
+        ctl.y = _level_of_state(tm, self.state0)
+
+        # Output buffers (decimated). Row i of the rollout's sensordata describes the
+        # state at the start of step i (t = i dt).
+        self.rec = np.arange(0, n, record_every)
+        nr = self.rec.size
+        sens = tm.sensor
+
+        def cols(names: tuple[str, ...]) -> np.ndarray:
+            return np.concatenate([np.arange(sens[s].start, sens[s].stop) for s in names])
+
+        self.cols = {name: cols(names) for name, names in _SENSOR_FIELDS}
+        self.c_ext = self.cols["extension"]
+        self.c_leaf = cols(("spring_force_front_left", "spring_force_front_right"))
+        self.c_level = sens["level_rear_left"].start
+        self.c_axle = np.array([sens["acc_axle_front"].start + 2, sens["acc_axle_rear"].start + 2])
+        # Direct mode (full-rate records, single rollout): the rollout writes each chunk's
+        # sensordata straight into one (n, nsensordata) array and the Drive's sensor
+        # fields are column views of it, so nothing is copied per step. Every sensor group
+        # is a contiguous column range (checked); otherwise the fields are copies.
+        c = self.c_ext
+        # A view where the extension columns are a range (they are), else a gather.
+        self.ext_cols = (
+            slice(int(c[0]), int(c[-1]) + 1) if np.array_equal(c, np.arange(c[0], c[-1] + 1)) else c
+        )
+        contiguous = all(
+            np.array_equal(c, np.arange(c[0], c[0] + c.size)) for c in self.cols.values()
+        )
+        self.direct = direct and record_every == 1 and contiguous
+        self.out: dict[str, np.ndarray] = {}
+        if self.direct:
+            self.sens_all = np.empty((n, m.nsensordata))
+            for name, c in self.cols.items():
+                self.out[name] = self.sens_all[:, c[0] : c[0] + c.size]
+        else:
+            for name, c in self.cols.items():
+                self.out[name] = np.empty((nr, c.size))
+        for name, width in (
+            ("road", 4),
+            ("spring_force", 4),
+            ("charge", 2),
+            ("bellows_pressure", 2),
+            ("acc_axle", 2),
+        ):
+            self.out[name] = np.empty((nr, width))
+        for name in ("level_command", "level_filtered", "valve"):
+            self.out[name] = np.empty(nr)
+        self.out["level"] = self.sens_all[:, self.c_level] if self.direct else np.empty(nr)
+        self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
+
+        self.chunk = max(1, round(chunk_duration / dt))
+        # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
+        # A batch passes a zeroed view of its own (nsim, chunk, nu) control block.
+        if ctrl is None:
+            ctrl = np.zeros((self.chunk, m.nu))
+        elif ctrl.shape != (self.chunk, m.nu):
+            raise ValueError(f"{case}: ctrl buffer must be ({self.chunk}, {m.nu})")
+        self.ctrl = ctrl
+        self.k = 0  # first step of the next chunk
+        self.stop = 0
+        self.vrate = np.zeros(0)
+        self.road_chunk = np.zeros((0, 4))
+        self.charge = float(dv.charge) * charge_scale
+        self.y_hold = ctl.y  # filtered level held between samples
+        self.s_ptr = 0  # next ECU sample index
+        self.valve_dirty = False
+
+    def sensordata_target(self, ns: int) -> np.ndarray | None:
+        """In direct mode, the (1, ns, nsensordata) rows the next chunk's rollout writes."""
+        if not self.direct:
+            return None
+        return self.sens_all[self.k : self.k + ns][None]
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n
+
+    def prepare(self) -> int:
+        """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
+        k = self.k
+        self.stop = stop = min(self.n, k + self.chunk)
+        ns = stop - k
+        tm = self.tm
+        # Kept: the Drive's `road` is these heights (not RK4), copied without a gather.
+        self.road_chunk = road_heights(self.road, self.kin.x_ctrl[k:stop], self.wb)
+        self.ctrl[:ns, tm.tyre_ctrl] = self.road_chunk
+        self.vrate = vrate = self.ctl.valve_rate(k, stop)
+        if self.valve_dirty or vrate.any():
+            self.ctrl[:ns, tm.valve_ctrl] = vrate[:, None]
+            self.valve_dirty = bool(vrate.any())
+        return ns
+
+    def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
+        """The error naming this case, its vehicle and integrator."""
+        m = self.tm.model
+        when = f"at t = {t0:.4f} s" if t1 is None else f"between t = {t0:.4f} and {t1:.4f} s"
+        return SimulationDivergedError(
+            f"case {self.case!r} ({self.tm.params.name}): {what} {when}; integrator "
+            f"{mujoco.mjtIntegrator(m.opt.integrator).name}, dt = {self.dt} s"
+        )
+
+    def accept(self, sd: np.ndarray, warned: str | None = None) -> int:
+        """Consume the chunk's sensordata ``sd`` (ns, nsensordata).
+
+        Parameters
+        ----------
+        sd : numpy.ndarray
+            Sensordata rows of the chunk just rolled.
+        warned : str, optional
+            Name of a MuJoCo warning raised during the chunk (MuJoCo resets the state
+            after a bad qacc and carries on, and ``Batch.rollout`` stops stepping a
+            simulation whose warnings rise: never accept either).
+
+        Returns
+        -------
+        int
+            Number of steps of the chunk that are valid (the chunk length, or the start of
+            a new valve pulse); the next chunk starts from the state after them.
+
+        Raises
+        ------
+        SimulationDivergedError
+        """
+        k, stop, dt = self.k, self.stop, self.dt
+        if warned is not None:
+            raise self.diverged(
+                f"MuJoCo reported an unstable simulation ({warned})", k * dt, stop * dt
+            )
+        e = sd[:, self.ext_cols]
+        # One pass each: a sum is non-finite if any value is (or the values are absurd,
+        # ~1e300, which is divergence too); the extension bound on a column view.
+        if not np.isfinite(sd.sum()) or max(e.max(), -e.min()) > _DIVERGED_EXTENSION:
+            ext = np.abs(sd[:, self.c_ext]).max(axis=1)
+            bad = np.flatnonzero(~np.isfinite(sd).all(axis=1) | ~(ext <= _DIVERGED_EXTENSION))
+            raise self.diverged(
+                f"simulation diverged (front axle at x = {self.kin.x_row[k + bad[0]]:.2f} m)",
+                (k + bad[0]) * dt,
+            )
+        valid = stop
+        ctl, samples = self.ctl, self.samples
+        if self.ecu and self.s_ptr < samples.size:
+            s_ptr = self.s_ptr
+            s_end = int(np.searchsorted(samples, stop, side="left"))
+            steps = samples[s_ptr:s_end]
+            valid, _pulse, yv = ctl.scan(
+                steps,
+                sd[steps - k, self.c_level],
+                self.moving_s[s_ptr:s_end],
+                self.tgt_s[s_ptr:s_end],
+                stop,
+            )
+            n_used = yv.size
+        else:
+            n_used, yv = 0, np.zeros(0)
+        self._record(sd, valid, n_used, yv)
+        self.k = valid
+        return valid - k
+
+    def _record(self, sd: np.ndarray, valid: int, n_used: int, yv: np.ndarray) -> None:
+        """Record rows [k, valid) of the chunk."""
+        k, rec, out, vrate = self.k, self.rec, self.out, self.vrate
+        e = self.record_every
+        # Records are every e-th step from 0: those in [k, valid) as a slice of `rec`.
+        r0 = -(-k // e)
+        r1 = -(-valid // e)
+        r = slice(r0, r1)
+        rows = slice(r0 * e - k, r1 * e - k, e) if r1 > r0 else slice(0, 0)
+        has = r1 > r0
+        if self.direct and valid > k:
+            dst = self.sens_all[k:valid]
+            if dst.ctypes.data != sd.ctypes.data:
+                # A batch's chunk buffer: one block copy instead of a gather per field.
+                dst[...] = sd[: valid - k]
+        if has:
+            sdr = sd[rows]
+            if self.midpoint:
+                out["road"][r] = road_heights(self.road, self.kin.x_row[rec[r]], self.wb)
+            else:
+                out["road"][r] = self.road_chunk[rows]
+            if not self.direct:
+                for name, c in self.cols.items():
+                    # take(out=) writes straight into the Drive buffer, no temporary.
+                    np.take(sdr, c, axis=1, out=out[name][r])
+                out["level"][r] = sdr[:, self.c_level]
+            np.take(sdr, self.c_axle, axis=1, out=out["acc_axle"][r])
+            if self.midpoint:
+                self._tyre_force_at_row(out, r, rows)
+            # framelinacc reports proper acceleration (+g at rest): the Drive holds the
+            # kinematic acceleration, gravity excluded.
+            g = self.tm.model.opt.gravity
+            for name in ("acc_chassis", "acc_seat"):
+                for i in np.flatnonzero(g):  # only z in practice: one column each
+                    out[name][r, i] += g[i]
+            out["acc_axle"][r] += g[2]
+            b = self.tm.params.bellows
+            fb, eb = out["bellows_force"][r], out["bellows_extension"][r]
+            out["bellows_pressure"][r] = fb / (b.area + b.area_slope * eb)
+            out["spring_force"][r, :2] = sdr[:, self.c_leaf]
+            out["spring_force"][r, 2:] = b.lever_ratio * fb
+            out["valve"][r] = vrate[rows]
+        # Charge at the start of each step: the integrator's update act += dt * ctrl,
+        # clamped to actrange. Sequential cumsum from the carried value repeats MuJoCo's
+        # additions in order, so the result does not depend on the chunking.
+        ch = np.clip(
+            np.cumsum(np.concatenate([[self.charge], vrate[: valid - k] * self.dt])),
+            self.act_lo,
+            self.act_hi,
+        )
+        if has:
+            out["charge"][r] = ch[rows][:, None]
+        self.charge = float(ch[-1])
+        # ECU filtered level, held between samples.
+        if self.ecu and n_used:
+            seg = self.samples[self.s_ptr : self.s_ptr + n_used]
+            if has:
+                idx = np.searchsorted(seg, rec[r], side="right") - 1
+                out["level_filtered"][r] = np.where(
+                    idx >= 0, yv[np.clip(idx, 0, None)], self.y_hold
+                )
+            self.y_hold = float(yv[-1])
+            self.s_ptr += n_used
+        elif has:
+            out["level_filtered"][r] = self.y_hold
+
+    def _tyre_force_at_row(self, out: dict[str, np.ndarray], r: slice, rows: slice) -> None:
+        """Tyre force at the record instant for RK4, whose ctrl is the mid-step road.
+
+        The sensor evaluates ``kt (road - x + d0) - ct v`` with the ctrl (road at
+        t + dt / 2) but the state at t; re-evaluate it with the road at t so that the force
+        and the lift-off flags describe one instant. Exact for undamped tyres (all
+        presets); with tyre damping, exact while the tyre is loaded and without the damping
+        term where the sensor reported lift-off.
+        """
+        p, dv = self.tm.params, self.tm.derived
+        kt = np.array([p.tyre_front.stiffness] * 2 + [p.tyre_rear.stiffness] * 2)
+        ct = np.array([p.tyre_front.damping] * 2 + [p.tyre_rear.damping] * 2)
+        d0 = np.array([dv.tyre_deflection_front] * 2 + [dv.tyre_deflection_rear] * 2)
+        f_row = kt * (out["road"][r] - out["wheel"][r] + d0)
+        if np.any(ct != 0.0):
+            f_s = out["tyre_force"][r]
+            road_ctrl = self.ctrl[rows][:, self.tm.tyre_ctrl]
+            f_row = np.where(f_s > 0.0, f_s + kt * (out["road"][r] - road_ctrl), f_row)
+        out["tyre_force"][r] = np.clip(f_row, 0.0, BIG_FORCE)
+
+    def finish(self) -> Drive:
+        """The Drive, once :attr:`done`."""
+        if not self.done:
+            raise RuntimeError(f"{self.case}: drive not finished")
+        tm, out, rec, dt = self.tm, self.out, self.rec, self.dt
+        m, p, dv = tm.model, tm.params, tm.derived
+        samples, tgt_s = self.samples, self.tgt_s
+        # Command per record: the target of the latest sample at or before it.
+        if samples.size:
+            idx = np.searchsorted(samples, rec, side="right") - 1
+            out["level_command"][:] = np.where(idx >= 0, tgt_s[np.clip(idx, 0, None)], tgt_s[0])
+        else:
+            out["level_command"][:] = level_targets(
+                self.level, p.ecu, np.zeros(1), self.kin.v_row[:1]
+            )[0]
+        road = self.road
+        meta = _meta_json(
+            {
+                "case": self.case,
+                "seed": self.seed,
+                "scenario": self.scenario,
+                "vehicle": p.to_dict(),
+                "derived": dict(dv.__dict__),
+                "sim": {
+                    "integrator": mujoco.mjtIntegrator(m.opt.integrator).name,
+                    "timestep": dt,
+                    "record_every": self.record_every,
+                    "ecu": self.ecu,
+                    "charge_scale": self.charge_scale,
+                    "level": self.level,
+                    "start": self.x_start,
+                    "duration": self.n * dt,
+                    "road": {"x0": road.x0, "dx": road.dx, "n": len(road.left)},
+                },
+                "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in self.ctl.pulses],
+                "provenance": provenance(),
+            }
+        )
+        return Drive(
+            t=rec * dt,
+            speed=self.kin.v_row[rec].copy(),
+            x=self.kin.x_row[rec].copy(),
+            lift_off=out["tyre_force"] == 0.0,
+            meta=meta,
+            **out,
+        )
+
+
+def _warning_names(counts: np.ndarray) -> str | None:
+    """Names of the MuJoCo warnings with non-zero ``counts`` (mjNWARNING,), or None."""
+    hit = np.flatnonzero(counts)
+    if not hit.size:
+        return None
+    return ", ".join(mujoco.mjtWarning(int(i)).name for i in hit)
+
+
+def _truck_model(
+    vehicle: VehicleParams | str | TruckModel, integrator: str, timestep: float | None
+) -> TruckModel:
+    if isinstance(vehicle, TruckModel):
+        if timestep is not None or integrator != "implicitfast":
+            raise ValueError("pass integrator/timestep when building the TruckModel, not here")
+        return vehicle
+    return build_model(vehicle, timestep=timestep, integrator=integrator)
+
+
 def simulate(
     road: RoadLike,
-    speed: float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray],
+    speed: Speed,
     vehicle: VehicleParams | str | TruckModel = "unladen",
     *,
     duration: float | None = None,
@@ -185,6 +593,7 @@ def simulate(
     case: str = "drive",
     seed: int | None = None,
     scenario: Any = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Drive:
     """Simulate a drive over ``road`` and return its full-rate ground truth.
 
@@ -214,6 +623,9 @@ def simulate(
     integrator : str
         ``implicitfast`` (default, 1 ms) or ``RK4`` (reference: use ``timestep=0.002``;
         the road is then sampled at mid-step, since MuJoCo holds ctrl over the RK4 stages).
+        With RK4 the recorded tyre forces are re-evaluated at the record instant, but the
+        accelerations and the other force channels are MuJoCo's, computed with the
+        mid-step road.
     timestep : float, optional
         Physics timestep [s]; default the model's (1 ms).
     chunk_duration : float
@@ -226,6 +638,8 @@ def simulate(
         Recorded in the provenance (the simulation itself uses no random numbers).
     scenario : Any
         JSON-serialisable description recorded in the metadata.
+    progress : callable, optional
+        Called as ``progress(done_steps, total_steps)`` after every chunk.
 
     Returns
     -------
@@ -234,280 +648,75 @@ def simulate(
     Raises
     ------
     SimulationDivergedError
-        If the physics becomes non-finite or a suspension extension exceeds 1 m.
+        If MuJoCo warns (e.g. bad qacc), the physics becomes non-finite or a suspension
+        extension exceeds 1 m.
     ValueError
         If the drive would leave the road profile.
     """
-    if isinstance(vehicle, TruckModel):
-        tm = vehicle
-        if timestep is not None or integrator != "implicitfast":
-            raise ValueError("pass integrator/timestep when building the TruckModel, not here")
-    else:
-        tm = build_model(vehicle, timestep=timestep, integrator=integrator)
-    m, p, dv = tm.model, tm.params, tm.derived
-    dt = float(m.opt.timestep)
-    midpoint = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-    wb = p.geometry.wheelbase
-    n_road = len(road.left)
-    if len(road.right) != n_road or n_road < 2:
-        raise ValueError(f"{case}: road tracks must have equal length >= 2")
-    x_end = road.x0 + road.dx * (n_road - 1)
-    x_start = road.x0 + wb if start is None else float(start)
-    if duration is None:
-        if not isinstance(speed, (int, float)) or speed <= 0:
-            raise ValueError(f"{case}: give a duration for a speed profile or zero speed")
-        duration = (x_end - x_start) / float(speed)
-    n = round(duration / dt)
-    if n < 1:
-        raise ValueError(f"{case}: duration {duration} s is shorter than one step")
-    kin = _kinematics(speed, x_start, n, dt, midpoint)
-    if kin.x_row[0] - wb < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
-        raise ValueError(
-            f"{case}: the drive leaves the road profile [{road.x0}, {x_end}] m "
-            f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, wheelbase {wb} m)"
-        )
-
-    # ECU samples and their targets are known in advance (time and speed only).
-    ctl = LevelController(p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt)
-    # The filter starts at the initial level (as after the ECU's start-up), set below.
-    all_samples = ctl.samples_in(0, n)
-    v_s = kin.v_row[all_samples]
-    t_s = all_samples * dt
-    tgt_s = level_targets(level, p.ecu, t_s, v_s)
-    moving_s = v_s > p.ecu.standstill_speed
-
-    state0 = static_state_on_road(
-        tm, road_heights(road, np.array([kin.x_row[0]]), wb)[0], charge_scale
+    tm = _truck_model(vehicle, integrator, timestep)
+    run = _Run(
+        road,
+        speed,
+        tm,
+        duration=duration,
+        start=start,
+        level=level,
+        ecu=ecu,
+        charge_scale=charge_scale,
+        chunk_duration=chunk_duration,
+        record_every=record_every,
+        case=case,
+        seed=seed,
+        scenario=scenario,
+        direct=True,
     )
-    sens = tm.sensor
-    ctl.y = _level_of_state(tm, state0)
-
-    # Output buffers (decimated).
-    # Row i of rollout's sensordata describes the state at the start of step i (t = i dt).
-    rec = np.arange(0, n, record_every)
-    nr = rec.size
-    out: dict[str, np.ndarray] = {}
-
-    def buf(name: str, *shape: int, dtype: type = float) -> np.ndarray:
-        out[name] = np.empty((nr, *shape), dtype=dtype)
-        return out[name]
-
-    for name, cols in (
-        ("extension", 4),
-        ("road", 4),
-        ("damper_force", 4),
-        ("damper_velocity", 4),
-        ("tyre_force", 4),
-        ("bumpstop_force", 4),
-        ("spring_force", 4),
-        ("wheel", 4),
-        ("bellows_force", 2),
-        ("bellows_extension", 2),
-        ("charge", 2),
-        ("bellows_pressure", 2),
-        ("acc_chassis", 3),
-        ("angacc_chassis", 3),
-        ("acc_seat", 3),
-        ("acc_axle", 2),
-    ):
-        buf(name, cols)
-    for name in ("level", "level_command", "level_filtered", "valve"):
-        buf(name)
-
-    def cols(prefix: str, names: tuple[str, ...]) -> np.ndarray:
-        return np.concatenate(
-            [np.arange(sens[f"{prefix}{c}"].start, sens[f"{prefix}{c}"].stop) for c in names]
-        )
-
-    c_ext = cols("extension_", CORNERS)
-    c_wheel = cols("wheel_", CORNERS)
-    c_dv = cols("damper_velocity_", CORNERS)
-    c_tyre = cols("tyre_force_", CORNERS)
-    c_damp = cols("damper_force_", CORNERS)
-    c_stop = cols("bumpstop_force_", CORNERS)
-    c_leaf = cols("spring_force_front_", ("left", "right"))
-    c_bel = cols("bellows_force_rear_", ("left", "right"))
-    c_bext = cols("bellows_extension_rear_", ("left", "right"))
-    c_level = sens["level_rear_left"].start
-    c_acc = np.arange(sens["acc_chassis"].start, sens["acc_chassis"].stop)
-    c_ang = np.arange(sens["angacc_chassis"].start, sens["angacc_chassis"].stop)
-    c_seat = np.arange(sens["acc_seat_driver"].start, sens["acc_seat_driver"].stop)
-    c_axle = np.array([sens["acc_axle_front"].start + 2, sens["acc_axle_rear"].start + 2])
-    b = p.bellows
-    act_lo, act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
-
-    chunk = max(1, round(chunk_duration / dt))
-    nu, ns = m.nu, m.nsensordata
-    ctrl = np.zeros((1, chunk, nu))
-    sdata = np.empty((1, chunk, ns))
+    m = tm.model
+    # Chunk buffer only when the Drive is decimated (else the rollout writes in place).
+    sdata = None if run.direct else np.empty((1, run.chunk, m.nsensordata))
     data = mujoco.MjData(m)
     roller = mujoco.rollout.Rollout(nthread=0)
     fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-    state = state0[None, :].copy()
-    charge = float(dv.charge) * charge_scale
-    y_hold = ctl.y  # filtered level held between samples
-    s_ptr = 0  # next ECU sample index
+    state = run.state0[None, :].copy()
+    ctrl = run.ctrl[None]
 
-    def run(nstep: int) -> None:
-        # skip_checks with state=None: no per-step state output; the final state is read
-        # back from `data`, which the single-threaded rollout steps in place.
+    # Per-step full-physics states: where the ECU starts a new valve pulse inside a chunk,
+    # the next chunk starts from the state recorded there instead of re-running the chunk
+    # (writing 41 numbers per step costs far less than re-simulating up to a chunk).
+    states = np.empty((1, run.chunk, mujoco.mj_stateSize(m, fp)))
+
+    def roll(nstep: int) -> np.ndarray:
+        # skip_checks: the buffers are made here with the right shapes and dtypes. The
+        # single-threaded rollout steps `data` in place.
+        sd = run.sensordata_target(nstep)
+        if sd is None:
+            sd = sdata[:, :nstep]
         roller.rollout(
             [m],
             [data],
             state,
             ctrl[:, :nstep],
             nstep=nstep,
-            sensordata=sdata[:, :nstep],
+            sensordata=sd,
             skip_checks=True,
-            state=None,
+            state=states[:, :nstep],
         )
+        return sd[0]
 
-    valve_dirty = False
     try:
-        k = 0
-        while k < n:
-            stop = min(n, k + chunk)
-            ns_ = stop - k
-            # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
-            ctrl[0, :ns_][:, tm.tyre_ctrl] = road_heights(road, kin.x_ctrl[k:stop], wb)
-            vrate = ctl.valve_rate(k, stop)
-            if valve_dirty or vrate.any():
-                ctrl[0, :ns_][:, tm.valve_ctrl] = vrate[:, None]
-                valve_dirty = bool(vrate.any())
-            data.warning[badqacc].number = 0
-            run(ns_)
-            sd = sdata[0, :ns_]
-            if data.warning[badqacc].number:
-                # MuJoCo resets the state after a bad qacc and carries on: never accept that.
-                raise SimulationDivergedError(
-                    f"case {case!r} ({p.name}): MuJoCo reported an unstable simulation (bad qacc) "
-                    f"between t = {k * dt:.4f} and {stop * dt:.4f} s; integrator "
-                    f"{mujoco.mjtIntegrator(m.opt.integrator).name}, dt = {dt} s"
-                )
-            if not np.isfinite(sd).all() or np.abs(sd[:, c_ext]).max() > _DIVERGED_EXTENSION:
-                bad = np.flatnonzero(
-                    ~np.isfinite(sd).all(axis=1)
-                    | (np.abs(sd[:, c_ext]).max(axis=1) > _DIVERGED_EXTENSION)
-                )
-                raise SimulationDivergedError(
-                    f"case {case!r} ({p.name}): simulation diverged at "
-                    f"t = {(k + bad[0]) * dt:.4f} s "
-                    f"(front axle at x = {kin.x_row[k + bad[0]]:.2f} m); integrator "
-                    f"{mujoco.mjtIntegrator(m.opt.integrator).name}, dt = {dt} s"
-                )
-            valid = stop
-            if ecu and s_ptr < all_samples.size:
-                s_end = int(np.searchsorted(all_samples, stop, side="left"))
-                steps = all_samples[s_ptr:s_end]
-                valid, pulse, yv = ctl.scan(
-                    steps, sd[steps - k, c_level], moving_s[s_ptr:s_end], tgt_s[s_ptr:s_end], stop
-                )
-                if pulse is not None:
-                    # Re-run to the pulse start to get the exact state there.
-                    run(valid - k)
-                    sd = sdata[0, : valid - k]
-                n_used = yv.size
-            else:
-                n_used, yv = 0, np.zeros(0)
-            mujoco.mj_getState(m, data, state[0], fp)
-
-            # Record rows [k, valid).
-            sel = rec[(rec >= k) & (rec < valid)]
-            if sel.size:
-                r = slice(
-                    int(np.searchsorted(rec, sel[0])), int(np.searchsorted(rec, sel[0])) + sel.size
-                )
-                rows = sel - k
-                sdr = sd[rows[0] : rows[-1] + 1 : record_every]
-                out["road"][r] = (
-                    road_heights(road, kin.x_row[sel], wb)
-                    if midpoint
-                    else ctrl[0, rows][:, tm.tyre_ctrl]
-                )
-                for name, c in (
-                    ("extension", c_ext),
-                    ("wheel", c_wheel),
-                    ("damper_velocity", c_dv),
-                    ("tyre_force", c_tyre),
-                    ("damper_force", c_damp),
-                    ("bumpstop_force", c_stop),
-                    ("bellows_force", c_bel),
-                    ("bellows_extension", c_bext),
-                    ("acc_chassis", c_acc),
-                    ("angacc_chassis", c_ang),
-                    ("acc_seat", c_seat),
-                    ("acc_axle", c_axle),
-                ):
-                    out[name][r] = sdr[:, c]
-                fb, eb = out["bellows_force"][r], out["bellows_extension"][r]
-                out["bellows_pressure"][r] = fb / (b.area + b.area_slope * eb)
-                out["spring_force"][r, :2] = sdr[:, c_leaf]
-                out["spring_force"][r, 2:] = b.lever_ratio * fb
-                out["level"][r] = sdr[:, c_level]
-                out["valve"][r] = vrate[rows]
-            # Charge at the start of each step: the integrator's update act += dt * ctrl,
-            # clamped to actrange.
-            # Sequential cumsum from the carried value repeats MuJoCo's additions in order, so
-            # the result does not depend on the chunking.
-            ch = np.clip(
-                np.cumsum(np.concatenate([[charge], vrate[: valid - k] * dt])), act_lo, act_hi
-            )
-            if sel.size:
-                out["charge"][r] = ch[rows][:, None]
-            charge = float(ch[-1])
-            # ECU filtered level and command, held between samples.
-            if ecu and n_used:
-                seg = all_samples[s_ptr : s_ptr + n_used]
-                if sel.size:
-                    idx = np.searchsorted(seg, sel, side="right") - 1
-                    prev = np.where(idx >= 0, yv[np.clip(idx, 0, None)], y_hold)
-                    out["level_filtered"][r] = prev
-                y_hold = float(yv[-1])
-                s_ptr += n_used
-            elif sel.size:
-                out["level_filtered"][r] = y_hold
-            k = valid
+        while not run.done:
+            ns = run.prepare()
+            for w in data.warning:
+                w.number = 0
+            sd = roll(ns)
+            warned = _warning_names(np.array([w.number for w in data.warning]))
+            valid = run.accept(sd, warned)
+            # State row i is the state after step i, i.e. at the start of step i + 1.
+            state[0] = states[0, valid - 1]
+            if progress is not None:
+                progress(run.k, run.n)
     finally:
         roller.close()
-
-    # Command per record: the target of the latest sample at or before it.
-    if all_samples.size:
-        idx = np.searchsorted(all_samples, rec, side="right") - 1
-        out["level_command"][:] = np.where(idx >= 0, tgt_s[np.clip(idx, 0, None)], tgt_s[0])
-    else:
-        out["level_command"][:] = level_targets(level, p.ecu, np.zeros(1), kin.v_row[:1])[0]
-
-    meta = _meta_json(
-        {
-            "case": case,
-            "seed": seed,
-            "scenario": scenario,
-            "vehicle": p.to_dict(),
-            "derived": {k: v for k, v in dv.__dict__.items()},
-            "sim": {
-                "integrator": mujoco.mjtIntegrator(m.opt.integrator).name,
-                "timestep": dt,
-                "record_every": record_every,
-                "ecu": ecu,
-                "charge_scale": charge_scale,
-                "level": level,
-                "start": x_start,
-                "duration": n * dt,
-                "road": {"x0": road.x0, "dx": road.dx, "n": n_road},
-            },
-            "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in ctl.pulses],
-            "provenance": provenance(),
-        }
-    )
-    return Drive(
-        t=rec * dt,
-        speed=kin.v_row[rec].copy(),
-        x=kin.x_row[rec].copy(),
-        lift_off=out["tyre_force"] == 0.0,
-        meta=meta,
-        **out,
-    )
+    return run.finish()
 
 
 def _level_of_state(tm: TruckModel, state: np.ndarray) -> float:

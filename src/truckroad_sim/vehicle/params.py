@@ -231,6 +231,13 @@ class VehicleParams:
         """Nested plain-dict form (JSON-serialisable), for provenance."""
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> VehicleParams:
+        """Inverse of :meth:`to_dict` (e.g. the ``vehicle`` entry of a Drive's metadata)."""
+        from truckroad_sim.config import from_dict
+
+        return from_dict(cls, data, source="vehicle parameters")
+
     def with_(self, **changes: Any) -> VehicleParams:
         """Copy with top-level fields replaced (``dataclasses.replace``)."""
         return replace(self, **changes)

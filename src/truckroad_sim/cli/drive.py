@@ -1,0 +1,233 @@
+"""``truckroad drive SCENARIO``: drive the scenario's truck over its road.
+
+Generates the road, simulates the drive in MuJoCo and writes, into
+``OUTPUT/<scenario name>/``: ``drive.npz`` (the full-rate Drive with provenance),
+``drive_signals.png`` (level, deflection per corner, tyre forces with lift-off, bellows
+pressure, chassis acceleration), ``drive_summary.json`` and, with ``--video``,
+``drive.gif``. Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register", "run_drive_stage"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``drive`` command."""
+    p = sub.add_parser(
+        "drive",
+        help="simulate the scenario's truck over its road (Drive NPZ, plots, optional GIF)",
+        description="Generate the scenario's road, drive its truck over it in MuJoCo and "
+        "write the Drive (NPZ), plots of the main signals, a JSON summary and optionally "
+        "a GIF.",
+    )
+    p.add_argument("scenario", help="scenario file or bundled name (see 'truckroad scenarios')")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("out"),
+        help="output folder (default ./out); results go to OUTPUT/<scenario name>/",
+    )
+    p.add_argument(
+        "--duration", type=float, help="simulated time [s] (default: the scenario's / whole road)"
+    )
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--video", action="store_true", help="also write drive.gif (offscreen EGL)")
+    p.add_argument(
+        "--video-duration",
+        type=float,
+        default=10.0,
+        help="seconds of the drive in the GIF, from the start (default 10)",
+    )
+    p.add_argument("--fps", type=float, default=15.0, help="GIF frames per second (default 15)")
+    p.add_argument(
+        "--road-scale",
+        type=float,
+        default=1.0,
+        help="vertical exaggeration of road and motion in the GIF (default 1 = true scale)",
+    )
+    p.set_defaults(func=_drive)
+
+
+def _drive(args: argparse.Namespace) -> int:
+    from truckroad_sim.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be positive seconds, got {args.duration}")
+    run_drive_stage(
+        sc,
+        args.output / sc.name,
+        sc.seed if args.seed is None else args.seed,
+        duration=args.duration,
+        video=args.video,
+        video_duration=args.video_duration,
+        fps=args.fps,
+        road_scale=args.road_scale,
+    )
+    return 0
+
+
+class _Progress:
+    """Prints ``label: NN %`` at every tenth of the work (one line per update, log-friendly)."""
+
+    def __init__(self, label: str) -> None:
+        self.label, self.t0, self.next = label, time.perf_counter(), 0.1
+
+    def __call__(self, done: int, total: int) -> None:
+        frac = done / total if total else 1.0
+        if frac + 1e-12 >= self.next or done >= total:
+            print(
+                f"      {self.label}: {100 * frac:5.1f} % ({time.perf_counter() - self.t0:.1f} s)",
+                flush=True,
+            )
+            self.next = (int(frac * 10 + 1e-9) + 1) / 10
+
+
+def run_drive_stage(
+    scenario: Any,
+    out: Path,
+    seed: int,
+    *,
+    duration: float | None = None,
+    video: bool = False,
+    video_duration: float = 10.0,
+    fps: float = 15.0,
+    road_scale: float = 1.0,
+) -> dict[str, Any]:
+    """Generate the road, simulate the drive and write its outputs into ``out``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The study case (road, vehicle and drive tables).
+    out : Path
+        Output folder (created).
+    seed : int
+        Road seed.
+    duration : float, optional
+        Simulated time [s]; default the scenario's, else the whole road.
+    video : bool
+        Also render ``drive.gif``.
+    video_duration, fps, road_scale : float
+        GIF length [s] from the start, frame rate [1/s] and vertical exaggeration.
+
+    Returns
+    -------
+    dict
+        The summary written to ``out/drive_summary.json``.
+    """
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from truckroad_sim.config import to_dict
+    from truckroad_sim.io import atomic_write_bytes, atomic_write_json
+    from truckroad_sim.road import generate
+    from truckroad_sim.sim import simulate
+    from truckroad_sim.sim.drive import provenance
+    from truckroad_sim.sim.plot import plot_drive
+
+    t0 = time.perf_counter()
+    n_steps = 5 if video else 4
+    dr = scenario.drive
+    spec = scenario.road
+    print(f"[1/{n_steps}] generating the road: {spec.length:.0f} m, seed {seed}")
+    road = generate(spec, seed)
+    if dr.speed_profile:
+        ts, vs = zip(*dr.speed_profile, strict=True)
+        speed: Any = (np.array(ts, float), np.array(vs, float))
+        speed_text = "speed profile"
+    else:
+        speed, speed_text = float(dr.speed), f"{dr.speed:g} m/s"
+    dur = duration if duration is not None else dr.duration
+    print(
+        f"[2/{n_steps}] simulating {scenario.vehicle.preset} at {speed_text} "
+        f"({'whole road' if dur is None else f'{dur:g} s'}, {dr.integrator})"
+    )
+    t1 = time.perf_counter()
+    drive = simulate(
+        road,
+        speed,
+        scenario.vehicle.preset,
+        duration=dur,
+        level=dr.level,
+        charge_scale=scenario.vehicle.charge_scale,
+        integrator=dr.integrator,
+        timestep=dr.timestep,
+        record_every=dr.record_every,
+        case=scenario.name,
+        seed=seed,
+        scenario=to_dict(scenario),
+        progress=_Progress("physics"),
+    )
+    sim_s = time.perf_counter() - t1
+    sim_t = float(drive.meta["sim"]["duration"])
+    print(
+        f"      {sim_t:g} s simulated in {sim_s:.2f} s "
+        f"(model build included; real-time factor {sim_t / sim_s:.0f}); "
+        f"lift-off {drive.lift_off.any(axis=1).mean():.2%} of the time"
+    )
+    print(f"[3/{n_steps}] writing drive.npz and drive_signals.png")
+    drive.save(out / "drive.npz")
+    fig = plt.figure(figsize=(10.0, 12.0), layout="constrained")
+    try:
+        plot_drive(drive, fig, title=f"{scenario.name}: {scenario.vehicle.preset}, {speed_text}")
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100)
+        atomic_write_bytes(out / "drive_signals.png", buf.getvalue())
+    finally:
+        plt.close(fig)
+    files = ["drive.npz", "drive_signals.png"]
+    if video:
+        from truckroad_sim.sim.render import render_drive, save_gif
+
+        print(f"[4/{n_steps}] rendering drive.gif ({video_duration:g} s at {fps:g} fps)")
+        frames = render_drive(
+            drive,
+            road,
+            fps=fps,
+            t_stop=video_duration,
+            road_scale=road_scale,
+            progress=_Progress("frames"),
+        )
+        save_gif(frames, out / "drive.gif", fps=fps)
+        files.append("drive.gif")
+    ext = drive.extension
+    summary = {
+        "scenario": scenario.name,
+        "seed": seed,
+        "vehicle": scenario.vehicle.preset,
+        "simulated_s": sim_t,
+        "wall_s": sim_s,
+        "distance_m": float(drive.x[-1] - drive.x[0]),
+        "rms_deflection_mm": dict(
+            zip(("FL", "FR", "RL", "RR"), (1e3 * ext.std(axis=0)).round(3).tolist(), strict=True)
+        ),
+        "max_tyre_force_kN": float(1e-3 * drive.tyre_force.max()),
+        "lift_off_fraction": float(drive.lift_off.any(axis=1).mean()),
+        "level_mm": {
+            "mean": float(1e3 * drive.level.mean()),
+            "min": float(1e3 * drive.level.min()),
+            "max": float(1e3 * drive.level.max()),
+        },
+        "valve_pulses": drive.meta["valve_pulses"],
+        "provenance": provenance(),
+        "files": [*files, "drive_summary.json"],
+    }
+    atomic_write_json(out / "drive_summary.json", summary)
+    print(
+        f"[{n_steps}/{n_steps}] wrote {out}/{', '.join(summary['files'])} "
+        f"({time.perf_counter() - t0:.2f} s)"
+    )
+    return summary

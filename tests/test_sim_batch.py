@@ -1,0 +1,95 @@
+"""Parallel drives on mujoco.batch: bit-identical to sequential simulate(), divergence named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from test_sim import noise_road, step_road
+from truckroad_sim.sim import Case, SimulationDivergedError, simulate, simulate_batch
+
+
+def mixed_cases() -> list[Case]:
+    """Different roads, loads, speeds, level commands, integrators and decimation."""
+    return [
+        Case(
+            noise_road(600.0, seed=1),
+            25.0,
+            "unladen",
+            name="nl2",
+            duration=8.0,
+            level=[(0.0, "normal"), (1.0, "NL2")],
+        ),
+        Case(
+            noise_road(600.0, seed=2, rms=0.008),
+            18.0,
+            "laden_40t",
+            name="low-start",
+            duration=6.3,
+            charge_scale=0.9,
+        ),
+        Case(noise_road(600.0, seed=3), 22.0, "thesis", duration=8.0, record_every=4),
+        Case(
+            noise_road(600.0, seed=4),
+            22.0,
+            "thesis",
+            name="rk4",
+            duration=4.0,
+            integrator="RK4",
+            timestep=0.002,
+        ),
+        Case(
+            noise_road(600.0, seed=5),
+            (np.array([0.0, 10.0]), np.array([5.0, 25.0])),
+            "unladen",
+            name="accelerating",
+            duration=7.0,
+        ),
+        Case(step_road(20.0, -0.15), 20.0, "unladen", name="drop", duration=2.0),
+    ]
+
+
+def test_batch_equals_sequential_bit_for_bit() -> None:
+    cases = mixed_cases()
+    calls: list[tuple[int, int]] = []
+    got = simulate_batch(
+        cases, nthread=2, chunk_duration=1.3, progress=lambda a, b: calls.append((a, b))
+    )
+    seq = [simulate(**c.kwargs(i)) for i, c in enumerate(cases)]
+    assert sum(len(d.meta["valve_pulses"]) for d in seq) >= 2, "the test needs ECU pulses"
+    assert seq[-1].lift_off.any(), "the test needs lift-off"
+    for i, (b, s) in enumerate(zip(got, seq, strict=True)):
+        assert isinstance(b, type(s))
+        assert b.equals(s), f"case {i} ({b.meta['case']}) differs from simulate()"
+    assert got[2].meta["case"] == "case2"
+    steps = sum(round(d.meta["sim"]["duration"] / d.meta["sim"]["timestep"]) for d in seq)
+    assert calls[-1] == (steps, steps)
+    assert [a for a, _ in calls] == sorted(a for a, _ in calls)
+
+
+def test_batch_chunking_and_threads_do_not_matter() -> None:
+    cases = mixed_cases()[:2]
+    a = simulate_batch(cases, nthread=2, chunk_duration=0.7)
+    b = simulate_batch(cases, nthread=1, chunk_duration=5.0)
+    assert all(x.equals(y) for x, y in zip(a, b, strict=True))
+
+
+def test_diverging_case_is_named_and_others_survive(tmp_path, monkeypatch) -> None:
+    """50 ms is beyond the explicit stability limit of the axle modes: that case diverges
+    (Batch.rollout stops it silently on the MuJoCo warning; the batch must report it)."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
+    good = Case(noise_road(200.0, seed=9), 20.0, "unladen", name="fine", duration=2.0)
+    bad = Case(noise_road(200.0), 20.0, "unladen", name="coarse-dt", duration=3.0, timestep=0.05)
+    with pytest.raises(SimulationDivergedError, match="coarse-dt"):
+        simulate_batch([good, bad], nthread=2)
+    out = simulate_batch([good, bad, good], nthread=2, errors="return")
+    assert isinstance(out[1], SimulationDivergedError)
+    assert "coarse-dt" in str(out[1])
+    ref = simulate(**good.kwargs())
+    assert out[0].equals(ref)
+    assert out[2].equals(ref)
+
+
+def test_bad_case_arguments_name_the_case() -> None:
+    with pytest.raises(ValueError, match="short-road"):
+        simulate_batch([Case(noise_road(50.0), 20.0, name="short-road", duration=5.0)])
