@@ -87,45 +87,58 @@ def static_state_on_road(
     mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
     d.ctrl[tm.tyre_ctrl] = heights
     d.act[:] *= charge_scale
-    if np.any(heights != 0.0) or charge_scale != 1.0:
-        # Settle first (dynamic relaxation with the truck's own dampers, road held): robust
-        # across the kinks of the piecewise-linear force laws, where Newton from the
-        # keyframe can diverge; Newton then polishes the settled state.
-        d.qvel[:] = 0.0
+    # Damped Newton from the keyframe; where the kinks of the piecewise-linear force laws
+    # defeat it (a full Newton step once jumped to 1e9 m on a class C start), settle the
+    # truck with its own dampers first (dynamic relaxation, road held) and polish the
+    # settled state with Newton again.
+    uneven = np.any(heights != 0.0) or charge_scale != 1.0
+    if uneven and not _newton(m, d, iterations):
+        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
+        d.ctrl[tm.tyre_ctrl] = heights
+        d.act[:] *= charge_scale
         mujoco.mj_step(m, d, nstep=max(1, round(4.0 / m.opt.timestep)))
         d.qvel[:] = 0.0
         d.time = 0.0
-        eps = 1e-6
-        for _ in range(iterations):
-            mujoco.mj_forward(m, d)
-            r0 = d.qacc.copy()
-            if np.abs(r0).max() < 1e-10:
-                break
-            jac = np.empty((m.nv, m.nv))
-            q0 = d.qpos.copy()
-            for i in range(m.nv):
-                d.qpos[:] = q0
-                d.qpos[i] += eps
-                mujoco.mj_forward(m, d)
-                jac[:, i] = (d.qacc - r0) / eps
-            # Damped Newton: the force laws are piecewise linear (tyre lift-off, bellows
-            # pieces, stops), so a full step can jump to a far kink; halve until the
-            # residual drops (a full step from the keyframe diverged to 1e9 m on class C).
-            step = np.linalg.lstsq(jac, r0, rcond=None)[0]
-            norm0 = float(np.abs(r0).max())
-            for _ in range(30):
-                d.qpos[:] = q0 - step
-                mujoco.mj_forward(m, d)
-                if np.all(np.isfinite(d.qacc)) and float(np.abs(d.qacc).max()) < norm0:
-                    break
-                step *= 0.5
-            else:
-                d.qpos[:] = q0
+        _newton(m, d, iterations)
     mujoco.mj_forward(m, d)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     out = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, out, spec)
     return out
+
+
+def _newton(m: mujoco.MjModel, d: mujoco.MjData, iterations: int, tol: float = 1e-10) -> bool:
+    """Damped Newton on ``qacc(qpos) = 0`` (finite-difference Jacobian); True if converged."""
+    eps = 1e-6
+    for _ in range(iterations):
+        mujoco.mj_forward(m, d)
+        r0 = d.qacc.copy()
+        norm0 = float(np.abs(r0).max())
+        if not np.isfinite(norm0):
+            return False
+        if norm0 < tol:
+            return True
+        jac = np.empty((m.nv, m.nv))
+        q0 = d.qpos.copy()
+        for i in range(m.nv):
+            d.qpos[:] = q0
+            d.qpos[i] += eps
+            mujoco.mj_forward(m, d)
+            jac[:, i] = (d.qacc - r0) / eps
+        # the force laws are piecewise linear (tyre lift-off, bellows pieces, stops): a
+        # full step can jump to a far kink, so halve it until the residual drops
+        step = np.linalg.lstsq(jac, r0, rcond=None)[0]
+        for _ in range(30):
+            d.qpos[:] = q0 - step
+            mujoco.mj_forward(m, d)
+            if np.all(np.isfinite(d.qacc)) and float(np.abs(d.qacc).max()) < norm0:
+                break
+            step *= 0.5
+        else:
+            d.qpos[:] = q0
+            return False
+    mujoco.mj_forward(m, d)
+    return bool(np.abs(d.qacc).max() < tol)
 
 
 @dataclass(frozen=True)
