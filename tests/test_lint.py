@@ -18,7 +18,17 @@ def test_ruff_is_clean():
     ):
         pytest.skip("ruff is not installed (it is in the test extra)")
     out = subprocess.run(
-        [sys.executable, "-m", "ruff", "check", "src", "tests", "notebooks", "benchmarks"],
+        [
+            sys.executable,
+            "-m",
+            "ruff",
+            "check",
+            "src",
+            "tests",
+            "notebooks",
+            "benchmarks",
+            "examples",
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -24,3 +24,10 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0+unknown"
 
 __all__ = ["__version__"]
+
+# TruckRoad/RideHeight-v0 is registered with Gymnasium as soon as Gymnasium is imported
+# (at once if it already is) -- without importing Gymnasium or MuJoCo here, so the
+# numpy-only stages stay light.
+from truckroad_sim.env.registration import install_registration_hook as _install_env_hook
+
+_install_env_hook()

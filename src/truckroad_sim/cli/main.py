@@ -14,7 +14,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (subcommands registered by each stage's CLI module)."""
-    from truckroad_sim.cli import can, drive, estimate, road, run, sweep
+    from truckroad_sim.cli import can, drive, env, estimate, road, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="truckroad",
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     can.register(sub)
     estimate.register(sub)
     sweep.register(sub)
+    env.register(sub)
     return parser
 
 

@@ -1,0 +1,246 @@
+"""Rule-based baselines of the ride-height problem behind one interface.
+
+Every policy is vectorised over sub-envs: ``policy(obs, info, first)`` takes the
+observations (n, d), the info of the last step as a dict of (n,) arrays (the vector
+env's format; :func:`batch_info` converts a single env's dict) and a mask of the
+sub-envs that start a new episode (their internal state is reset), and returns one
+discrete action (index into the env's ``level_values``) per sub-env. They need the
+default ``action_type="discrete"`` and, except the fixed and random ones,
+``obs_mode="features"``. The rules read only the observation; the oracle also reads
+``info["class_ahead"]`` (ground truth) and is an upper bound, not a deployable rule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "BASELINES",
+    "FixedLevel",
+    "Oracle",
+    "Policy",
+    "RandomLevel",
+    "RoughnessInhibitedSpeedRule",
+    "SpeedRule",
+    "batch_info",
+    "make_baseline",
+]
+
+
+def batch_info(info: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """A single env's info as the (1,)-array dict the policies take."""
+    return {k: np.asarray([v]) for k, v in info.items() if not k.startswith("_")}
+
+
+class Policy:
+    """Base class: ``level_values`` [m] of the env and its ``feature_names``."""
+
+    name = "policy"
+
+    def __init__(self, level_values: Sequence[float], feature_names: Sequence[str]) -> None:
+        self.levels = np.asarray(level_values, dtype=float)
+        self.names = list(feature_names)
+        self.normal = int(np.argmin(np.abs(self.levels)))
+        self.lowest = 0
+        self.highest = self.levels.size - 1
+
+    def feature(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Column ``name`` of the observations."""
+        return obs[:, self.names.index(name)]
+
+    def index_of(self, level: float) -> int:
+        """Preset index nearest to ``level`` [m]."""
+        return int(np.argmin(np.abs(self.levels - level)))
+
+    def __call__(
+        self, obs: np.ndarray, info: Mapping[str, np.ndarray], first: np.ndarray
+    ) -> np.ndarray:
+        raise NotImplementedError
+
+
+class FixedLevel(Policy):
+    """Always the same target level (``normal`` or ``lowest``)."""
+
+    def __init__(self, level_values, feature_names, which: str = "normal") -> None:
+        super().__init__(level_values, feature_names)
+        self.name = f"fixed_{which}"
+        self.index = {"normal": self.normal, "lowest": self.lowest, "highest": self.highest}[which]
+
+    def __call__(self, obs, info, first):
+        return np.full(obs.shape[0], self.index, dtype=np.int64)
+
+
+class SpeedRule(Policy):
+    """Production speed-dependent lowering: lower above ``lower_above``, back to normal
+    below ``raise_below`` [km/h] (hysteresis), at most one change per ``dwell`` [s].
+
+    Parameters
+    ----------
+    lower_to : str
+        ``"lowest"`` preset (default) or ``"NL2"``-like nearest preset given in metres
+        through ``lower_level``.
+    """
+
+    name = "speed_rule"
+
+    def __init__(
+        self,
+        level_values,
+        feature_names,
+        lower_above: float = 75.0,
+        raise_below: float = 60.0,
+        dwell: float = 10.0,
+        lower_level: float | None = None,
+    ) -> None:
+        super().__init__(level_values, feature_names)
+        self.lower_above, self.raise_below = lower_above / 3.6, raise_below / 3.6
+        self.dwell = dwell
+        self.low = self.lowest if lower_level is None else self.index_of(lower_level)
+        self.lowered = np.zeros(0, dtype=bool)
+
+    def _want_low(self, obs: np.ndarray, lowered: np.ndarray) -> np.ndarray:
+        v = self.feature(obs, "speed")
+        return np.where(v > self.lower_above, True, np.where(v < self.raise_below, False, lowered))
+
+    def __call__(self, obs, info, first):
+        n = obs.shape[0]
+        if self.lowered.size != n:
+            self.lowered = np.zeros(n, dtype=bool)
+        self.lowered[first] = False
+        want = self._want_low(obs, self.lowered)
+        # Dwell: a change only once the last one is `dwell` seconds old.
+        since = self.feature(obs, "time_since_change")
+        may = (since >= self.dwell) | first
+        self.lowered = np.where(may, want, self.lowered)
+        return np.where(self.lowered, self.low, self.normal).astype(np.int64)
+
+
+class RoughnessInhibitedSpeedRule(SpeedRule):
+    """The speed rule, inhibited (and back to normal) while the road is rough.
+
+    Roughness is the causal Method 2 index of the level signal in the observation
+    (``level_bprms_long``: RMS of the 0.5-5 Hz band-passed level over 10 s [mm]). That
+    index grows with the load (thesis; ``estimator.method2`` is not load-compensated),
+    so the threshold follows the bellows pressure the ECU also sees: linear between
+    ``anchors`` of (pressure [bar], threshold [mm]), tuned on single-class drives at
+    normal level between class B (below) and class C (above) for the three payloads.
+    Rough is latched above the threshold and released below ``release`` times it.
+    """
+
+    name = "speed_rule_inhibited"
+
+    def __init__(
+        self,
+        level_values,
+        feature_names,
+        anchors: Sequence[tuple[float, float]] = ((1.0, 4.5), (4.0, 9.0), (7.4, 10.5)),
+        release: float = 0.8,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(level_values, feature_names, **kwargs)
+        self.p_anchor = np.array([a[0] for a in anchors])
+        self.t_anchor = np.array([a[1] for a in anchors])
+        self.release = release
+        self.rough = np.zeros(0, dtype=bool)
+
+    def __call__(self, obs, info, first):
+        n = obs.shape[0]
+        if self.rough.size != n:
+            self.rough = np.zeros(n, dtype=bool)
+        self.rough[first] = False
+        p = 0.5 * (
+            self.feature(obs, "pressure_left_mean_long")
+            + self.feature(obs, "pressure_right_mean_long")
+        )
+        thr = np.interp(p, self.p_anchor, self.t_anchor)
+        idx = self.feature(obs, "level_bprms_long")
+        self.rough = np.where(
+            idx > thr, True, np.where(idx < self.release * thr, False, self.rough)
+        )
+        act = super().__call__(obs, info, first)
+        # Inhibit at once (no dwell): safety first, as the patent's rule.
+        self.lowered &= ~self.rough
+        return np.where(self.rough, self.normal, act).astype(np.int64)
+
+
+class Oracle(Policy):
+    """Upper bound: knows the roughest true class from the rear axle to the lookahead.
+
+    Lowest level when the class ahead is at most ``low_max`` and the speed above
+    ``min_speed`` [km/h]; highest level when it is ``high_min`` or rougher; normal
+    otherwise. Class numbers index ``A..E``.
+    """
+
+    name = "oracle"
+
+    def __init__(
+        self,
+        level_values,
+        feature_names,
+        low_max: int = 1,
+        high_min: int = 4,
+        min_speed: float = 60.0,
+    ) -> None:
+        super().__init__(level_values, feature_names)
+        self.low_max, self.high_min, self.min_speed = low_max, high_min, min_speed / 3.6
+
+    def __call__(self, obs, info, first):
+        n = obs.shape[0]
+        ahead = np.asarray(info.get("class_ahead", np.zeros(n, dtype=np.int64)))
+        if ahead.shape != (n,):
+            ahead = np.zeros(n, dtype=np.int64)
+        v = self.feature(obs, "speed")
+        out = np.full(n, self.normal, dtype=np.int64)
+        out[(ahead <= self.low_max) & (v > self.min_speed)] = self.lowest
+        out[ahead >= self.high_min] = self.highest
+        return out
+
+
+class RandomLevel(Policy):
+    """A random preset held for a random 5-30 s (exploration reference)."""
+
+    name = "random"
+
+    def __init__(self, level_values, feature_names, seed: int | None = 0) -> None:
+        super().__init__(level_values, feature_names)
+        self.rng = np.random.default_rng(seed)
+        self.current = np.zeros(0, dtype=np.int64)
+        self.left = np.zeros(0)
+
+    def __call__(self, obs, info, first):
+        n = obs.shape[0]
+        if self.current.size != n:
+            self.current = np.full(n, self.normal, dtype=np.int64)
+            self.left = np.zeros(n)
+        self.left[first] = 0.0
+        new = self.left <= 0.0
+        k = int(new.sum())
+        if k:
+            self.current[new] = self.rng.integers(0, self.levels.size, k)
+            self.left[new] = self.rng.uniform(5.0, 30.0, k)
+        self.left -= 0.1
+        return self.current.copy()
+
+
+#: Baseline name -> factory(level_values, feature_names, seed).
+BASELINES: dict[str, Callable[..., Policy]] = {
+    "fixed_normal": lambda lv, fn, seed=0: FixedLevel(lv, fn, "normal"),
+    "fixed_lowest": lambda lv, fn, seed=0: FixedLevel(lv, fn, "lowest"),
+    "speed_rule": lambda lv, fn, seed=0: SpeedRule(lv, fn),
+    "speed_rule_inhibited": lambda lv, fn, seed=0: RoughnessInhibitedSpeedRule(lv, fn),
+    "oracle": lambda lv, fn, seed=0: Oracle(lv, fn),
+    "random": lambda lv, fn, seed=0: RandomLevel(lv, fn, seed),
+}
+
+
+def make_baseline(name: str, env: Any, seed: int | None = 0) -> Policy:
+    """Baseline ``name`` for ``env`` (single or vector; reads its level presets and features)."""
+    if name not in BASELINES:
+        raise KeyError(f"unknown baseline {name!r}; known: {', '.join(BASELINES)}")
+    u = getattr(env, "unwrapped", env)
+    pol = BASELINES[name](u.level_values, u.feature_names, seed)
+    pol.name = name
+    return pol

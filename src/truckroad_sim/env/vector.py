@@ -1,0 +1,151 @@
+"""``RideHeightVectorEnv``: many trucks stepped together in C by ``mujoco.batch``.
+
+Equal to ``SyncVectorEnv([RideHeightEnv(**kw)] * n)`` on the same seeds (seed, seed+1,
+...), observation for observation, reward for reward and info for info, with
+``autoreset_mode = NEXT_STEP`` (Gymnasium's default): the step after an episode ended
+resets that sub-env and returns its first observation with reward 0.
+
+SB3 does not take a Gymnasium ``VectorEnv``: use
+``stable_baselines3.common.env_util.make_vec_env("TruckRoad/RideHeight-v0", n_envs=8)``
+over the single env (see ``examples/train_sb3.py``), or this class for fast rollouts
+and evaluation.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from truckroad_sim.env.core import TruckCore
+from truckroad_sim.env.ride_height import EnvConfig, RideHeightEnv, _Logic, reset_info, step_infos
+
+__all__ = ["RideHeightVectorEnv"]
+
+
+class RideHeightVectorEnv(VectorEnv):
+    """``num_envs`` ride-height environments in one ``mujoco.batch.Batch``.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of trucks.
+    render_mode : str, optional
+        ``"rgb_array"``: :meth:`render` returns one frame per sub-env.
+    nthread : int
+        Threads of the MuJoCo batch (0: all CPUs).
+    **kwargs
+        Arguments of :class:`~truckroad_sim.env.RideHeightEnv` (``EnvConfig`` fields).
+        ``reset(options={"routes": [...]})`` gives each sub-env its own route (an
+        extension used by the evaluation); ``options={"route": name}`` applies to all.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": RideHeightEnv.metadata["render_fps"],
+    }
+
+    def __init__(
+        self, num_envs: int = 1, render_mode: str | None = None, nthread: int = 0, **kwargs: Any
+    ) -> None:
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.config = EnvConfig.from_kwargs(**kwargs)
+        self.core = TruckCore(self.num_envs, self.config.core(), nthread=nthread)
+        self._logic = _Logic(self.config, self.core)
+        self.single_observation_space = self._logic.observation_space
+        self.single_action_space = self._logic.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.feature_names = self._logic.feature_names
+        self.level_values = self._logic.level_values
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._index = np.full(self.num_envs, self._logic.normal_index)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._renderer: Any = None
+        self.routes: list[Any] = [None] * self.num_envs
+
+    def _reset_one(self, i: int, options: dict[str, Any] | None) -> dict[str, Any]:
+        route = self._logic.route(self._rngs[i], options)
+        self.routes[i] = route
+        self._index[i] = self._logic.normal_index
+        self.core.reset_truck(i, route, float(self.level_values[self._logic.normal_index]))
+        return reset_info(route)
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
+        per_env = None
+        if options and "routes" in options:
+            per_env = list(options["routes"])
+            if len(per_env) != self.num_envs:
+                raise ValueError(f"options['routes'] needs {self.num_envs} entries")
+        infos: dict[str, Any] = {}
+        for i, s in enumerate(seeds):
+            # As gymnasium.Env.reset: reseed when given a seed or never seeded.
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+            opt = {"route": per_env[i]} if per_env is not None else options
+            infos = self._add_info(infos, self._reset_one(i, opt), i)
+        self._autoreset[:] = False
+        ids = np.arange(self.num_envs)
+        return self.core.observe(ids, self.config.obs_mode), infos
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        n, core = self.num_envs, self.core
+        actions = np.asarray(actions)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        per_env: list[dict[str, Any]] = [{} for _ in range(n)]
+        reset_ids = np.flatnonzero(self._autoreset)
+        step_ids = np.flatnonzero(~self._autoreset)
+        for i in reset_ids:
+            per_env[i] = self._reset_one(int(i), None)
+        if step_ids.size:
+            tgt, idx = self._logic.targets(actions[step_ids], self._index[step_ids], core.target)
+            changed = np.abs(tgt - core.target[step_ids]) > 5e-4
+            self._index[step_ids] = idx
+            core.since_change[step_ids] = np.where(changed, 0.0, core.since_change[step_ids])
+            out = core.step(tgt, step_ids)
+            total, terms = self._logic.reward(out, changed)
+            rewards[step_ids] = total
+            truncated[step_ids] = (core.step_i[step_ids] >= core.n_steps[step_ids]) | out[
+                "sim_diverged"
+            ]
+            for j, i in enumerate(step_ids):
+                per_env[i] = step_infos(out, terms, tgt, changed, j)
+        infos: dict[str, Any] = {}
+        for i in range(n):
+            infos = self._add_info(infos, per_env[i], i)
+        self._autoreset = terminated | truncated
+        obs = core.observe(np.arange(n), self.config.obs_mode)
+        return obs, rewards, terminated, truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from truckroad_sim.env.render import FrameRenderer, render_frame
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.config.width, self.config.height)
+        return tuple(render_frame(self._renderer, self.core, i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
