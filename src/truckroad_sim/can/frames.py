@@ -102,10 +102,9 @@ def write_log(
 
     Frame time ``t`` is logged as ``start_time + t`` [s since the epoch].
     """
-    import os
-    import tempfile
-
     import can
+
+    from truckroad_sim.io import atomic_path
 
     p = Path(path)
     suffix = p.suffix.lower()
@@ -116,22 +115,12 @@ def write_log(
             import asammdf  # noqa: F401
         except ImportError:
             raise ValueError(f"{p}: MF4 logs need asammdf (pip install asammdf)") from None
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=suffix, dir=p.parent)
-    os.close(fd)
-    try:
+    with atomic_path(p) as tmp:
         shifted = Frames(frames.t + start_time, frames.can_id, frames.data)
-        if suffix == ".blf" and _blf_fast(shifted, tmp, channel):
-            pass
-        else:
-            with can.Logger(tmp) as logger:
+        if not (suffix == ".blf" and _blf_fast(shifted, str(tmp), channel)):
+            with can.Logger(str(tmp)) as logger:
                 for msg in shifted.to_messages(channel):
                     logger.on_message_received(msg)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return p
 
 

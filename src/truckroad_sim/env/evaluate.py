@@ -210,7 +210,10 @@ def pareto_plot(rows: Sequence[dict[str, Any]], path: str | None = None) -> Any:
     ax.legend(loc="lower right")
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from truckroad_sim.io import atomic_path
+
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120)
     return fig
 
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import base64
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from truckroad_sim.io import atomic_path
 
 __all__ = ["read_crg", "write_crg"]
 
@@ -57,16 +57,8 @@ def write_crg(profile, path: str | Path, fmt: str = "KRBI") -> Path:
         f"track width {2 * half:g} m, dx {profile.dx:g} m, seed {profile.seed}",
     ] + [f"{_TAG}{i}:{header[k : k + _CHUNK]}" for i, k in enumerate(range(0, len(header), _CHUNK))]
     road = crg.CrgRoad(z, u_inc=profile.dx, v=[-half, half], u_start=profile.x0, comments=comments)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".crg", dir=p.parent)
-    os.close(fd)
-    try:
-        road.save(tmp, fmt=fmt)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(p) as tmp:
+        road.save(str(tmp), fmt=fmt)
     return p
 
 
