@@ -322,3 +322,19 @@ def test_fast_blf_writer_equals_python_can_per_message_writer(encoded, tmp_path)
         assert x.timestamp == y.timestamp and x.arbitration_id == y.arbitration_id
         assert x.data == y.data and x.channel == y.channel and x.is_rx == y.is_rx
         assert x.is_extended_id and y.is_extended_id
+
+
+def test_fast_asc_writer_writes_what_python_can_writes(encoded, tmp_path):
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START
+
+    _, _, frames = encoded
+    fast = write_log(frames, tmp_path / "fast.asc")
+    with can.ASCWriter(str(tmp_path / "slow.asc")) as w:
+        for m in Frames(frames.t + DEFAULT_START, frames.can_id, frames.data).to_messages():
+            w.on_message_received(m)
+    a = fast.read_text().splitlines()
+    b = (tmp_path / "slow.asc").read_text().splitlines()
+    assert a[1:] == b[1:]  # line 0 is the wall-clock date of writing
+    assert len(a) == len(frames) + 6  # header (3), trigger block, start event, footer

@@ -117,7 +117,8 @@ def write_log(
             raise ValueError(f"{p}: MF4 logs need asammdf (pip install asammdf)") from None
     with atomic_path(p) as tmp:
         shifted = Frames(frames.t + start_time, frames.can_id, frames.data)
-        if not (suffix == ".blf" and _blf_fast(shifted, str(tmp), channel)):
+        fast = {".blf": _blf_fast, ".asc": _asc_fast}.get(suffix)
+        if not (fast and fast(shifted, str(tmp), channel)):
             with can.Logger(str(tmp)) as logger:
                 for msg in shifted.to_messages(channel):
                     logger.on_message_received(msg)
@@ -188,6 +189,42 @@ def _blf_fast(frames: Frames, path: str, channel: int) -> bool:
                 if writer._buffer_size >= size:
                     writer._flush()
             writer.object_count += n
+    finally:
+        writer.stop()
+    return True
+
+
+def _asc_fast(frames: Frames, path: str, channel: int) -> bool:
+    """Write ASC through python-can's ASCWriter with the data lines formatted in bulk.
+
+    The writer writes its header, trigger block and footer as usual (the first frame goes
+    through its ``log_event``); the other lines are formatted exactly as its
+    ``on_message_received`` formats an extended data frame received on ``channel + 1``,
+    without building a ``Message`` per frame. Returns False if the writer lacks the
+    expected internals (the caller then writes message by message).
+    """
+    import can
+
+    writer = can.ASCWriter(path)
+    if not all(hasattr(writer, a) for a in ("header_written", "started", "file", "log_event")):
+        writer.stop()
+        return False
+    try:
+        n = len(frames)
+        if n:
+            ch = channel + 1  # ASC channels count from 1, as python-can writes
+            ids = [f"{i:X}x" for i in frames.can_id.tolist()]
+            blob = frames.data.tobytes()
+            hexes = [blob[8 * k : 8 * k + 8].hex(" ").upper() for k in range(n)]
+            writer.log_event(f"{ch}  {ids[0]:<15} {'Rx':<4} d 8 {hexes[0]}", float(frames.t[0]))
+            rel = (frames.t - writer.started).tolist()
+            writer.file.write(
+                "".join(
+                    f"{t: 9.6f} {ch}  {i:<15} Rx   d 8 {h}\n"
+                    for t, i, h in zip(rel[1:], ids[1:], hexes[1:], strict=True)
+                )
+            )
+            writer.last_timestamp = float(frames.t[-1])
     finally:
         writer.stop()
     return True
