@@ -311,3 +311,14 @@ def test_bad_specs_say_what_to_change(kwargs, match):
 def test_bad_inputs_raise_clear_errors(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_laplace_stream_is_chunk_invariant_and_heavy_tailed():
+    sp, lap = Spectrum.from_class("C"), Laplace(nu=1.0, block_length=20.0)
+    whole = ShapingFilterStream(sp, 0.05, np.random.default_rng(1), laplace=lap).take(6000)
+    s = ShapingFilterStream(sp, 0.05, np.random.default_rng(1), laplace=lap)
+    parts = np.concatenate([s.take(1234), s.take(3000), s.take(1766)])
+    np.testing.assert_array_equal(whole, parts)
+    long = ShapingFilterStream(sp, 0.05, np.random.default_rng(2), laplace=lap).take(800_000)
+    k = stats.kurtosis(_bandpassed(long, 0.05), fisher=False)
+    assert k == pytest.approx(lap.kurtosis, rel=0.15)  # 3 (1 + nu) = 6

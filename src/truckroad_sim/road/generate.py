@@ -221,7 +221,9 @@ class ShapingFilterStream:
         if not (0 < corner < 0.5 / dx):
             raise ValueError(f"corner {corner!r} cycles/m must lie in (0, Nyquist={0.5 / dx:g})")
         self.spectrum, self.dx, self.corner, self.laplace = spectrum, float(dx), corner, laplace
-        self._rng = rng
+        # separate streams for the white noise and the variance factors, so that any
+        # chunking draws the same numbers as one long take
+        self._rng, self._rng_r = _children(rng, 2)
         self._phi, self._gain, var = _shaping_coefficients(spectrum, dx, corner)
         self._state = rng.standard_normal() * math.sqrt(var)  # start stationary
         self._block = max(1, round(laplace.block_length / dx)) if laplace else 0
@@ -237,12 +239,17 @@ class ShapingFilterStream:
         """The next ``n`` heights [m]."""
         e = self._rng.standard_normal(n)
         if self.laplace is not None:
-            scale = np.empty(n)
-            for j in range(n):  # per-sample only for the block bookkeeping; cheap
-                if self._pos % self._block == 0:
-                    self._r = self._rng.gamma(1.0 / self.laplace.nu, self.laplace.nu)
-                scale[j] = self._r
-                self._pos += 1
+            # A new variance factor at every block start inside this chunk (in order, so
+            # chunked and whole streams draw the same numbers); the block in progress
+            # keeps its factor.
+            pos = self._pos + np.arange(n)
+            starts = pos[pos % self._block == 0]
+            r_new = self._rng_r.gamma(1.0 / self.laplace.nu, self.laplace.nu, size=starts.size)
+            k = np.searchsorted(starts, pos, side="right") - 1
+            scale = np.where(k >= 0, r_new[np.maximum(k, 0)] if starts.size else 0.0, self._r)
+            if starts.size:
+                self._r = float(r_new[-1])
+            self._pos += n
             e *= np.sqrt(scale)
         y, _ = scipy.signal.lfilter(
             [self._gain], [1.0, -self._phi], e, zi=[self._phi * self._state]
