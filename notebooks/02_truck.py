@@ -35,12 +35,13 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from truckroad_sim.estimator import QuarterCar
 from truckroad_sim.road import RoadSpec, generate
 from truckroad_sim.sim import Case, simulate, simulate_batch
 from truckroad_sim.sim.convergence import convergence_errors
 from truckroad_sim.sim.plot import plot_drive
 from truckroad_sim.sim.render import gl_available, render_drive, save_gif
-from truckroad_sim.vehicle import THESIS_QUARTER_CAR, build_model, derive, preset, thesis
+from truckroad_sim.vehicle import build_model, derive, preset, thesis
 from truckroad_sim.vehicle.bellows import exact_force
 
 QUICK = os.environ.get("TRUCKROAD_QUICK") == "1"
@@ -86,27 +87,13 @@ def linearise(tm) -> np.ndarray:
     return a
 
 
-def quarter_car() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    q = THESIS_QUARTER_CAR
-    ms, mus, ks, kt, c = q["ms"], q["mus"], q["ks"], q["kt"], q["c"]
-    a = np.array(
-        [
-            [0, 1, 0, 0],
-            [-ks / ms, -c / ms, ks / ms, c / ms],
-            [0, 0, 0, 1],
-            [ks / mus, c / mus, -(ks + kt) / mus, -c / mus],
-        ]
-    )
-    return a, np.array([0, 0, 0, kt / mus]), np.array([-1.0, 0, 1, 0])
-
-
 def damped_hz(eig: np.ndarray) -> np.ndarray:
     return np.sort(eig.imag[eig.imag > 1e-6]) / (2 * np.pi)
 
 
 tm_thesis = build_model(thesis().with_(linear_bellows=True))
 print("truck modes [Hz]:       ", np.round(damped_hz(np.linalg.eigvals(linearise(tm_thesis))), 3))
-print("quarter-car modes [Hz]: ", np.round(damped_hz(np.linalg.eigvals(quarter_car()[0])), 3))
+print("quarter-car modes [Hz]: ", np.round(QuarterCar().damped_frequencies(), 3))
 
 # %% [markdown]
 # ## Frequency response: road to rear suspension deflection
@@ -116,8 +103,7 @@ print("quarter-car modes [Hz]: ", np.round(damped_hz(np.linalg.eigvals(quarter_c
 
 # %%
 freqs = np.geomspace(0.3, 15.0, 6 if QUICK else 16)
-a_qc, b_qc, c_qc = quarter_car()
-g_exact = np.array([c_qc @ np.linalg.solve(2j * np.pi * f * np.eye(4) - a_qc, b_qc) for f in freqs])
+g_exact = QuarterCar().response(freqs)  # the thesis quarter car, G(s) = C (sI - A)^-1 B
 fig, (ax_g, ax_p) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, layout="constrained")
 ax_g.loglog(freqs, np.abs(g_exact), "k-", lw=2, label="analytic quarter car")
 ax_p.semilogx(freqs, np.degrees(np.angle(g_exact)), "k-", lw=2)

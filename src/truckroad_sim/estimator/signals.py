@@ -16,18 +16,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from truckroad_sim.arrays import readonly
+
 __all__ = ["LevelSignal"]
 
 #: Attribute names tried, in order, for the level signal of a Drive-like object.
 LEVEL_NAMES: tuple[str, ...] = ("level_rl", "level", "deflection", "y")
 #: Names tried for the time axis.
 TIME_NAMES: tuple[str, ...] = ("time", "t")
-
-
-def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,8 +81,8 @@ class LevelSignal:
             val = getattr(self, name)
             if val is not None and not (val > 0 and math.isfinite(val)):
                 raise ValueError(f"{name} must be positive (SI units) or None, got {val!r}")
-        object.__setattr__(self, "level", _readonly(y))
-        object.__setattr__(self, "speed", _readonly(v))
+        object.__setattr__(self, "level", readonly(y))
+        object.__setattr__(self, "speed", readonly(v))
         object.__setattr__(self, "fs", float(self.fs))
 
     # ------------------------------------------------------------- properties

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from truckroad_sim.arrays import readonly
 from truckroad_sim.config import ConfigError, from_dict, to_dict
 from truckroad_sim.io import atomic_write_bytes
 from truckroad_sim.road.spec import RoadSpec
@@ -37,12 +38,6 @@ def provenance(**extra: Any) -> dict[str, Any]:
     }
     out.update(extra)
     return out
-
-
-def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,10 +92,10 @@ class RoadProfile:
         er = zeros if self.event_right is None else np.asarray(self.event_right, float)
         if el.shape != left.shape or er.shape != left.shape:
             raise ValueError("event layers must have the shape of the heights")
-        object.__setattr__(self, "left", _frozen(left))
-        object.__setattr__(self, "right", _frozen(right))
-        object.__setattr__(self, "event_left", _frozen(el))
-        object.__setattr__(self, "event_right", _frozen(er))
+        object.__setattr__(self, "left", readonly(left))
+        object.__setattr__(self, "right", readonly(right))
+        object.__setattr__(self, "event_left", readonly(el))
+        object.__setattr__(self, "event_right", readonly(er))
         object.__setattr__(self, "dx", float(self.dx))
         object.__setattr__(self, "x0", float(self.x0))
 
