@@ -1,11 +1,12 @@
 """Train PPO on ``TruckRoad/RideHeight-v0`` with Stable-Baselines3 (CPU).
 
 Needs the optional extra: ``pip install "truckroad_sim[rl]"`` (SB3 and the CPU build of
-torch). SB3 takes its own ``VecEnv``, not a Gymnasium ``VectorEnv``: the documented path
-is ``make_vec_env`` over the single env (``DummyVecEnv``; ``vec_env_cls=SubprocVecEnv``
+torch). SB3 takes its own ``VecEnv``, not a Gymnasium ``VectorEnv``: this example uses
+``make_vec_env`` over the single env (``DummyVecEnv``; ``vec_env_cls=SubprocVecEnv``
 for several processes), with ``VecNormalize`` since the observation mixes mm, bar
-and m/s. ``RideHeightVectorEnv`` (``gym.make_vec(..., vectorization_mode=
-"vector_entry_point")``) is for fast rollouts and evaluation of trained policies.
+and m/s. For many trucks stepped together in C, pass
+``truckroad_sim.env.sb3.RideHeightSB3VecEnv(n, seed=...)`` instead: the same steps as
+``make_vec_env`` (tested), one ``mujoco.batch`` call per step.
 
 Run ``python examples/train_sb3.py --timesteps 200000`` for a real run (about 1 k
 env-steps/s on 2 cores); the test suite runs :func:`train` with 256 steps.

@@ -17,6 +17,7 @@ _LAZY = {
     "DEFAULT_LEVELS": "truckroad_sim.env.ride_height",
     "DEFAULT_WEIGHTS": "truckroad_sim.env.ride_height",
     "RideHeightVectorEnv": "truckroad_sim.env.vector",
+    "RideHeightSB3VecEnv": "truckroad_sim.env.sb3",
     "FROZEN_ROUTES": "truckroad_sim.env.routes",
     "RouteSpec": "truckroad_sim.env.routes",
     "sample_route": "truckroad_sim.env.routes",

@@ -5,10 +5,10 @@ Equal to ``SyncVectorEnv([RideHeightEnv(**kw)] * n)`` on the same seeds (seed, s
 ``autoreset_mode = NEXT_STEP`` (Gymnasium's default): the step after an episode ended
 resets that sub-env and returns its first observation with reward 0.
 
-SB3 does not take a Gymnasium ``VectorEnv``: use
-``stable_baselines3.common.env_util.make_vec_env("TruckRoad/RideHeight-v0", n_envs=8)``
-over the single env (see ``examples/train_sb3.py``), or this class for fast rollouts
-and evaluation.
+SB3 does not take a Gymnasium ``VectorEnv``: train on
+:class:`~truckroad_sim.env.sb3.RideHeightSB3VecEnv` (this class behind SB3's ``VecEnv``
+interface, equal to ``make_vec_env`` over the single env) or on ``make_vec_env`` itself
+(see ``examples/train_sb3.py``).
 """
 
 from __future__ import annotations

@@ -1,0 +1,115 @@
+"""Stable-Baselines3 ``VecEnv`` over the ``mujoco.batch`` vector env (many trucks in C).
+
+SB3 does not take a Gymnasium ``VectorEnv``, and it resets a finished sub-env in the same
+step (its ``terminal_observation`` goes into the info), while
+:class:`~truckroad_sim.env.vector.RideHeightVectorEnv` autoresets on the next step. This
+adapter converts: when a truck finishes, it is reset at once and the step returns its
+first observation. With the same seeds it reproduces SB3's ``DummyVecEnv`` over the
+single env step for step, while stepping all trucks in one ``mujoco.batch`` call.
+
+Needs the ``rl`` extra (``pip install "truckroad_sim[rl]"``).
+
+Examples
+--------
+>>> from stable_baselines3 import PPO  # doctest: +SKIP
+>>> from truckroad_sim.env.sb3 import RideHeightSB3VecEnv  # doctest: +SKIP
+>>> venv = RideHeightSB3VecEnv(16, seed=0)  # doctest: +SKIP
+>>> PPO("MlpPolicy", venv).learn(100_000)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from truckroad_sim.env.vector import RideHeightVectorEnv
+
+__all__ = ["RideHeightSB3VecEnv"]
+
+
+class RideHeightSB3VecEnv(VecEnv):
+    """``num_envs`` ride-height envs as one SB3 ``VecEnv``.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of trucks.
+    seed : int, optional
+        Seed of the first reset; sub-env ``i`` gets ``seed + i`` (as SB3's ``make_vec_env``).
+    nthread : int
+        Threads of the MuJoCo batch (0: all CPUs).
+    **kwargs
+        :class:`~truckroad_sim.env.RideHeightEnv` arguments.
+    """
+
+    def __init__(
+        self, num_envs: int, seed: int | None = None, nthread: int = 0, **kwargs: Any
+    ) -> None:
+        self.venv = RideHeightVectorEnv(num_envs, nthread=nthread, **kwargs)
+        super().__init__(
+            num_envs, self.venv.single_observation_space, self.venv.single_action_space
+        )
+        self._seed = seed
+        self._actions: np.ndarray | None = None
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seed the next reset (sub-env ``i`` gets ``seed + i``)."""
+        self._seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def reset(self) -> np.ndarray:
+        obs, infos = self.venv.reset(seed=self._seed)
+        self._seed = None  # as SB3: seeds apply to the next reset only
+        self.reset_infos = self._split(infos)
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        per_env = self._split(infos)
+        dones = terminated | truncated
+        for i in np.flatnonzero(dones):
+            per_env[i]["terminal_observation"] = obs[i].copy()
+            per_env[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            # SB3 resets in the same step: do the vector env's next-step autoreset now
+            self.reset_infos[i] = self.venv._reset_one(int(i), None)
+            self.venv._autoreset[i] = False
+            obs[i] = self.venv.core.observe(np.array([i]), self.venv.config.obs_mode)[0]
+        return obs, rewards.astype(np.float32), dones, per_env
+
+    def _split(self, infos: dict[str, Any]) -> list[dict[str, Any]]:
+        """Gymnasium's dict of arrays (with ``_key`` masks) as one dict per sub-env."""
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for key, values in infos.items():
+            if key.startswith("_"):
+                continue
+            mask = infos.get(f"_{key}", np.ones(self.num_envs, dtype=bool))
+            for i in np.flatnonzero(mask):
+                v = values[i]
+                out[i][key] = v.item() if isinstance(v, np.generic) else v
+        return out
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.venv, attr_name) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kw: Any) -> list:
+        raise NotImplementedError("the trucks share one batch: call methods on .venv")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices: Any) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else list(indices)
