@@ -80,6 +80,9 @@ def test_cli_estimate_reads_a_drive_and_a_can_log(drive, tmp_path, capsys):
         out = capsys.readouterr().out
         assert "Method 1" in out and "Method 2" in out
         levels.append(json.loads((tmp_path / "e.json").read_text())["method1"]["gd_n0_m3"])
+    assert main(["estimate", str(tmp_path / "d.blf"), "--plot", str(tmp_path / "e.png")]) == 0
+    assert "with the true road PSD" in capsys.readouterr().out  # truth from the sidecar
+    assert (tmp_path / "e.png").stat().st_size > 10_000
     # the 1 kHz truth and the 10 Hz / 0.1 mm bus signal give the same road level within
     # 1 dB (T4 on one drive; the axle load comes from the tyre forces and from VW)
     assert abs(10 * np.log10(levels[1] / levels[0])) < 1.0

@@ -118,6 +118,40 @@ def _signal_from_can_log(path: Path, axle_load, ecu_cutoff, resolution):
     )
 
 
+def _truth(path: Path):
+    """Classification of the road the rear-left wheel drove over, when it is known.
+
+    A simulated Drive carries the road under each wheel; a simulated CAN log carries it in
+    its ground-truth sidecar (``<log>.truth.npz``). The road height under the rear-left
+    wheel is resampled onto distance (``x`` of the front axle) and classified.
+    """
+    import numpy as np
+
+    from truckroad_sim.road import classify
+
+    arrays = None
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            if {"road", "x"} <= set(z.files):
+                arrays = {"road": z["road"], "x": z["x"]}
+    else:
+        from truckroad_sim.can.truth import truth_path
+
+        side = truth_path(path)
+        if side.is_file():
+            with np.load(side, allow_pickle=False) as z:
+                if {"drive.road", "drive.x"} <= set(z.files):
+                    arrays = {"road": z["drive.road"], "x": z["drive.x"]}
+    if arrays is None:
+        return None
+    x, h = arrays["x"], arrays["road"][:, 2]
+    dx = 0.05
+    grid = np.arange(x[0], x[-1], dx)
+    if grid.size < 64:
+        return None
+    return classify(np.interp(grid, x, h), dx=dx)
+
+
 def _estimate(args: argparse.Namespace) -> int:
     from truckroad_sim.estimator import Method1Config, estimate, estimate_along
     from truckroad_sim.io import atomic_write_json
@@ -161,8 +195,11 @@ def _estimate(args: argparse.Namespace) -> int:
         from truckroad_sim.cli.road import _save_figure
         from truckroad_sim.estimator.plot import plot_estimate
 
-        _save_figure(lambda ax: plot_estimate(res.method1, ax=ax, title=args.file.name), args.plot)
-        print(f"wrote {args.plot}")
+        truth = _truth(args.file)
+        _save_figure(
+            lambda ax: plot_estimate(res.method1, truth, ax=ax, title=args.file.name), args.plot
+        )
+        print(f"wrote {args.plot}" + (" (with the true road PSD)" if truth else ""))
     if args.sensitivity_plot:
         from truckroad_sim.cli.road import _save_figure
         from truckroad_sim.estimator import model_for, sensitivity
