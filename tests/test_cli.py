@@ -52,11 +52,12 @@ def test_bundled_resources_are_found():
         load_scenario(name)  # every bundled scenario is valid
 
 
-def test_main_job_on_the_bundled_scenario(tmp_path, capsys):
-    assert main(["run", "country_route", "-o", str(tmp_path)]) == 0
+def test_road_stage_on_the_bundled_scenario(tmp_path, capsys):
+    assert main(["run", "country_route", "-o", str(tmp_path), "--road-only"]) == 0
     out = tmp_path / "country_route"
     for name in ("road.npz", "road.crg", "road_psd.png", "road_profile.png", "road_summary.json"):
         assert (out / name).stat().st_size > 0
+    assert not (out / "drive.npz").exists()
     summary = json.loads((out / "road_summary.json").read_text())
     sc = load_scenario("country_route")
     assert [r["iso_class"] for r in summary["segments"]] == [s.iso_class for s in sc.road.segments]
@@ -65,6 +66,31 @@ def test_main_job_on_the_bundled_scenario(tmp_path, capsys):
     npz, crg = load_profile(out / "road.npz"), load_profile(out / "road.crg")
     assert np.max(np.abs(npz.left - crg.left)) < 1e-7
     assert "[4/4]" in capsys.readouterr().out
+
+
+def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
+    # road -> MuJoCo truck -> ECU -> BLF log -> decoded -> Method 1 along the route
+    assert main(["run", "country_route", "-o", str(tmp_path)]) == 0
+    out = tmp_path / "country_route"
+    for name in (
+        "drive.npz",
+        "drive_signals.png",
+        "drive.blf",
+        "drive.blf.truth.npz",
+        "estimate_psd.png",
+        "estimate_along.png",
+        "run_summary.json",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "run_summary.json").read_text())
+    windows = [w for w in summary["windows"] if w["valid"]]
+    assert len(windows) >= 15  # 500 m windows every 250 m over 6 km
+    right = np.mean([w["m1_class"] == w["true_class"] for w in windows])
+    assert right >= 0.8  # measured 21/22: only a window straddling A -> B was off
+    # Method 2 follows the route's roughness: the class D stretch is the roughest
+    d = [w["m2_index_m"] for w in windows if w["true_class"] == "D"]
+    a = [w["m2_index_m"] for w in windows if w["true_class"] == "A"]
+    assert min(d) > 3 * max(a)
 
 
 def test_road_generate_classify_plot(tmp_path, capsys):

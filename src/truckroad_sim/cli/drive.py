@@ -100,7 +100,7 @@ def run_drive_stage(
     video_duration: float = 10.0,
     fps: float = 15.0,
     road_scale: float = 1.0,
-) -> dict[str, Any]:
+) -> tuple[dict[str, Any], Any, Any]:
     """Generate the road, simulate the drive and write its outputs into ``out``.
 
     Parameters
@@ -120,8 +120,12 @@ def run_drive_stage(
 
     Returns
     -------
-    dict
+    summary : dict
         The summary written to ``out/drive_summary.json``.
+    road : RoadProfile
+        The generated road.
+    drive : Drive
+        The simulated drive.
     """
     import io
 
@@ -137,6 +141,7 @@ def run_drive_stage(
     from truckroad_sim.sim import simulate
     from truckroad_sim.sim.drive import provenance
     from truckroad_sim.sim.plot import plot_drive
+    from truckroad_sim.validation.case import vehicle_params
 
     t0 = time.perf_counter()
     n_steps = 5 if video else 4
@@ -159,7 +164,7 @@ def run_drive_stage(
     drive = simulate(
         road,
         speed,
-        scenario.vehicle.preset,
+        vehicle_params(scenario),
         duration=dur,
         level=dr.level,
         charge_scale=scenario.vehicle.charge_scale,
@@ -230,4 +235,4 @@ def run_drive_stage(
         f"[{n_steps}/{n_steps}] wrote {out}/{', '.join(summary['files'])} "
         f"({time.perf_counter() - t0:.2f} s)"
     )
-    return summary
+    return summary, road, drive

@@ -1,8 +1,15 @@
-"""``truckroad run SCENARIO``: the main job on a scenario.
+"""``truckroad run SCENARIO``: one scenario through the whole chain.
 
-For now the road stage: generate the route, classify it as a whole and segment
-by segment, and write the profile (NPZ and OpenCRG), the PSD and profile plots and
-a JSON summary with provenance. Later stages extend the same command.
+1. road: generate the route, classify it as a whole and segment by segment, write the
+   profile (NPZ, OpenCRG), its PSD and profile plots;
+2. truck: drive it in MuJoCo, write the Drive and its signal plots;
+3. ECU and bus: the scenario's level chain, J1939 frames in a BLF log, ground truth in
+   the sidecar;
+4. estimate: decode the log as from a real truck and run Method 1 and Method 2 on it,
+   along the road (500 m windows every 250 m) and over the whole drive, against the
+   true class of every segment; plots and ``run_summary.json``.
+
+``--road-only`` stops after step 1.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="output folder (default ./out); results go to OUTPUT/<scenario name>/",
     )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--road-only", action="store_true", help="only generate and classify the road")
     p.set_defaults(func=_run)
     ls = sub.add_parser("scenarios", help="list the bundled scenarios")
     ls.set_defaults(func=_list)
@@ -51,8 +59,132 @@ def _run(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     out = args.output / sc.name
-    run_road_stage(sc, out, sc.seed if args.seed is None else args.seed)
+    seed = sc.seed if args.seed is None else args.seed
+    run_road_stage(sc, out, seed)
+    if not args.road_only:
+        run_closed_loop(sc, out, seed)
     return 0
+
+
+def run_closed_loop(scenario, out: Path, seed: int) -> dict:
+    """Steps 2-4 of the module docstring; returns the summary written to ``run_summary.json``.
+
+    The drive regenerates the same road (same spec and seed) as the road stage.
+    """
+    import numpy as np
+
+    from truckroad_sim.can import decode, encode, read_log, write_log
+    from truckroad_sim.can.truth import write_ground_truth
+    from truckroad_sim.cli.drive import run_drive_stage
+    from truckroad_sim.cli.road import _save_figure
+    from truckroad_sim.estimator import LevelSignal, Method1Config, estimate, estimate_along
+    from truckroad_sim.estimator.plot import plot_along, plot_estimate
+    from truckroad_sim.road import classify
+    from truckroad_sim.road.profile import provenance
+    from truckroad_sim.sensors import bus_signals_from_drive
+    from truckroad_sim.validation.case import level_chain
+
+    print("== truck ==")
+    _, road, drive = run_drive_stage(scenario, out, seed)
+    print("== ECU and J1939 bus ==")
+    rng = np.random.default_rng([seed, 1])
+    chain = level_chain(scenario.sensors)
+    if chain.broadcast is None:  # analog chains have no bus: put the spec chain on it
+        from truckroad_sim.sensors import chain_preset
+
+        chain = chain_preset("spec")
+    bus = bus_signals_from_drive(drive, rng, chain, "spec")
+    frames = encode(bus, rng)
+    log_path = write_log(frames, out / "drive.blf")
+    write_ground_truth(
+        log_path, frames, bus, drive, extra={"seed": seed, "scenario": scenario.name}
+    )
+    print(
+        f"      {len(frames)} frames, level chain {chain.name!r} -> drive.blf "
+        "(+ drive.blf.truth.npz)"
+    )
+    print("== estimate from the decoded log ==")
+    log = decode(read_log(log_path))
+    t_l, y = log.series("ASC3.RelativeLevelRearAxleLeft")
+    _, w = log.series("VW.AxleWeight")
+    signal = LevelSignal.from_mapping(
+        {"level": (t_l, y), "speed": log.series("CCVS1.WheelBasedVehicleSpeed")},
+        time=None,
+        fs=chain.output_rate,
+        axle_load=float(np.mean(w)) if w.size else None,
+    )
+    cfg = Method1Config.thesis()
+    whole = estimate(signal, config=cfg)
+    along = estimate_along(signal, step=250.0, window=500.0, config=cfg)
+    # Truth: the left track the rear-left wheel drove over, segment by segment.
+    wb = drive.meta.get("params", {}).get("geometry", {}).get("wheelbase", 3.7)
+    x0 = float(drive.x[0]) - wb + (t_l[0] + frames.t[0] - drive.t[0]) * float(drive.speed[0])
+    bounds = scenario.road.boundaries
+    rows = []
+    for k in range(len(along)):
+        a, b = x0 + along.start[k], x0 + along.stop[k]
+        seg = int(np.clip(np.searchsorted(bounds, 0.5 * (a + b)) - 1, 0, len(bounds) - 2))
+        truth = classify(
+            road.slice(a, b), track="left", fit_range=cfg.fit_range, fit_bands=cfg.fit_bands
+        )
+        gd = float(along.gd_n0[k])
+        rows.append(
+            {
+                "start_m": round(a, 1),
+                "stop_m": round(b, 1),
+                "segment": seg,
+                "true_class": truth.iso_class,
+                "true_gd_n0_m3": truth.gd_n0,
+                "m1_class": along.iso_class[k],
+                "m1_gd_n0_m3": gd if gd == gd else None,
+                "error_db": 10 * np.log10(gd / truth.gd_n0) if gd == gd else None,
+                "m2_index_m": float(along.index[k]),
+                "valid": bool(along.valid[k]),
+            }
+        )
+        print(
+            f"      {a:6.0f}-{b:6.0f} m  true {truth.iso_class}  Method 1 "
+            f"{along.iso_class[k] or '-'}  ({rows[-1]['error_db'] or float('nan'):+.2f} dB)  "
+            f"Method 2 {1e3 * along.index[k]:.2f} mm"
+        )
+    truth_all = classify(road.slice(x0, x0 + signal.length), track="left")
+    if whole.method1 is not None:
+        _save_figure(
+            lambda ax: plot_estimate(
+                whole.method1, truth_all, ax=ax, title=f"{scenario.name}: estimate from drive.blf"
+            ),
+            out / "estimate_psd.png",
+        )
+
+    def along_plot(ax) -> None:
+        plot_along(along, ax, title=f"{scenario.name}: estimated from drive.blf along the road")
+        mid = 0.5 * (along.start + along.stop)
+        true_db = [10 * np.log10(r["true_gd_n0_m3"] / 1e-6) for r in rows]
+        ax.plot(mid, true_db, "k--", lw=1.0, label="true (road driven, same bands)")
+        ax.legend(fontsize=7)
+
+    _save_figure(along_plot, out / "estimate_along.png", size=(10.0, 3.5))
+    right = [r["m1_class"] == r["true_class"] for r in rows if r["valid"]]
+    summary = {
+        "scenario": scenario.name,
+        "seed": seed,
+        "level_chain": chain.name,
+        "windows": rows,
+        "windows_right": f"{sum(right)}/{len(right)} valid windows",
+        "whole_drive": {
+            "method1_class": whole.method1.iso_class if whole.method1 else None,
+            "true_class": truth_all.iso_class,
+            "method2_index_m": float(whole.method2.rms),
+        },
+        "provenance": provenance(),
+        "files": ["drive.blf", "drive.blf.truth.npz", "estimate_psd.png", "estimate_along.png"],
+    }
+    atomic_write_json(out / "run_summary.json", summary)
+    print(
+        f"== done: {summary['windows_right']} right; wrote {out}/run_summary.json, "
+        "estimate_psd.png, estimate_along.png =="
+    )
+    return summary
 
 
 def run_road_stage(scenario, out: Path, seed: int) -> dict:

@@ -232,6 +232,7 @@ def simulate_case(case: Case) -> tuple[Any, Any, Any, float, float]:
         params,
         duration=d.duration,
         level=d.level,
+        charge_scale=sc.vehicle.charge_scale,
         integrator=d.integrator,
         timestep=d.timestep,
         record_every=d.record_every,
