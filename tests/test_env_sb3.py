@@ -1,5 +1,6 @@
 """Stable-Baselines3 compatibility (skipped when SB3 is not installed)."""
 
+import numpy as np
 import pytest
 
 pytest.importorskip("gymnasium")
@@ -24,8 +25,8 @@ def test_sb3_training_example_smoke():
     spec.loader.exec_module(mod)
     train = mod.train
     model, mean_reward = train(total_timesteps=256, n_envs=2, route_length=300.0, eval_episodes=1)
-    assert model is not None
-    assert mean_reward == mean_reward  # finite or at least not NaN
+    assert model.num_timesteps >= 256
+    assert np.isfinite(mean_reward)
 
 
 def test_sb3_vec_env_over_the_batch_equals_dummy_vec_env():
