@@ -232,11 +232,12 @@ for c, dr in zip(cases, drives, strict=True):
 # 0.25 ms; ISO D at 25 m/s, laden. The full study is in `models/README.md`.
 
 # %%
+conv_seconds = 4.0 if QUICK else 20.0
 errs, ref = convergence_errors(
-    generate(RoadSpec.iso("D", 300.0), seed=1),
+    generate(RoadSpec.iso("D", 25.0 * conv_seconds + 50.0), seed=1),  # road for the drive
     25.0,
     "laden_40t",
-    4.0 if QUICK else 20.0,
+    conv_seconds,
     modes=[("implicitfast", 0.002), ("implicitfast", 0.001), ("RK4", 0.002)],
 )
 print(f"reference lift-off {ref.lift_off.any(axis=1).mean():.1%} of the time")
