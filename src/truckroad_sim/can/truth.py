@@ -21,6 +21,7 @@ from truckroad_sim.can.dbc import dbc_path
 from truckroad_sim.can.frames import DEFAULT_START, Frames
 from truckroad_sim.config import to_dict
 from truckroad_sim.io import atomic_write_bytes
+from truckroad_sim.provenance import versions
 from truckroad_sim.sensors.bus import BusSignals
 
 __all__ = ["read_ground_truth", "truth_path", "write_ground_truth"]
@@ -30,18 +31,6 @@ def truth_path(log_path: str | Path) -> Path:
     """The sidecar file of a log: ``<log>.truth.npz``."""
     p = Path(log_path)
     return p.with_name(p.name + ".truth.npz")
-
-
-def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {}
-    for pkg in ("truckroad_sim", "numpy", "scipy", "python-can", "cantools", "mujoco"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            continue
-    return out
 
 
 def write_ground_truth(
@@ -75,7 +64,7 @@ def write_ground_truth(
         "broadcast": {k: to_dict(v) for k, v in bus.broadcast.items()},
         "bus_meta": bus.meta,
         "drive_meta": getattr(drive, "meta", None),
-        "versions": _versions(),
+        "versions": versions(),
     } | (extra or {})
     buf = io.BytesIO()
     np.savez_compressed(buf, header=np.array(json.dumps(header, default=_plain)), **arrays)

@@ -127,19 +127,14 @@ def run_drive_stage(
     drive : Drive
         The simulated drive.
     """
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     from truckroad_sim.config import to_dict
-    from truckroad_sim.io import atomic_write_bytes, atomic_write_json
+    from truckroad_sim.figures import save_figure
+    from truckroad_sim.io import atomic_write_json
+    from truckroad_sim.provenance import provenance
     from truckroad_sim.road import generate
     from truckroad_sim.sim import simulate
-    from truckroad_sim.sim.drive import provenance
     from truckroad_sim.sim.plot import plot_drive
     from truckroad_sim.validation.case import vehicle_params
 
@@ -185,14 +180,15 @@ def run_drive_stage(
     )
     print(f"[3/{n_steps}] writing drive.npz and drive_signals.png")
     drive.save(out / "drive.npz")
-    fig = plt.figure(figsize=(10.0, 12.0), layout="constrained")
-    try:
-        plot_drive(drive, fig, title=f"{scenario.name}: {scenario.vehicle.preset}, {speed_text}")
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
-        atomic_write_bytes(out / "drive_signals.png", buf.getvalue())
-    finally:
-        plt.close(fig)
+    save_figure(
+        lambda fig: plot_drive(
+            drive, fig, title=f"{scenario.name}: {scenario.vehicle.preset}, {speed_text}"
+        ),
+        out / "drive_signals.png",
+        (10.0, 12.0),
+        dpi=100,
+        axes=False,
+    )
     files = ["drive.npz", "drive_signals.png"]
     if video:
         from truckroad_sim.sim.render import render_drive, save_gif

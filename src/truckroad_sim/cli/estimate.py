@@ -192,20 +192,20 @@ def _estimate(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, out)
         print(f"wrote {args.json}")
     if args.plot and res.method1 is not None:
-        from truckroad_sim.cli.road import _save_figure
         from truckroad_sim.estimator.plot import plot_estimate
+        from truckroad_sim.figures import save_figure
 
         truth = _truth(args.file)
-        _save_figure(
+        save_figure(
             lambda ax: plot_estimate(res.method1, truth, ax=ax, title=args.file.name), args.plot
         )
         print(f"wrote {args.plot}" + (" (with the true road PSD)" if truth else ""))
     if args.sensitivity_plot:
-        from truckroad_sim.cli.road import _save_figure
         from truckroad_sim.estimator import model_for, sensitivity
         from truckroad_sim.estimator.plot import plot_sensitivity
+        from truckroad_sim.figures import save_figure
 
         model = model_for(sig, None)
-        _save_figure(lambda ax: plot_sensitivity(sensitivity(model), ax), args.sensitivity_plot)
+        save_figure(lambda ax: plot_sensitivity(sensitivity(model), ax), args.sensitivity_plot)
         print(f"wrote {args.sensitivity_plot}")
     return 0

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
+from truckroad_sim.figures import save_figure
 from truckroad_sim.io import atomic_write_json
 
 __all__ = ["register"]
@@ -110,8 +110,8 @@ def _load_part(args: argparse.Namespace):
 
 
 def _classify(args: argparse.Namespace) -> int:
+    from truckroad_sim.provenance import provenance
     from truckroad_sim.road import classify
-    from truckroad_sim.road.profile import provenance
 
     road = _load_part(args)
     res = classify(
@@ -133,7 +133,7 @@ def _classify(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, out)
         print(f"wrote {args.json}")
     if args.plot:
-        _save_figure(lambda ax: _psd(ax, res, args.file), args.plot)
+        save_figure(lambda ax: _psd(ax, res, args.file), args.plot)
         print(f"wrote {args.plot}")
     return 0
 
@@ -151,34 +151,8 @@ def _plot(args: argparse.Namespace) -> int:
     road = load_profile(args.file)
     if args.kind == "psd":
         res = classify(road)
-        _save_figure(lambda ax: _psd(ax, res, args.file), args.output)
+        save_figure(lambda ax: _psd(ax, res, args.file), args.output)
     else:
-        _save_figure(lambda ax: plot_profile(road, ax), args.output, size=(10.0, 3.5))
+        save_figure(lambda ax: plot_profile(road, ax), args.output, size=(10.0, 3.5))
     print(f"wrote {args.output}")
     return 0
-
-
-def _save_figure(draw, path: Path, size: tuple[float, float] = (7.0, 5.0)) -> None:
-    """Draw on a fresh figure and save it atomically (temp file + rename)."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from truckroad_sim.io import atomic_write_bytes
-
-    fig, ax = plt.subplots(figsize=size, layout="constrained")
-    try:
-        draw(ax)
-        buf = io.BytesIO()
-        fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=120)
-        atomic_write_bytes(path, buf.getvalue())
-    finally:
-        plt.close(fig)
-
-
-def dump(obj) -> str:
-    """JSON text of plain data (for tests and scripts)."""
-    return json.dumps(obj, indent=2)

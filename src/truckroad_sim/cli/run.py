@@ -76,11 +76,11 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     from truckroad_sim.can import decode, encode, read_log, write_log
     from truckroad_sim.can.truth import write_ground_truth
     from truckroad_sim.cli.drive import run_drive_stage
-    from truckroad_sim.cli.road import _save_figure
     from truckroad_sim.estimator import LevelSignal, Method1Config, estimate, estimate_along
     from truckroad_sim.estimator.plot import plot_along, plot_estimate
+    from truckroad_sim.figures import save_figure
+    from truckroad_sim.provenance import provenance
     from truckroad_sim.road import classify
-    from truckroad_sim.road.profile import provenance
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.validation.case import level_chain
 
@@ -149,7 +149,7 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         )
     truth_all = classify(road.slice(x0, x0 + signal.length), track="left")
     if whole.method1 is not None:
-        _save_figure(
+        save_figure(
             lambda ax: plot_estimate(
                 whole.method1, truth_all, ax=ax, title=f"{scenario.name}: estimate from drive.blf"
             ),
@@ -163,7 +163,7 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         ax.plot(mid, true_db, "k--", lw=1.0, label="true (road driven, same bands)")
         ax.legend(fontsize=7)
 
-    _save_figure(along_plot, out / "estimate_along.png", size=(10.0, 3.5))
+    save_figure(along_plot, out / "estimate_along.png", size=(10.0, 3.5))
     right = [r["m1_class"] == r["true_class"] for r in rows if r["valid"]]
     summary = {
         "scenario": scenario.name,
@@ -195,10 +195,11 @@ def run_road_stage(scenario, out: Path, seed: int) -> dict:
     dict
         The JSON summary that was written to ``out/road_summary.json``.
     """
-    from truckroad_sim.cli.road import _psd, _save_figure
+    from truckroad_sim.cli.road import _psd
+    from truckroad_sim.figures import save_figure
+    from truckroad_sim.provenance import provenance
     from truckroad_sim.road import classify, generate
     from truckroad_sim.road.plot import plot_profile
-    from truckroad_sim.road.profile import provenance
 
     t0 = time.perf_counter()
     spec = scenario.road
@@ -238,11 +239,11 @@ def run_road_stage(scenario, out: Path, seed: int) -> dict:
         )
     with_events = classify(road, layer="total")
     print(f"[3/4] plots ({time.perf_counter() - t0:.2f} s)")
-    _save_figure(
+    save_figure(
         lambda ax: _psd(ax, whole, f"{scenario.name} (whole route, base road)"),
         out / "road_psd.png",
     )
-    _save_figure(lambda ax: plot_profile(road, ax), out / "road_profile.png", size=(10.0, 3.5))
+    save_figure(lambda ax: plot_profile(road, ax), out / "road_profile.png", size=(10.0, 3.5))
     summary = {
         "scenario": scenario.name,
         "description": scenario.description,

@@ -36,8 +36,9 @@ import scipy.fft
 import scipy.signal
 from numpy.typing import NDArray
 
+from truckroad_sim.provenance import provenance
 from truckroad_sim.road.iso8608 import N0, Spectrum
-from truckroad_sim.road.profile import RoadProfile, provenance
+from truckroad_sim.road.profile import RoadProfile
 from truckroad_sim.road.spec import Laplace, RoadSpec, event_layer
 
 __all__ = ["ShapingFilterStream", "generate", "line_spectrum", "make_rng"]

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import io
 import json
-import platform
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -18,26 +16,9 @@ from truckroad_sim.config import ConfigError, from_dict, to_dict
 from truckroad_sim.io import atomic_write_bytes
 from truckroad_sim.road.spec import RoadSpec
 
-__all__ = ["RoadProfile", "load_profile", "provenance"]
+__all__ = ["RoadProfile", "load_profile"]
 
 _FORMAT = "truckroad_sim.RoadProfile/1"
-
-
-def provenance(**extra: Any) -> dict[str, Any]:
-    """Versions and time stamp to store beside any output."""
-    import scipy
-
-    import truckroad_sim
-
-    out = {
-        "truckroad_sim": truckroad_sim.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "python": platform.python_version(),
-        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-    }
-    out.update(extra)
-    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,8 +1,9 @@
 """Drive simulation: ``simulate(road, speed, vehicle) -> Drive``; many in parallel with
 ``simulate_batch(cases)``."""
 
+from truckroad_sim.provenance import provenance
 from truckroad_sim.sim.batch import Case, simulate_batch
-from truckroad_sim.sim.drive import Drive, provenance
+from truckroad_sim.sim.drive import Drive
 from truckroad_sim.sim.simulate import (
     RoadLike,
     SimulationDivergedError,

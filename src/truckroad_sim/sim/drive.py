@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import platform
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -13,27 +12,7 @@ import numpy as np
 
 from truckroad_sim.io import atomic_write_bytes
 
-__all__ = ["ARRAY_FIELDS", "Drive", "provenance"]
-
-
-def provenance() -> dict[str, str]:
-    """Versions of the packages that produced a result."""
-    import mujoco
-    import scipy
-
-    try:
-        from importlib.metadata import version
-
-        pkg = version("truckroad_sim")
-    except Exception:
-        pkg = "unknown (source checkout)"
-    return {
-        "truckroad_sim": pkg,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "python": platform.python_version(),
-    }
+__all__ = ["ARRAY_FIELDS", "Drive"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,7 +22,8 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from truckroad_sim.sim.drive import Drive, provenance
+from truckroad_sim.provenance import provenance
+from truckroad_sim.sim.drive import Drive
 from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
 from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel, build_model
 from truckroad_sim.vehicle.params import VehicleParams

@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import platform
 import socket
 import tempfile
 import time
@@ -29,6 +28,7 @@ from truckroad_sim.estimator import (
     estimate,
     method2_compensated,
 )
+from truckroad_sim.provenance import versions
 from truckroad_sim.road import classify, generate
 from truckroad_sim.road.iso8608 import class_from_gd
 from truckroad_sim.scenario import Scenario, SensorScenario
@@ -177,18 +177,6 @@ def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
         fs = s.decimate_to
     speed = np.interp(t, drive.t, drive.speed)
     return t, y, speed, fs
-
-
-def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for pkg in ("truckroad_sim", "numpy", "scipy", "mujoco"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            continue
-    return out
 
 
 def _num(x: Any) -> float:
@@ -417,7 +405,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "t_estimate": t_est,
         "t_total": time.perf_counter() - t0,
         "host": socket.gethostname(),
-        "versions": json.dumps(_versions(), sort_keys=True),
+        "versions": json.dumps(versions(), sort_keys=True),
         "scenario_json": json.dumps(to_dict(sc), sort_keys=True),
     }
     return row

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from truckroad_sim.figures import figure_bytes
 from truckroad_sim.io import atomic_write_bytes, atomic_write_text
 from truckroad_sim.road.iso8608 import CLASS_NAMES
 from truckroad_sim.validation.claims import judge_all
@@ -45,10 +45,10 @@ def confusion(table: Table, est: str = "m1_class", true: str = "true_class"):
 def _png(fig) -> bytes:
     import matplotlib.pyplot as plt
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    try:
+        return figure_bytes(fig, "png", dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _plot_confusion(table: Table, est: str, title: str) -> bytes:
