@@ -22,7 +22,7 @@
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <!-- implicitfast at 1 ms: 0.8 % RMS error in suspension deflection (convergence study in
        models/README.md); contacts are not used at all. -->
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81">
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.80665">
     <flag contact="disable" constraint="disable"/>
   </option>
 
@@ -99,8 +99,8 @@
       <geom name="bellows_rear_right" class="visual_bellows" pos="-2.15 -0.625 -0.35" size="0.13 0.12"/>
     </body>
     <!-- Front solid axle (unsprung 650 kg); z = tyre radius - static tyre deflection
-         = 0.538 - 0.02725 m, deflection = tyre load / kt. -->
-    <body name="axle_front" childclass="truck" pos="3.7 0 0.51075">
+         = 0.538 - 0.0272407 m, deflection = tyre load / kt. -->
+    <body name="axle_front" childclass="truck" pos="3.7 0 0.51075931">
       <inertial pos="0 0 0" mass="650" diaginertia="400 400 40"/>
       <joint name="heave_front" type="slide" axis="0 0 1"/>
       <joint name="roll_front" type="hinge" axis="1 0 0"/>
@@ -110,8 +110,8 @@
       <geom name="wheel_front_right" class="visual_wheel" pos="0 -1.025 0" size="0.538 0.16"/>
     </body>
     <!-- Rear solid axle (unsprung 1200 kg); z = tyre radius - static tyre deflection
-         = 0.506 - 0.00750176 m, deflection = tyre load / kt. -->
-    <body name="axle_rear" childclass="truck" pos="0 0 0.49849824">
+         = 0.506 - 0.00749920 m, deflection = tyre load / kt. -->
+    <body name="axle_rear" childclass="truck" pos="0 0 0.4985008">
       <inertial pos="0 0 0" mass="1200" diaginertia="700 700 70"/>
       <joint name="heave_rear" type="slide" axis="0 0 1"/>
       <joint name="roll_rear" type="hinge" axis="1 0 0"/>
@@ -255,9 +255,9 @@
 
   <actuator>
     <!-- front_left: tyre kt = 900000 N/m, static deflection d = 0.02725 m; bias = (kt d, -kt, -ct). -->
-    <general name="tyre_front_left" class="tyre" tendon="tyre_front_left" gainprm="900000" biasprm="24525 -900000 -0" forcerange="0 1e+09"/>
+    <general name="tyre_front_left" class="tyre" tendon="tyre_front_left" gainprm="900000" biasprm="24516.625 -900000 -0" forcerange="0 1e+09"/>
     <!-- leaf: F = F_design - k x, F_design = 21336.8 N, k = 300000 N/m -->
-    <general name="leaf_front_left" class="leaf" tendon="spring_front_left" biasprm="21336.75 -300000 0"/>
+    <general name="leaf_front_left" class="leaf" tendon="spring_front_left" biasprm="21329.46375 -300000 0"/>
     <!-- damper: rebound 18000, compression 6000 Ns/m, no knee; pieces: c_lo = ratio c with
          unbounded one-sided range, knee piece (c - c_lo) capped at (c - c_lo) v_knee. -->
     <general name="damper_rebound_front_left" class="damper" tendon="damper_front_left" biasprm="0 0 -18000" forcerange="-1e+09 0"/>
@@ -271,9 +271,9 @@
     <general name="bumpstop_3_front_left" class="stop" tendon="bumpstop_front_left" biasprm="-760000 -8e+06 0" forcerange="0 1e+09"/>
     <general name="rebound_front_left" class="stop" tendon="bumpstop_front_left" biasprm="1e+06 -1e+07 0" forcerange="-1e+09 0"/>
     <!-- front_right: tyre kt = 900000 N/m, static deflection d = 0.02725 m; bias = (kt d, -kt, -ct). -->
-    <general name="tyre_front_right" class="tyre" tendon="tyre_front_right" gainprm="900000" biasprm="24525 -900000 -0" forcerange="0 1e+09"/>
+    <general name="tyre_front_right" class="tyre" tendon="tyre_front_right" gainprm="900000" biasprm="24516.625 -900000 -0" forcerange="0 1e+09"/>
     <!-- leaf: F = F_design - k x, F_design = 21336.8 N, k = 300000 N/m -->
-    <general name="leaf_front_right" class="leaf" tendon="spring_front_right" biasprm="21336.75 -300000 0"/>
+    <general name="leaf_front_right" class="leaf" tendon="spring_front_right" biasprm="21329.46375 -300000 0"/>
     <!-- damper: rebound 18000, compression 6000 Ns/m, no knee; pieces: c_lo = ratio c with
          unbounded one-sided range, knee piece (c - c_lo) capped at (c - c_lo) v_knee. -->
     <general name="damper_rebound_front_right" class="damper" tendon="damper_front_right" biasprm="0 0 -18000" forcerange="-1e+09 0"/>
@@ -287,7 +287,7 @@
     <general name="bumpstop_3_front_right" class="stop" tendon="bumpstop_front_right" biasprm="-760000 -8e+06 0" forcerange="0 1e+09"/>
     <general name="rebound_front_right" class="stop" tendon="bumpstop_front_right" biasprm="1e+06 -1e+07 0" forcerange="-1e+09 0"/>
     <!-- rear_left: tyre kt = 1.7e+06 N/m, static deflection d = 0.00750176 m; bias = (kt d, -kt, -ct). -->
-    <general name="tyre_rear_left" class="tyre" tendon="tyre_rear_left" gainprm="1.7e+06" biasprm="12753 -1.7e+06 -0" forcerange="0 1e+09"/>
+    <general name="tyre_rear_left" class="tyre" tendon="tyre_rear_left" gainprm="1.7e+06" biasprm="12748.645 -1700000 -0" forcerange="0 1e+09"/>
     <!-- damper: rebound 25000, compression 8000 Ns/m, knee 0.2 m/s, slope above x0.4; pieces: c_lo = ratio c with
          unbounded one-sided range, knee piece (c - c_lo) capped at (c - c_lo) v_knee. -->
     <general name="damper_rebound_rear_left" class="damper" tendon="damper_rear_left" biasprm="0 0 -10000" forcerange="-1e+09 0"/>
@@ -301,7 +301,7 @@
     <general name="bumpstop_3_rear_left" class="stop" tendon="bumpstop_rear_left" biasprm="-760000 -8e+06 0" forcerange="0 1e+09"/>
     <general name="rebound_rear_left" class="stop" tendon="bumpstop_rear_left" biasprm="1e+06 -1e+07 0" forcerange="-1e+09 0"/>
     <!-- rear_right: tyre kt = 1.7e+06 N/m, static deflection d = 0.00750176 m; bias = (kt d, -kt, -ct). -->
-    <general name="tyre_rear_right" class="tyre" tendon="tyre_rear_right" gainprm="1.7e+06" biasprm="12753 -1.7e+06 -0" forcerange="0 1e+09"/>
+    <general name="tyre_rear_right" class="tyre" tendon="tyre_rear_right" gainprm="1.7e+06" biasprm="12748.645 -1700000 -0" forcerange="0 1e+09"/>
     <!-- damper: rebound 25000, compression 8000 Ns/m, knee 0.2 m/s, slope above x0.4; pieces: c_lo = ratio c with
          unbounded one-sided range, knee piece (c - c_lo) capped at (c - c_lo) v_knee. -->
     <general name="damper_rebound_rear_right" class="damper" tendon="damper_rear_right" biasprm="0 0 -10000" forcerange="-1e+09 0"/>
@@ -319,33 +319,33 @@
          n = 1.38, C_ref = p_atm V0^n. C_ref f(e) fitted with 12 ReLU pieces (truckroad_sim.vehicle.bellows.fit_bellows,
          free knots, value and slope pinned at e = 0): gainprm of piece i = (g_i k_i, -g_i, 0).
          Static charge act = (F_static + p_atm A0) / (C_ref f(0)) = 1.993 for 4578 N. -->
-    <general name="bellows_00_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-8836.990659 -60915.64431 0" forcerange="0 1e+09"/>
-    <general name="bellows_01_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-8558.779317 -62341.24659 0" forcerange="0 1e+09"/>
-    <general name="bellows_02_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-7050.342983 -55437.11385 0" forcerange="0 1e+09"/>
-    <general name="bellows_03_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-4866.516306 -42427.95517 0" forcerange="0 1e+09"/>
-    <general name="bellows_04_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-3245.070159 -32058.7264 0" forcerange="0 1e+09"/>
-    <general name="bellows_05_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-2253.873075 -26473.83225 0" forcerange="0 1e+09"/>
-    <general name="bellows_06_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-1355.558261 -20781.6054 0" forcerange="0 1e+09"/>
-    <general name="bellows_07_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-637.1598656 -15422.70584 0" forcerange="0 1e+09"/>
-    <general name="bellows_08_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-137.0321809 -10333.93457 0" forcerange="0 1e+09"/>
-    <general name="bellows_09_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="121.2627898 -8328.075558 0" forcerange="0 1e+09"/>
-    <general name="bellows_10_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="354.7339658 -6362.504239 0" forcerange="0 1e+09"/>
-    <general name="bellows_11_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="457.7643388 -4404.983375 0" forcerange="0 1e+09"/>
-    <general name="bellows_affine_rear_left" class="bellows_affine" tendon="bellows_rear_left" gainprm="3676.526686 -9617.430927 0"/>
+    <general name="bellows_00_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-10727.99551 -76189.39019 0" forcerange="0 1e+09"/>
+    <general name="bellows_01_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-7626.294998 -58147.53036 0" forcerange="0 1e+09"/>
+    <general name="bellows_02_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-5829.220347 -48830.29803 0" forcerange="0 1e+09"/>
+    <general name="bellows_03_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-4132.858019 -39318.54482 0" forcerange="0 1e+09"/>
+    <general name="bellows_04_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-2700.769226 -30967.71237 0" forcerange="0 1e+09"/>
+    <general name="bellows_05_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-1442.680583 -21992.29757 0" forcerange="0 1e+09"/>
+    <general name="bellows_06_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-637.643253 -15434.34539 0" forcerange="0 1e+09"/>
+    <general name="bellows_07_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-137.1176268 -10340.23341 0" forcerange="0 1e+09"/>
+    <general name="bellows_08_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="92.88712522 -7369.91669 0" forcerange="0 1e+09"/>
+    <general name="bellows_09_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="266.8053086 -5668.54189 0" forcerange="0 1e+09"/>
+    <general name="bellows_10_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="322.8850525 -3878.070909 0" forcerange="0 1e+09"/>
+    <general name="bellows_11_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="331.1769789 -2734.398549 0" forcerange="0 1e+09"/>
+    <general name="bellows_affine_rear_left" class="bellows_affine" tendon="bellows_rear_left" gainprm="3596.533254 -9069.776644 0"/>
     <general name="bellows_atm_rear_left" class="bellows_atm" tendon="bellows_rear_left" biasprm="-4610.2875 2026.5 0"/>
-    <general name="bellows_00_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-8836.990659 -60915.64431 0" forcerange="0 1e+09"/>
-    <general name="bellows_01_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-8558.779317 -62341.24659 0" forcerange="0 1e+09"/>
-    <general name="bellows_02_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-7050.342983 -55437.11385 0" forcerange="0 1e+09"/>
-    <general name="bellows_03_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-4866.516306 -42427.95517 0" forcerange="0 1e+09"/>
-    <general name="bellows_04_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-3245.070159 -32058.7264 0" forcerange="0 1e+09"/>
-    <general name="bellows_05_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-2253.873075 -26473.83225 0" forcerange="0 1e+09"/>
-    <general name="bellows_06_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-1355.558261 -20781.6054 0" forcerange="0 1e+09"/>
-    <general name="bellows_07_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-637.1598656 -15422.70584 0" forcerange="0 1e+09"/>
-    <general name="bellows_08_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-137.0321809 -10333.93457 0" forcerange="0 1e+09"/>
-    <general name="bellows_09_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="121.2627898 -8328.075558 0" forcerange="0 1e+09"/>
-    <general name="bellows_10_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="354.7339658 -6362.504239 0" forcerange="0 1e+09"/>
-    <general name="bellows_11_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="457.7643388 -4404.983375 0" forcerange="0 1e+09"/>
-    <general name="bellows_affine_rear_right" class="bellows_affine" tendon="bellows_rear_right" gainprm="3676.526686 -9617.430927 0"/>
+    <general name="bellows_00_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-10727.99551 -76189.39019 0" forcerange="0 1e+09"/>
+    <general name="bellows_01_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-7626.294998 -58147.53036 0" forcerange="0 1e+09"/>
+    <general name="bellows_02_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-5829.220347 -48830.29803 0" forcerange="0 1e+09"/>
+    <general name="bellows_03_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-4132.858019 -39318.54482 0" forcerange="0 1e+09"/>
+    <general name="bellows_04_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-2700.769226 -30967.71237 0" forcerange="0 1e+09"/>
+    <general name="bellows_05_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-1442.680583 -21992.29757 0" forcerange="0 1e+09"/>
+    <general name="bellows_06_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-637.643253 -15434.34539 0" forcerange="0 1e+09"/>
+    <general name="bellows_07_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="-137.1176268 -10340.23341 0" forcerange="0 1e+09"/>
+    <general name="bellows_08_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="92.88712522 -7369.91669 0" forcerange="0 1e+09"/>
+    <general name="bellows_09_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="266.8053086 -5668.54189 0" forcerange="0 1e+09"/>
+    <general name="bellows_10_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="322.8850525 -3878.070909 0" forcerange="0 1e+09"/>
+    <general name="bellows_11_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="331.1769789 -2734.398549 0" forcerange="0 1e+09"/>
+    <general name="bellows_affine_rear_right" class="bellows_affine" tendon="bellows_rear_right" gainprm="3596.533254 -9069.776644 0"/>
     <general name="bellows_atm_rear_right" class="bellows_atm" tendon="bellows_rear_right" biasprm="-4610.2875 2026.5 0"/>
   </actuator>
 
@@ -394,6 +394,6 @@
   <keyframe>
     <!-- Static ride height: rear at design height (bellows charge act = 1.993 holds it), front leaf at
          its design load, tyres at static deflection, so qpos = 0 for this preset. -->
-    <key name="static" qpos="9.1740335e-18 -3.2774584e-18 0 0 0 0 0" act="1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652 1.99299652"/>
+    <key name="static" qpos="9.1740335e-18 -3.2774584e-18 0 0 0 0 0" act="1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745 1.99265745"/>
   </keyframe>
 </mujoco>

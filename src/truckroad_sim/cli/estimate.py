@@ -52,6 +52,7 @@ def load_signal(
 
     import numpy as np
 
+    from truckroad_sim.constants import GRAVITY
     from truckroad_sim.estimator import LevelSignal
 
     path = Path(path)
@@ -71,7 +72,7 @@ def load_signal(
         raise ValueError(f"{path}: use a .npz (Drive or log) or a .csv file")
     if axle_load is None and "tyre_force" in data and np.ndim(data["tyre_force"]) == 2:
         # a Drive: the rear axle load is the mean rear tyre force over g
-        axle_load = float(np.mean(np.sum(data["tyre_force"][:, 2:], axis=1)) / 9.80665)
+        axle_load = float(np.mean(np.sum(data["tyre_force"][:, 2:], axis=1)) / GRAVITY)
     data = {k: v for k, v in data.items() if np.ndim(v) == 1}
     if axle_load is None and isinstance(meta, dict) and meta.get("axle_load"):
         axle_load = float(meta["axle_load"])

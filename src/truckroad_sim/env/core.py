@@ -342,7 +342,9 @@ class TruckCore:
             "aero_energy_saved": np.where(bad, 0.0, saved),
             "bump_hits": np.where(bad, 0, hits),
             "bump_contact_time": contact.sum(axis=1) * dt,
-            "bump_impulse": bump.sum(axis=(1, 2)) * dt,
+            # One contiguous row per truck: numpy's pairwise sum then adds in the same order
+            # whatever the number of trucks, so vector and single envs agree to the bit.
+            "bump_impulse": np.ascontiguousarray(bump).reshape(len(ids), -1).sum(axis=1) * dt,
             "front_bump_contact": front_contact,
             "min_clearance": clearance,
             "near_miss": near & ~bad,

@@ -15,11 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from truckroad_sim.constants import GRAVITY as G
 from truckroad_sim.sensors.chain import Broadcast, SampledSignal, SignalChain, chain_preset
 
 __all__ = ["BusSignals", "bus_signals_from_drive"]
-
-G = 9.80665
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from truckroad_sim.config import from_dict, to_dict
+from truckroad_sim.constants import GRAVITY as G
 from truckroad_sim.estimator import (
     LevelSignal,
     Method1Config,
@@ -45,8 +46,6 @@ __all__ = [
     "simulation_key",
     "vehicle_params",
 ]
-
-G = 9.80665
 
 
 def vehicle_params(scenario: Scenario):
