@@ -12,6 +12,7 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 from truckroad_sim.env.baselines import batch_info, make_baseline  # noqa: E402
+from truckroad_sim.env.core import truck_model  # noqa: E402
 from truckroad_sim.env.evaluate import run_policy  # noqa: E402
 from truckroad_sim.env.registration import ENV_ID, register_envs  # noqa: E402
 from truckroad_sim.env.ride_height import RideHeightEnv  # noqa: E402
@@ -238,46 +239,83 @@ def test_import_does_not_pull_gymnasium_and_hook_registers():
 
 
 def test_vectorised_ecu_matches_level_controller():
-    """The core's ECU decides the same valve pulses as vehicle.ecu.LevelController."""
-    from truckroad_sim.env.core import CoreConfig, TruckCore
+    """sim.truck.VectorLevelController decides the same valve pulses as
+    vehicle.ecu.LevelController (the one rule, two schedules)."""
+    from truckroad_sim.sim.truck import VectorLevelController
     from truckroad_sim.vehicle.ecu import LevelController
 
-    core = TruckCore(1, CoreConfig())
-    tm = core.models[0]
+    tm = truck_model("unladen")
     p, dv = tm.params, tm.derived
-    ctl = LevelController(
-        p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), core.dt, level0=0.0
-    )
+    dt = float(tm.model.opt.timestep)
+    rates = (dv.charge_rate_raise, dv.charge_rate_lower)
+    ctl = LevelController(p.ecu, p.valve, rates, dt, level0=0.0)
+    vec = VectorLevelController(1, p.ecu, p.valve, dt)
+    vec.reset(0, 0.0, 0.0, rates)
     ids = np.zeros(1, dtype=np.int64)
-    core.y[:] = 0.0
-    core.v_hist[:] = 20.0
-    core.rate_raise[:], core.rate_lower[:] = dv.charge_rate_raise, dv.charge_rate_lower
+    nsub = 100
     rng = np.random.default_rng(0)
     t = np.arange(0, 600.0, 0.01)
     level = 0.02 * np.sin(2 * np.pi * t / 97.0) + 0.004 * rng.standard_normal(t.size)
     mine = []
-    rows = np.arange(0, core.nsub, core.ecu_period)
+    rows = np.arange(0, nsub, vec.period)
+    moving = np.ones(1, dtype=bool)
     for c in range(t.size // rows.size):
-        k = c * core.nsub
+        k = c * nsub
         tgt = -0.025 if (c // 400) % 2 else 0.0
-        core.target[:] = tgt
+        vec.target[:] = tgt
         steps = k + rows
-        before = (int(core.p_start[0]), int(core.p_stop[0]))
-        core._ecu(ids, level[c * rows.size : (c + 1) * rows.size][None, :], steps[None, :])
-        after = (int(core.p_start[0]), int(core.p_stop[0]))
+        before = (int(vec.p_start[0]), int(vec.p_stop[0]))
+        vec.sample(ids, level[c * rows.size : (c + 1) * rows.size][None, :], steps[None, :], moving)
+        after = (int(vec.p_start[0]), int(vec.p_stop[0]))
         if after != before:
-            mine.append((*after, float(core.p_rate[0])))
+            mine.append((*after, float(vec.p_rate[0])))
         sel = steps[steps > 0]
         ctl.scan(
             sel,
             level[c * rows.size : (c + 1) * rows.size][steps > 0],
             np.ones(sel.size, dtype=bool),
             np.full(sel.size, tgt),
-            k + core.nsub,
+            k + nsub,
         )
     ref = [(pl.start, pl.stop, pl.rate) for pl in ctl.pulses]
     assert len(ref) > 5
     assert mine == ref
+
+
+def test_env_at_fixed_level_equals_simulate():
+    """The env drives the truck through simulate()'s pieces: at a fixed commanded level an
+    episode equals simulate() on the same road and speed. Not bit-identical only because
+    the route's front-axle positions come from its speed profile by interpolation (their
+    steps agree with v dt to 3e-13 m): the levels agree to 1e-9 m (measured 3e-13 m) and
+    the ECU decides the same valve pulses to the step."""
+    from truckroad_sim.env.routes import RouteSpec
+    from truckroad_sim.sim import simulate
+
+    spec = RouteSpec("cmp", ((300.0, "D", 40 / 3.6),), "laden_40t", road_seed=4, wobble=0.0)
+    env = RideHeightEnv(levels=("NL2", "normal"))
+    env.reset(seed=0, options={"route": spec})
+    route = env.route
+    levels, hits = [], 0
+    while True:
+        _, _, _, trunc, info = env.step(0)  # NL2 from the first step on
+        levels.append(info["level"])
+        hits += info["bump_hits"]
+        if trunc:
+            break
+    n = len(levels)
+    v = float(np.diff(route.x_ctrl).mean() / 0.1)
+    assert np.ptp(np.diff(route.x_ctrl)) < 1e-9  # constant speed
+    drive = simulate(
+        route, v, truck_model("laden_40t"), start=route.x_ctrl[0], duration=n * 0.1, level="NL2"
+    )
+    np.testing.assert_allclose(drive.level.reshape(n, -1).mean(axis=1), levels, rtol=0, atol=1e-9)
+    ctl = env.core.ctl
+    pulses = drive.meta["valve_pulses"]
+    assert len(pulses) >= 1  # the ECU lowered to NL2
+    last = pulses[-1]
+    assert round(last[0] / env.core.dt) == ctl.p_start[0]
+    assert round(last[1] / env.core.dt) == ctl.p_stop[0]
+    assert last[2] == ctl.p_rate[0]
 
 
 def test_cli_env_routes_and_evaluate(tmp_path, capsys):

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from truckroad_sim.sim.simulate import static_state_on_road
+from truckroad_sim.sim import static_state_on_road
 from truckroad_sim.vehicle.model import build_model
 
 

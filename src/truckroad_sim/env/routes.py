@@ -123,6 +123,16 @@ class Route:
     bounds: np.ndarray
     class_index: np.ndarray = field(repr=False)
 
+    @property
+    def x0(self) -> float:
+        """Position of the first road sample [m] (a route's grid starts at 0)."""
+        return 0.0
+
+    @property
+    def x_end(self) -> float:
+        """Position of the last road sample [m]."""
+        return self.dx * (self.left.size - 1)
+
     def class_at(self, x: float) -> int:
         """True road class number at position ``x`` [m]."""
         i = int(np.searchsorted(self.bounds, x, side="right")) - 1

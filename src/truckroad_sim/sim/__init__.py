@@ -4,13 +4,9 @@
 from truckroad_sim.provenance import provenance
 from truckroad_sim.sim.batch import Case, simulate_batch
 from truckroad_sim.sim.drive import Drive
-from truckroad_sim.sim.simulate import (
-    RoadLike,
-    SimulationDivergedError,
-    road_heights,
-    simulate,
-    static_state_on_road,
-)
+from truckroad_sim.sim.equilibrium import static_state_on_road
+from truckroad_sim.sim.simulate import simulate
+from truckroad_sim.sim.truck import RoadLike, SimulationDivergedError, road_heights
 
 __all__ = [
     "Case",

@@ -4,7 +4,7 @@ The drives run on ``mujoco.batch.Batch``: all simulations of a chunk step in C o
 ``nthread`` threads, each on its own compiled model (``Batch.set_models``), so roads,
 loads, speeds, level commands and integrators may all differ. The ECU level controller
 runs between chunks exactly as in :func:`~truckroad_sim.sim.simulate` (the same
-``_Run`` object does the bookkeeping), which makes every Drive bit-identical to the
+``DriveRun`` object does the bookkeeping), which makes every Drive bit-identical to the
 sequential ``simulate()`` of its case (``tests/test_sim_batch.py``).
 
 Chunk by chunk, across cases: every active case gets its next chunk of road and valve
@@ -31,14 +31,8 @@ import mujoco.batch
 import numpy as np
 
 from truckroad_sim.sim.drive import Drive
-from truckroad_sim.sim.simulate import (
-    RoadLike,
-    SimulationDivergedError,
-    Speed,
-    _Run,
-    _truck_model,
-    _warning_names,
-)
+from truckroad_sim.sim.run import DriveRun, Speed
+from truckroad_sim.sim.truck import RoadLike, SimulationDivergedError, truck_model, warning_names
 from truckroad_sim.vehicle.ecu import LevelCommand
 from truckroad_sim.vehicle.model import TruckModel
 from truckroad_sim.vehicle.params import VehicleParams
@@ -161,7 +155,7 @@ def simulate_batch(
     for c in cases:
         key = _model_key(c.vehicle, c.integrator, c.timestep)
         if key not in models:
-            models[key] = _truck_model(c.vehicle, c.integrator, c.timestep)
+            models[key] = truck_model(c.vehicle, c.integrator, c.timestep)
         tms.append(models[key])
     groups: dict[tuple[int, ...], list[int]] = {}
     for i, tm in enumerate(tms):
@@ -170,7 +164,7 @@ def simulate_batch(
 
     results: list[Drive | SimulationDivergedError | None] = [None] * len(cases)
     plans = []
-    all_runs: list[_Run] = []
+    all_runs: list[DriveRun] = []
     for layout, idx in groups.items():
         chunk, nu = layout[-1], layout[3]
         ctrl_all = np.zeros((len(idx), chunk, nu))
@@ -178,7 +172,7 @@ def simulate_batch(
         for j, i in enumerate(idx):
             kw = cases[i].kwargs(i)
             runs.append(
-                _Run(
+                DriveRun(
                     kw["road"],
                     kw["speed"],
                     tms[i],
@@ -214,7 +208,7 @@ def simulate_batch(
 
 
 def _run_group(
-    runs: list[_Run],
+    runs: list[DriveRun],
     ctrl_all: np.ndarray,
     nthread: int,
     errors: str,
@@ -270,7 +264,7 @@ def _run_group(
                 bad[int(s)] = f"MuJoCo error: {batch.error(int(s))}"
         rise = batch.warning[ids, :, 0] - w0
         for s, row in zip(ids, rise, strict=True):
-            name = _warning_names(row)
+            name = warning_names(row)
             if name is not None and int(s) not in bad:
                 bad[int(s)] = name
         return bad

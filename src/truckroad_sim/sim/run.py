@@ -1,0 +1,463 @@
+"""Bookkeeping of one drive between rollout chunks: :class:`DriveRun`.
+
+A driver (:func:`~truckroad_sim.sim.simulate` on ``mujoco.rollout``,
+:func:`~truckroad_sim.sim.simulate_batch` on ``mujoco.batch``) owns the physics calls;
+the run owns everything else: the kinematics of the drive, the per-step inputs (road
+height per tyre contact, valve charge rate) written into its control block, the checks,
+the ECU decisions and the Drive's record buffers.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from truckroad_sim.provenance import provenance
+from truckroad_sim.sim.drive import Drive
+from truckroad_sim.sim.equilibrium import level_of_state, static_state_on_road
+from truckroad_sim.sim.truck import (
+    DIVERGED_EXTENSION,
+    RoadLike,
+    SimulationDivergedError,
+    bellows_pressure,
+    diverged_rows,
+    road_heights,
+)
+from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
+from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel
+
+__all__ = ["DriveRun", "Speed"]
+
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """Front-axle position and speed on the physics-step grid."""
+
+    x_ctrl: np.ndarray  # at the road-sampling instant of each step [m]
+    x_row: np.ndarray  # at the start of each step, the instant its sensors describe [m]
+    v_row: np.ndarray  # speed at the start of each step [m/s]
+
+
+def _kinematics(
+    speed: float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray],
+    start: float,
+    n: int,
+    dt: float,
+    midpoint: bool,
+) -> _Kinematics:
+    k = np.arange(n, dtype=float)
+    if isinstance(speed, (int, float)):
+        v = float(speed)
+        x_row = start + v * k * dt
+        x_ctrl = start + v * (k + 0.5) * dt if midpoint else x_row
+        return _Kinematics(x_ctrl, x_row, np.full(n, v))
+    # Speed profile: integrate on the half-step grid with the trapezoid rule.
+    th = np.arange(2 * n + 1) * (dt / 2)
+    if callable(speed):
+        vh = np.asarray(speed(th), dtype=float)
+    else:
+        ts, vs = (np.asarray(a, dtype=float) for a in speed)
+        vh = np.interp(th, ts, vs)
+    if np.any(vh < 0):
+        raise ValueError("speed must be >= 0")
+    xh = start + np.concatenate([[0.0], np.cumsum(0.5 * (vh[1:] + vh[:-1]) * (dt / 2))])
+    x_row = xh[0:-1:2]
+    return _Kinematics(xh[1::2] if midpoint else x_row, x_row, vh[0:-1:2])
+
+
+def _meta_json(obj: Any) -> Any:
+    return json.loads(
+        json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    )
+
+
+Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray]
+
+#: Drive fields copied straight from sensordata: (field, sensor names).
+_SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("extension", tuple(f"extension_{c}" for c in CORNERS)),
+    ("wheel", tuple(f"wheel_{c}" for c in CORNERS)),
+    ("damper_velocity", tuple(f"damper_velocity_{c}" for c in CORNERS)),
+    ("tyre_force", tuple(f"tyre_force_{c}" for c in CORNERS)),
+    ("damper_force", tuple(f"damper_force_{c}" for c in CORNERS)),
+    ("bumpstop_force", tuple(f"bumpstop_force_{c}" for c in CORNERS)),
+    ("bellows_force", ("bellows_force_rear_left", "bellows_force_rear_right")),
+    ("bellows_extension", ("bellows_extension_rear_left", "bellows_extension_rear_right")),
+    ("acc_chassis", ("acc_chassis",)),
+    ("angacc_chassis", ("angacc_chassis",)),
+    ("acc_seat", ("acc_seat_driver",)),
+)
+
+
+class DriveRun:
+    """One drive between rollout chunks; :func:`simulate` and ``simulate_batch`` step it.
+
+    The caller loop is::
+
+        while not run.done:
+            ns = run.prepare()          # fills run.ctrl[:ns]
+            <roll ns steps from the current state with run.ctrl[:ns], record sensordata
+             and the state after every step>
+            valid = run.accept(sd, warned)   # checks, ECU, records rows [k, k + valid)
+            <the state after `valid` steps is the next chunk's start state>
+        drive = run.finish()
+
+    The chunk is rolled speculatively with the current valve plan; if the ECU decides a
+    new pulse starting inside it, the rows up to the pulse start are still exact (same
+    state, same ctrl) and the rest is discarded.
+    """
+
+    def __init__(
+        self,
+        road: RoadLike,
+        speed: Speed,
+        tm: TruckModel,
+        *,
+        duration: float | None,
+        start: float | None,
+        level: LevelCommand,
+        ecu: bool,
+        charge_scale: float,
+        chunk_duration: float,
+        record_every: int,
+        case: str,
+        seed: int | None,
+        scenario: Any,
+        ctrl: np.ndarray | None = None,
+        direct: bool = False,
+    ) -> None:
+        m, p, dv = tm.model, tm.params, tm.derived
+        self.tm, self.road, self.case, self.level = tm, road, case, level
+        self.ecu, self.charge_scale, self.record_every = ecu, charge_scale, record_every
+        self.seed, self.scenario = seed, scenario
+        if record_every < 1:
+            raise ValueError(f"{case}: record_every must be >= 1")
+        self.dt = dt = float(m.opt.timestep)
+        self.midpoint = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self.wb = wb = p.geometry.wheelbase
+        n_road = len(road.left)
+        if len(road.right) != n_road or n_road < 2:
+            raise ValueError(f"{case}: road tracks must have equal length >= 2")
+        x_end = road.x0 + road.dx * (n_road - 1)
+        self.x_start = x_start = road.x0 + wb if start is None else float(start)
+        if duration is None:
+            if not isinstance(speed, (int, float)) or speed <= 0:
+                raise ValueError(f"{case}: give a duration for a speed profile or zero speed")
+            duration = (x_end - x_start) / float(speed)
+        self.n = n = round(duration / dt)
+        if n < 1:
+            raise ValueError(f"{case}: duration {duration} s is shorter than one step")
+        self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
+        if kin.x_row[0] - wb < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
+            raise ValueError(
+                f"{case}: the drive leaves the road profile [{road.x0}, {x_end}] m "
+                f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, wheelbase {wb} m)"
+            )
+
+        # ECU samples and their targets are known in advance (time and speed only).
+        self.ctl = ctl = LevelController(
+            p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt
+        )
+        self.samples = ctl.samples_in(0, n)
+        v_s = kin.v_row[self.samples]
+        self.tgt_s = level_targets(level, p.ecu, self.samples * dt, v_s)
+        self.moving_s = v_s > p.ecu.standstill_speed
+
+        self.state0 = static_state_on_road(
+            tm, road_heights(road, np.array([kin.x_row[0]]), wb)[0], charge_scale
+        )
+        # The filter starts at the initial level (as after the ECU's start-up).
+        ctl.y = level_of_state(tm, self.state0)
+
+        # Output buffers (decimated). Row i of the rollout's sensordata describes the
+        # state at the start of step i (t = i dt).
+        self.rec = np.arange(0, n, record_every)
+        nr = self.rec.size
+        sens = tm.sensor
+
+        def cols(names: tuple[str, ...]) -> np.ndarray:
+            return np.concatenate([np.arange(sens[s].start, sens[s].stop) for s in names])
+
+        self.cols = {name: cols(names) for name, names in _SENSOR_FIELDS}
+        self.c_ext = self.cols["extension"]
+        self.c_leaf = cols(("spring_force_front_left", "spring_force_front_right"))
+        self.c_level = sens["level_rear_left"].start
+        self.c_axle = np.array([sens["acc_axle_front"].start + 2, sens["acc_axle_rear"].start + 2])
+        # Direct mode (full-rate records, single rollout): the rollout writes each chunk's
+        # sensordata straight into one (n, nsensordata) array and the Drive's sensor
+        # fields are column views of it, so nothing is copied per step. Every sensor group
+        # is a contiguous column range (checked); otherwise the fields are copies.
+        c = self.c_ext
+        # A view where the extension columns are a range (they are), else a gather.
+        self.ext_cols = (
+            slice(int(c[0]), int(c[-1]) + 1) if np.array_equal(c, np.arange(c[0], c[-1] + 1)) else c
+        )
+        contiguous = all(
+            np.array_equal(c, np.arange(c[0], c[0] + c.size)) for c in self.cols.values()
+        )
+        self.direct = direct and record_every == 1 and contiguous
+        self.out: dict[str, np.ndarray] = {}
+        if self.direct:
+            self.sens_all = np.empty((n, m.nsensordata))
+            for name, c in self.cols.items():
+                self.out[name] = self.sens_all[:, c[0] : c[0] + c.size]
+        else:
+            for name, c in self.cols.items():
+                self.out[name] = np.empty((nr, c.size))
+        for name, width in (
+            ("road", 4),
+            ("spring_force", 4),
+            ("charge", 2),
+            ("bellows_pressure", 2),
+            ("acc_axle", 2),
+        ):
+            self.out[name] = np.empty((nr, width))
+        for name in ("level_command", "level_filtered", "valve"):
+            self.out[name] = np.empty(nr)
+        self.out["level"] = self.sens_all[:, self.c_level] if self.direct else np.empty(nr)
+        self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
+
+        self.chunk = max(1, round(chunk_duration / dt))
+        # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
+        # A batch passes a zeroed view of its own (nsim, chunk, nu) control block.
+        if ctrl is None:
+            ctrl = np.zeros((self.chunk, m.nu))
+        elif ctrl.shape != (self.chunk, m.nu):
+            raise ValueError(f"{case}: ctrl buffer must be ({self.chunk}, {m.nu})")
+        self.ctrl = ctrl
+        self.k = 0  # first step of the next chunk
+        self.stop = 0
+        self.vrate = np.zeros(0)
+        self.road_chunk = np.zeros((0, 4))
+        self.charge = float(dv.charge) * charge_scale
+        self.y_hold = ctl.y  # filtered level held between samples
+        self.s_ptr = 0  # next ECU sample index
+        self.valve_dirty = False
+
+    def sensordata_target(self, ns: int) -> np.ndarray | None:
+        """In direct mode, the (1, ns, nsensordata) rows the next chunk's rollout writes."""
+        if not self.direct:
+            return None
+        return self.sens_all[self.k : self.k + ns][None]
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n
+
+    def prepare(self) -> int:
+        """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
+        k = self.k
+        self.stop = stop = min(self.n, k + self.chunk)
+        ns = stop - k
+        tm = self.tm
+        # Kept: the Drive's `road` is these heights (not RK4), copied without a gather.
+        self.road_chunk = road_heights(self.road, self.kin.x_ctrl[k:stop], self.wb)
+        self.ctrl[:ns, tm.tyre_ctrl] = self.road_chunk
+        self.vrate = vrate = self.ctl.valve_rate(k, stop)
+        if self.valve_dirty or vrate.any():
+            self.ctrl[:ns, tm.valve_ctrl] = vrate[:, None]
+            self.valve_dirty = bool(vrate.any())
+        return ns
+
+    def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
+        """The error naming this case, its vehicle and integrator."""
+        m = self.tm.model
+        when = f"at t = {t0:.4f} s" if t1 is None else f"between t = {t0:.4f} and {t1:.4f} s"
+        return SimulationDivergedError(
+            f"case {self.case!r} ({self.tm.params.name}): {what} {when}; integrator "
+            f"{mujoco.mjtIntegrator(m.opt.integrator).name}, dt = {self.dt} s"
+        )
+
+    def accept(self, sd: np.ndarray, warned: str | None = None) -> int:
+        """Consume the chunk's sensordata ``sd`` (ns, nsensordata).
+
+        Parameters
+        ----------
+        sd : numpy.ndarray
+            Sensordata rows of the chunk just rolled.
+        warned : str, optional
+            Name of a MuJoCo warning raised during the chunk (MuJoCo resets the state
+            after a bad qacc and carries on, and ``Batch.rollout`` stops stepping a
+            simulation whose warnings rise: never accept either).
+
+        Returns
+        -------
+        int
+            Number of steps of the chunk that are valid (the chunk length, or the start of
+            a new valve pulse); the next chunk starts from the state after them.
+
+        Raises
+        ------
+        SimulationDivergedError
+        """
+        k, stop, dt = self.k, self.stop, self.dt
+        if warned is not None:
+            raise self.diverged(
+                f"MuJoCo reported an unstable simulation ({warned})", k * dt, stop * dt
+            )
+        e = sd[:, self.ext_cols]
+        # One pass each: a sum is non-finite if any value is (or the values are absurd,
+        # ~1e300, which is divergence too); the extension bound on a column view.
+        if not np.isfinite(sd.sum()) or max(e.max(), -e.min()) > DIVERGED_EXTENSION:
+            bad = np.flatnonzero(diverged_rows(sd, self.c_ext))
+            raise self.diverged(
+                f"simulation diverged (front axle at x = {self.kin.x_row[k + bad[0]]:.2f} m)",
+                (k + bad[0]) * dt,
+            )
+        valid = stop
+        ctl, samples = self.ctl, self.samples
+        if self.ecu and self.s_ptr < samples.size:
+            s_ptr = self.s_ptr
+            s_end = int(np.searchsorted(samples, stop, side="left"))
+            steps = samples[s_ptr:s_end]
+            valid, _pulse, yv = ctl.scan(
+                steps,
+                sd[steps - k, self.c_level],
+                self.moving_s[s_ptr:s_end],
+                self.tgt_s[s_ptr:s_end],
+                stop,
+            )
+            n_used = yv.size
+        else:
+            n_used, yv = 0, np.zeros(0)
+        self._record(sd, valid, n_used, yv)
+        self.k = valid
+        return valid - k
+
+    def _record(self, sd: np.ndarray, valid: int, n_used: int, yv: np.ndarray) -> None:
+        """Record rows [k, valid) of the chunk."""
+        k, rec, out, vrate = self.k, self.rec, self.out, self.vrate
+        e = self.record_every
+        # Records are every e-th step from 0: those in [k, valid) as a slice of `rec`.
+        r0 = -(-k // e)
+        r1 = -(-valid // e)
+        r = slice(r0, r1)
+        rows = slice(r0 * e - k, r1 * e - k, e) if r1 > r0 else slice(0, 0)
+        has = r1 > r0
+        if self.direct and valid > k:
+            dst = self.sens_all[k:valid]
+            if dst.ctypes.data != sd.ctypes.data:
+                # A batch's chunk buffer: one block copy instead of a gather per field.
+                dst[...] = sd[: valid - k]
+        if has:
+            sdr = sd[rows]
+            if self.midpoint:
+                out["road"][r] = road_heights(self.road, self.kin.x_row[rec[r]], self.wb)
+            else:
+                out["road"][r] = self.road_chunk[rows]
+            if not self.direct:
+                for name, c in self.cols.items():
+                    # take(out=) writes straight into the Drive buffer, no temporary.
+                    np.take(sdr, c, axis=1, out=out[name][r])
+                out["level"][r] = sdr[:, self.c_level]
+            np.take(sdr, self.c_axle, axis=1, out=out["acc_axle"][r])
+            if self.midpoint:
+                self._tyre_force_at_row(out, r, rows)
+            # framelinacc reports proper acceleration (+g at rest): the Drive holds the
+            # kinematic acceleration, gravity excluded.
+            g = self.tm.model.opt.gravity
+            for name in ("acc_chassis", "acc_seat"):
+                for i in np.flatnonzero(g):  # only z in practice: one column each
+                    out[name][r, i] += g[i]
+            out["acc_axle"][r] += g[2]
+            b = self.tm.params.bellows
+            fb, eb = out["bellows_force"][r], out["bellows_extension"][r]
+            out["bellows_pressure"][r] = bellows_pressure(fb, eb, b)
+            out["spring_force"][r, :2] = sdr[:, self.c_leaf]
+            out["spring_force"][r, 2:] = b.lever_ratio * fb
+            out["valve"][r] = vrate[rows]
+        # Charge at the start of each step: the integrator's update act += dt * ctrl,
+        # clamped to actrange. Sequential cumsum from the carried value repeats MuJoCo's
+        # additions in order, so the result does not depend on the chunking.
+        ch = np.clip(
+            np.cumsum(np.concatenate([[self.charge], vrate[: valid - k] * self.dt])),
+            self.act_lo,
+            self.act_hi,
+        )
+        if has:
+            out["charge"][r] = ch[rows][:, None]
+        self.charge = float(ch[-1])
+        # ECU filtered level, held between samples.
+        if self.ecu and n_used:
+            seg = self.samples[self.s_ptr : self.s_ptr + n_used]
+            if has:
+                idx = np.searchsorted(seg, rec[r], side="right") - 1
+                out["level_filtered"][r] = np.where(
+                    idx >= 0, yv[np.clip(idx, 0, None)], self.y_hold
+                )
+            self.y_hold = float(yv[-1])
+            self.s_ptr += n_used
+        elif has:
+            out["level_filtered"][r] = self.y_hold
+
+    def _tyre_force_at_row(self, out: dict[str, np.ndarray], r: slice, rows: slice) -> None:
+        """Tyre force at the record instant for RK4, whose ctrl is the mid-step road.
+
+        The sensor evaluates ``kt (road - x + d0) - ct v`` with the ctrl (road at
+        t + dt / 2) but the state at t; re-evaluate it with the road at t so that the force
+        and the lift-off flags describe one instant. Exact for undamped tyres (all
+        presets); with tyre damping, exact while the tyre is loaded and without the damping
+        term where the sensor reported lift-off.
+        """
+        p, dv = self.tm.params, self.tm.derived
+        kt = np.array([p.tyre_front.stiffness] * 2 + [p.tyre_rear.stiffness] * 2)
+        ct = np.array([p.tyre_front.damping] * 2 + [p.tyre_rear.damping] * 2)
+        d0 = np.array([dv.tyre_deflection_front] * 2 + [dv.tyre_deflection_rear] * 2)
+        f_row = kt * (out["road"][r] - out["wheel"][r] + d0)
+        if np.any(ct != 0.0):
+            f_s = out["tyre_force"][r]
+            road_ctrl = self.ctrl[rows][:, self.tm.tyre_ctrl]
+            f_row = np.where(f_s > 0.0, f_s + kt * (out["road"][r] - road_ctrl), f_row)
+        out["tyre_force"][r] = np.clip(f_row, 0.0, BIG_FORCE)
+
+    def finish(self) -> Drive:
+        """The Drive, once :attr:`done`."""
+        if not self.done:
+            raise RuntimeError(f"{self.case}: drive not finished")
+        tm, out, rec, dt = self.tm, self.out, self.rec, self.dt
+        m, p, dv = tm.model, tm.params, tm.derived
+        samples, tgt_s = self.samples, self.tgt_s
+        # Command per record: the target of the latest sample at or before it.
+        if samples.size:
+            idx = np.searchsorted(samples, rec, side="right") - 1
+            out["level_command"][:] = np.where(idx >= 0, tgt_s[np.clip(idx, 0, None)], tgt_s[0])
+        else:
+            out["level_command"][:] = level_targets(
+                self.level, p.ecu, np.zeros(1), self.kin.v_row[:1]
+            )[0]
+        road = self.road
+        meta = _meta_json(
+            {
+                "case": self.case,
+                "seed": self.seed,
+                "scenario": self.scenario,
+                "vehicle": p.to_dict(),
+                "derived": dict(dv.__dict__),
+                "sim": {
+                    "integrator": mujoco.mjtIntegrator(m.opt.integrator).name,
+                    "timestep": dt,
+                    "record_every": self.record_every,
+                    "ecu": self.ecu,
+                    "charge_scale": self.charge_scale,
+                    "level": self.level,
+                    "start": self.x_start,
+                    "duration": self.n * dt,
+                    "road": {"x0": road.x0, "dx": road.dx, "n": len(road.left)},
+                },
+                "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in self.ctl.pulses],
+                "provenance": provenance(),
+            }
+        )
+        return Drive(
+            t=rec * dt,
+            speed=self.kin.v_row[rec].copy(),
+            x=self.kin.x_row[rec].copy(),
+            lift_off=out["tyre_force"] == 0.0,
+            meta=meta,
+            **out,
+        )
