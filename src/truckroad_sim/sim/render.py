@@ -33,7 +33,7 @@ from truckroad_sim.io import atomic_write_bytes
 from truckroad_sim.resources import models_dir
 from truckroad_sim.sim.drive import Drive
 from truckroad_sim.sim.simulate import RoadLike
-from truckroad_sim.vehicle.model import CORNERS, _index, apply_params, load_spec
+from truckroad_sim.vehicle.model import CORNERS, _index, derive, load_spec
 from truckroad_sim.vehicle.params import VehicleParams, preset
 
 __all__ = ["DriveRenderer", "drive_qpos", "gl_available", "render_drive", "save_gif"]
@@ -125,8 +125,8 @@ class DriveRenderer:
     ) -> None:
         p = preset(vehicle) if isinstance(vehicle, str) else vehicle
         self.road, self.params, self.road_scale = road, p, float(road_scale)
-        spec = load_spec(str(models_dir() / "scene_road.xml"))
-        dv = apply_params(spec, p)
+        spec = load_spec(p, str(models_dir() / "scene_road.xml"))
+        dv = derive(p)
         spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
         spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
         lo, hi = ROAD_WINDOW
