@@ -88,22 +88,31 @@
       <default class="bellows_atm">
         <general ctrllimited="false" gainprm="0" biastype="affine"/>
       </default>
+      <!-- Anti-roll bar: torsion spring on the chassis-minus-axle roll angle, M = -k twist. -->
+      <default class="antiroll">
+        <general ctrllimited="false" gainprm="0" biastype="affine"/>
+      </default>
     </default>
   </default>
 
   <worldbody>
-    <!-- Sprung mass: tractor chassis (+ kingpin load as a rigidly attached point mass).
+    <!-- Sprung mass: tractor chassis (+ kingpin load rigidly attached at the fifth wheel).
          mass = (front_axle_load - unsprung_front) + (rear_axle_load - unsprung_rear)
               = (5000 - 650) + (2600 - 1200) = 5750 kg;
          CoM ahead of rear axle x_cm = 2.79913 m (moment balance of the axle loads);
-         inertia (roll, pitch, yaw) about the CoM = (4000, 13000, 14000) kg m^2;
-         body frame at x = 0.5 wheelbase, hinges through the CoM (pos = x_cm - 1.85 m). -->
+         CoG height = (m_tractor z_tractor + m_kingpin z_kingpin) / mass
+              = (5750 x 1.1 + 0 x 2) / 5750 = 1.1 m;
+         inertia (roll, pitch, yaw) about the CoG = (4000, 13000, 14000) kg m^2,
+         tractor + kingpin block shifted to the common CoG (parallel axis, x and z);
+         body frame at x = 0.5 wheelbase = 1.85 m, z = frame height 1 m;
+         roll hinge on the roll axis at 0.66087 m = rear roll centre 0.85
+         + (front 0.6 - rear) x_cm / wheelbase; pitch hinge through the CoG. -->
     <body name="chassis" childclass="truck" pos="1.85 0 1">
-      <inertial pos="0.9491304347826084 0 0" mass="5750" diaginertia="4000 13000 14000"/>
+      <inertial pos="0.9491304347826084 0 0.10000000000000009" mass="5750" diaginertia="4000 13000 14000"/>
       <joint name="heave_chassis" type="slide" axis="0 0 1"/>
-      <joint name="pitch_chassis" type="hinge" axis="0 1 0" pos="0.9491304347826084 0 0"/>
-      <joint name="roll_chassis" type="hinge" axis="1 0 0" pos="0.9491304347826084 0 0"/>
-      <site name="cm_chassis" pos="0.9491304347826084 0 0" size="0.05"/>
+      <joint name="pitch_chassis" type="hinge" axis="0 1 0" pos="0.9491304347826084 0 0.10000000000000009"/>
+      <joint name="roll_chassis" type="hinge" axis="1 0 0" pos="0.9491304347826084 0 -0.33913043478260874"/>
+      <site name="cm_chassis" pos="0.9491304347826084 0 0.10000000000000009" size="0.05"/>
       <site name="seat_driver" pos="2.05 0.5 1.0" size="0.05"/>
       <geom name="rail_chassis_left" class="visual_frame" pos="0.2 0.43 -0.1" size="3.2 0.05 0.15"/>
       <geom name="rail_chassis_right" class="visual_frame" pos="0.2 -0.43 -0.1" size="3.2 0.05 0.15"/>
@@ -268,6 +277,16 @@
       <joint joint="heave_rear" coef="-1"/>
       <joint joint="roll_rear" coef="-0.43"/>
     </fixed>
+    <!-- anti-roll bar twist [rad]: chassis roll - front axle roll -->
+    <fixed name="antiroll_front">
+      <joint joint="roll_chassis" coef="1"/>
+      <joint joint="roll_front" coef="-1"/>
+    </fixed>
+    <!-- anti-roll bar twist [rad]: chassis roll - rear axle roll -->
+    <fixed name="antiroll_rear">
+      <joint joint="roll_chassis" coef="1"/>
+      <joint joint="roll_rear" coef="-1"/>
+    </fixed>
   </tendon>
 
   <actuator>
@@ -329,8 +348,9 @@
     <general name="rebound_rear_right" class="rebound" tendon="bumpstop_rear_right" biasprm="1000000 -10000000 0"/>
     <!-- Rear air bellows: F = act C_ref f(e) - p_atm A(e), f = A / V^n, A = A0 + a1 e,
          V = V0 + A0 e + a1 e^2 / 2, A0 = 0.0455 m^2, a1 = -0.02 m^2/m, V0 = 0.0108446 m^3,
-         n = 1.38, C_ref = p_atm V0^n. C_ref f(e) fitted with 12 ReLU pieces (truckroad_sim.vehicle.bellows.fit_bellows, free knots,
-         value and slope pinned at e = 0): gainprm of piece i = (g_i k_i, -g_i, 0).
+         n = 1.38, C_ref = p_atm V0^n. C_ref f(e) fitted with 12 ReLU pieces
+         (truckroad_sim.vehicle.bellows.fit_bellows, free knots, value and slope pinned at e = 0):
+         gainprm of piece i = (g_i k_i, -g_i, 0).
          Static charge act = (F_static + p_atm A0) / (C_ref f(0)) = 1.99266 for F_static = 4576.44 N. -->
     <general name="bellows_00_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-10727.995514137323 -76189.39018808622 0"/>
     <general name="bellows_01_rear_left" class="bellows_piece" tendon="bellows_rear_left" gainprm="-7626.2949981707925 -58147.53035533898 0"/>
@@ -360,6 +380,10 @@
     <general name="bellows_11_rear_right" class="bellows_piece" tendon="bellows_rear_right" gainprm="331.1769788600451 -2734.398549103507 0"/>
     <general name="bellows_affine_rear_right" class="bellows_affine" tendon="bellows_rear_right" gainprm="3596.5332542186256 -9069.776644285692 0"/>
     <general name="bellows_atm_rear_right" class="bellows_atm" tendon="bellows_rear_right" biasprm="-4610.287499999999 2026.5 0"/>
+    <!-- front anti-roll bar: M = -k twist, k = 150000 N m/rad -->
+    <general name="antiroll_front" class="antiroll" tendon="antiroll_front" biasprm="0 -150000 0"/>
+    <!-- rear anti-roll bar: M = -k twist, k = 300000 N m/rad -->
+    <general name="antiroll_rear" class="antiroll" tendon="antiroll_rear" biasprm="0 -300000 0"/>
   </actuator>
 
   <sensor>
@@ -396,6 +420,8 @@
     <tendonactuatorfrc name="spring_force_front_right" tendon="spring_front_right"/>
     <tendonactuatorfrc name="bellows_force_rear_left" tendon="bellows_rear_left"/>
     <tendonactuatorfrc name="bellows_force_rear_right" tendon="bellows_rear_right"/>
+    <tendonactuatorfrc name="antiroll_moment_front" tendon="antiroll_front"/>
+    <tendonactuatorfrc name="antiroll_moment_rear" tendon="antiroll_rear"/>
     <!-- Proper accelerations [m/s^2, rad/s^2], world frame: framelinacc includes gravity
          (+g up at rest); the Drive's acc_* fields subtract it (kinematic acceleration). -->
     <framelinacc name="acc_chassis" objtype="site" objname="cm_chassis"/>
@@ -407,7 +433,8 @@
 
   <keyframe>
     <!-- Static ride height: rear at design height (bellows charge act = 1.99266 holds it),
-         front leaf at its static load (sag 1.21266e-14 mm = -(F_front - F_design) / k), tyres at static deflection. -->
+         front leaf at its static load (sag 0 mm = -(F_front - F_design) / k),
+         tyres at static deflection. -->
     <key name="static" qpos="9.174033513535623e-18 -3.277458384767309e-18 0 0 0 0 0" qvel="0 0 0 0 0 0 0"
          act="1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584 1.9926574491019584"/>
   </keyframe>

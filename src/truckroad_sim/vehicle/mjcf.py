@@ -211,6 +211,11 @@ def _defaults(w: _Writer) -> None:
             "Atmospheric term: F = -p_atm A(e) = -p_atm (A0 + a1 e).",
             'gainprm="0" biastype="affine"',
         ),
+        (
+            "antiroll",
+            "Anti-roll bar: torsion spring on the chassis-minus-axle roll angle, M = -k twist.",
+            'gainprm="0" biastype="affine"',
+        ),
     ):
         w.comment(note)
         w(f'<default class="{name}">')
@@ -255,7 +260,7 @@ def truck_xml(vehicle: VehicleParams | str = SHIPPED_PRESET) -> str:
     w("")
     _actuators(w, p, dv)
     w("")
-    _sensors(w)
+    _sensors(w, p)
     w("")
     _keyframe(w, p, dv)
     w.close("</mujoco>")
@@ -267,37 +272,53 @@ def _chassis(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     wb = g.wheelbase
     x_ref = CHASSIS_REF_X * wb
     cm = dv.x_cm - x_ref
-    sf = m.front_axle_load - m.unsprung_front
-    sr = m.rear_axle_load - m.unsprung_rear
-    # Yaw is no DOF; it is only raised to keep the inertia physically valid (A + B >= C).
-    izz = min(
-        max(m.yaw_inertia, abs(dv.pitch_inertia - dv.roll_inertia)),
-        dv.pitch_inertia + dv.roll_inertia,
-    )
-    kp = ""
-    if m.kingpin_load:
-        kp = f" + kingpin {_c(m.kingpin_load)}"
+    kp = f" + kingpin {_c(m.kingpin_load)}" if m.kingpin_load else ""
+    if m.dynamic_index is not None:
+        pitch = f"pitch = dynamic index {_c(m.dynamic_index)} x M a b"
+    elif m.payload_inertia:
+        pitch = "tractor + kingpin block shifted to the common CoG (parallel axis, x and z)"
+    else:
+        pitch = "tractor + kingpin point mass shifted to the common CoM in x"
+    if m.payload_inertia:
+        z_note = (
+            "CoG height = (m_tractor z_tractor + m_kingpin z_kingpin) / mass\n"
+            f"     = ({_c(dv.sprung_mass - m.kingpin_load)} x {_c(m.cog_height)} + "
+            f"{_c(m.kingpin_load)} x {_c(m.kingpin_cog_height)}) / {_c(dv.sprung_mass)} "
+            f"= {_c(dv.cog_height)} m;"
+        )
+    else:
+        z_note = "CoM at the body frame height (payload_inertia off: heights ignored);"
+    if p.roll.roll_axis:
+        ra = (
+            f"roll hinge on the roll axis at {_c(dv.roll_axis_height)} m = rear roll centre "
+            f"{_c(p.roll.roll_centre_rear)}\n+ (front {_c(p.roll.roll_centre_front)} - rear) "
+            "x_cm / wheelbase; pitch hinge through the CoG."
+        )
+    else:
+        ra = "pitch and roll hinges through the CoG (roll_axis off)."
     w.comment(
-        "Sprung mass: tractor chassis (+ kingpin load as a rigidly attached point mass).\n"
+        "Sprung mass: tractor chassis (+ kingpin load rigidly attached at the fifth wheel).\n"
         f"mass = (front_axle_load - unsprung_front) + (rear_axle_load - unsprung_rear){kp}\n"
         f"     = ({_c(m.front_axle_load)} - {_c(m.unsprung_front)}) + "
         f"({_c(m.rear_axle_load)} - {_c(m.unsprung_rear)}){kp} = {_c(dv.sprung_mass)} kg;\n"
         f"CoM ahead of rear axle x_cm = {_c(dv.x_cm)} m (moment balance of the axle loads);\n"
-        f"inertia (roll, pitch, yaw) about the CoM = ({_c(dv.roll_inertia)}, "
-        f"{_c(dv.pitch_inertia)}, {_c(izz)}) kg m^2;\n"
-        f"body frame at x = {CHASSIS_REF_X} wheelbase, hinges through the CoM "
-        f"(pos = x_cm - {_c(x_ref)} m)."
+        f"{z_note}\n"
+        f"inertia (roll, pitch, yaw) about the CoG = ({_c(dv.roll_inertia)}, "
+        f"{_c(dv.pitch_inertia)}, {_c(dv.yaw_inertia)}) kg m^2,\n{pitch};\n"
+        f"body frame at x = {CHASSIS_REF_X} wheelbase = {_c(x_ref)} m, "
+        f"z = frame height {_c(g.frame_height)} m;\n{ra}"
     )
-    del sf, sr
+    zc = dv.cog_height - g.frame_height
+    cmv = _v([cm, 0, zc])
+    rav = _v([cm, 0, dv.roll_axis_height - g.frame_height])
     w.open(f'<body name="chassis" childclass="truck" pos="{_v([x_ref, 0, g.frame_height])}">')
-    cmv = _v([cm, 0, 0])
     w(
         f'<inertial pos="{cmv}" mass="{_n(dv.sprung_mass)}" '
-        f'diaginertia="{_v([dv.roll_inertia, dv.pitch_inertia, izz])}"/>'
+        f'diaginertia="{_v([dv.roll_inertia, dv.pitch_inertia, dv.yaw_inertia])}"/>'
     )
     w('<joint name="heave_chassis" type="slide" axis="0 0 1"/>')
     w(f'<joint name="pitch_chassis" type="hinge" axis="0 1 0" pos="{cmv}"/>')
-    w(f'<joint name="roll_chassis" type="hinge" axis="1 0 0" pos="{cmv}"/>')
+    w(f'<joint name="roll_chassis" type="hinge" axis="1 0 0" pos="{rav}"/>')
     w(f'<site name="cm_chassis" pos="{cmv}" size="0.05"/>')
     w('<site name="seat_driver" pos="2.05 0.5 1.0" size="0.05"/>')
     for side in SIDES:
@@ -408,6 +429,10 @@ def _tendons(w: _Writer, p: VehicleParams, dv: Derived) -> None:
         f"level sensor: left frame rail (y = {_c(g.sensor_y)} m) to rear axle, as in the thesis"
     )
     _fixed(w, "level_rear_left", _suspension_coefs(dv, p, "rear", g.sensor_y))
+    if p.roll.anti_roll_bars:
+        for axle in ("front", "rear"):
+            w.comment(f"anti-roll bar twist [rad]: chassis roll - {axle} axle roll")
+            _fixed(w, f"antiroll_{axle}", [("roll_chassis", 1.0), (f"roll_{axle}", -1.0)])
     w.close("</tendon>")
 
 
@@ -474,6 +499,13 @@ def _actuators(w: _Writer, p: VehicleParams, dv: Derived) -> None:
                 f'tendon="bumpstop_{axle}_{side}" biasprm="{_v([k * stop.rebound_limit, -k, 0])}"/>'
             )
     _bellows(w, p, dv)
+    if p.roll.anti_roll_bars:
+        for axle, k in (("front", p.roll.anti_roll_front), ("rear", p.roll.anti_roll_rear)):
+            w.comment(f"{axle} anti-roll bar: M = -k twist, k = {_c(k)} N m/rad")
+            w(
+                f'<general name="antiroll_{axle}" class="antiroll" tendon="antiroll_{axle}" '
+                f'biasprm="{_v([0, -k, 0])}"/>'
+            )
     w.close("</actuator>")
 
 
@@ -491,8 +523,8 @@ def _bellows(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     else:
         lin = (
             "C_ref f(e) fitted with "
-            f"{b.n_pieces} ReLU pieces (truckroad_sim.vehicle.bellows.fit_bellows, free knots,\n"
-            "value and slope pinned at e = 0): gainprm of piece i = (g_i k_i, -g_i, 0)."
+            f"{b.n_pieces} ReLU pieces\n(truckroad_sim.vehicle.bellows.fit_bellows, free knots, "
+            "value and slope pinned at e = 0):\ngainprm of piece i = (g_i k_i, -g_i, 0)."
         )
     w.comment(
         "Rear air bellows: F = act C_ref f(e) - p_atm A(e), f = A / V^n, A = A0 + a1 e,\n"
@@ -525,7 +557,7 @@ def _bellows(w: _Writer, p: VehicleParams, dv: Derived) -> None:
         )
 
 
-def _sensors(w: _Writer) -> None:
+def _sensors(w: _Writer, p: VehicleParams) -> None:
     w.open("<sensor>")
     w.comment(
         "Suspension extension per corner [m] (+ rebound), level sensor, bellows extension, "
@@ -548,6 +580,9 @@ def _sensors(w: _Writer) -> None:
         w(f'<tendonactuatorfrc name="spring_force_front_{side}" tendon="spring_front_{side}"/>')
     for side in SIDES:
         w(f'<tendonactuatorfrc name="bellows_force_rear_{side}" tendon="bellows_rear_{side}"/>')
+    if p.roll.anti_roll_bars:
+        for axle in ("front", "rear"):
+            w(f'<tendonactuatorfrc name="antiroll_moment_{axle}" tendon="antiroll_{axle}"/>')
     w.comment(
         "Proper accelerations [m/s^2, rad/s^2], world frame: framelinacc includes gravity\n"
         "(+g up at rest); the Drive's acc_* fields subtract it (kinematic acceleration)."
@@ -566,8 +601,8 @@ def _keyframe(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     w.comment(
         f"Static ride height: rear at design height (bellows charge act = {_c(dv.charge)} "
         "holds it),\nfront leaf at its static load "
-        f"(sag {_c(dv.front_sag * 1e3)} mm = -(F_front - F_design) / k), tyres at static "
-        "deflection."
+        f"(sag {_c(round(dv.front_sag * 1e3, 6))} mm = -(F_front - F_design) / k),\n"
+        "tyres at static deflection."
     )
     w(
         f'<key name="static" qpos="{_v(dv.qpos_static)}" qvel="{_v([0.0] * len(dv.qpos_static))}"'

@@ -28,6 +28,7 @@ __all__ = [
     "Geometry",
     "LeafSpring",
     "Masses",
+    "Roll",
     "Tyre",
     "Valve",
     "VehicleParams",
@@ -62,8 +63,16 @@ class Masses:
     """Static axle loads [kg] and inertias; sprung mass and CoM follow from them.
 
     ``front_axle_load``/``rear_axle_load`` are the tractor's own axle loads (including its
-    unsprung masses); a semitrailer's kingpin load is added as a point mass at the fifth
-    wheel, rigidly attached to the chassis (the trailer's own dynamics are not modelled).
+    unsprung masses); a semitrailer's kingpin load is added as a mass at the fifth wheel,
+    rigidly attached to the chassis (the trailer's own dynamics are not modelled).
+
+    With ``payload_inertia`` the sprung inertias follow the mass layout: the tractor's own
+    inertias about its CoG (at ``cog_height``) plus the kingpin load as a block of the
+    payload's cross-section ``kingpin_box`` (width, height) with its CoG at
+    ``kingpin_cog_height``, all shifted to the common CoG by the parallel-axis theorem. The
+    kingpin load has no pitch or yaw inertia of its own (the fifth wheel is free in pitch;
+    the trailer's own pitch inertia is the trailer's). Without it (the old model) roll
+    inertia is ``roll_inertia`` at every load and heights are ignored.
     """
 
     front_axle_load: float = 5000.0  # [E] unladen
@@ -80,6 +89,11 @@ class Masses:
     #: If set, pitch inertia of the whole sprung mass is ``dynamic_index * M a b`` (a, b:
     #: CoM to axles); 1.0 decouples front and rear ends (used by ``thesis``).
     dynamic_index: float | None = None
+    #: Switch: inertias and CoG height follow the payload layout (see the class docstring).
+    payload_inertia: bool = True
+    cog_height: float = 1.10  # [E] tractor sprung CoG above the road [m]
+    kingpin_cog_height: float = 2.0  # [E] CoG of the payload share at the kingpin [m]
+    kingpin_box: tuple[float, float] = (2.48, 2.6)  # [E] payload block width, height [m]
 
 
 @dataclass(frozen=True)
@@ -205,6 +219,28 @@ class Ecu:
 
 
 @dataclass(frozen=True)
+class Roll:
+    """Roll axis and anti-roll bars of the tractor.
+
+    With ``roll_axis`` the chassis roll hinge lies on the roll axis, the line through the
+    front and rear roll centres (heights above the road), evaluated at the sprung CoG; the
+    sprung CoG above it makes gravity a destabilising roll moment ``M g h phi`` (h: CoG
+    above the roll axis) and the roll inertia about the axis ``I_xx + M h^2``. Without it
+    the hinge passes through the CoG (the classical ride model: no gravity roll moment).
+
+    With ``anti_roll_bars`` a torsion bar per axle resists the roll of the chassis relative
+    to the axle, ``M = -k (phi_chassis - phi_axle)``.
+    """
+
+    roll_centre_front: float = 0.60  # [E] leaf-sprung beam axle: near spring-seat height [m]
+    roll_centre_rear: float = 0.85  # [E] air-suspended drive axle, V-rod or A-frame [m]
+    anti_roll_front: float = 150e3  # [E] [N m/rad]
+    anti_roll_rear: float = 300e3  # [E] [N m/rad]
+    roll_axis: bool = True  # switch
+    anti_roll_bars: bool = True  # switch
+
+
+@dataclass(frozen=True)
 class VehicleParams:
     """Complete parameter set of the 4x2 tractor model."""
 
@@ -225,6 +261,7 @@ class VehicleParams:
     ecu: Ecu = field(default_factory=Ecu)
     #: Replace the bellows by a linear spring of the design-height rate (linear oracle).
     linear_bellows: bool = False
+    roll: Roll = field(default_factory=Roll)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON-serialisable), for provenance."""
@@ -264,7 +301,8 @@ def thesis() -> VehicleParams:
     linear symmetric damper 31835 Ns/m, bellows rate 297.49 N/mm at the wheel at design
     height (by the bellows volume calibration). Dynamic index 1 decouples the rear end
     from the front, so for in-phase left/right input the rear corner is exactly the
-    quarter car. Front as ``unladen``.
+    quarter car. Front as ``unladen``. Roll axis, anti-roll bars and payload-following
+    inertias are off (the 7-DOF ride model of the thesis era).
     """
     q = THESIS_QUARTER_CAR
     return VehicleParams(
@@ -273,7 +311,9 @@ def thesis() -> VehicleParams:
             rear_axle_load=2 * (q["ms"] + q["mus"]),
             unsprung_rear=2 * q["mus"],
             dynamic_index=1.0,
+            payload_inertia=False,
         ),
+        roll=Roll(roll_axis=False, anti_roll_bars=False),
         tyre_rear=Tyre(stiffness=q["kt"]),
         damper_rear=Damper(rebound=q["c"], compression=q["c"]),
     )

@@ -51,8 +51,13 @@ class Derived:
         Chassis mass including any kingpin load [kg].
     x_cm : float
         Sprung CoM ahead of the rear axle [m].
-    pitch_inertia, roll_inertia : float
-        Sprung mass inertias about its CoM [kg m^2].
+    pitch_inertia, roll_inertia, yaw_inertia : float
+        Sprung mass inertias about its CoM [kg m^2] (yaw: no DOF, kept physically valid).
+    cog_height : float
+        Sprung CoG above the road at design height [m].
+    roll_axis_height : float
+        Height of the chassis roll hinge above the road [m] (= ``cog_height`` without
+        ``Roll.roll_axis``).
     spring_force_front, spring_force_rear : float
         Static suspension force per side at the wheel [N].
     tyre_force_front, tyre_force_rear : float
@@ -81,6 +86,9 @@ class Derived:
     x_cm: float
     pitch_inertia: float
     roll_inertia: float
+    yaw_inertia: float
+    cog_height: float
+    roll_axis_height: float
     spring_force_front: float
     spring_force_rear: float
     tyre_force_front: float
@@ -113,14 +121,44 @@ def derive(p: VehicleParams) -> Derived:
         raise ValueError(f"{p.name}: axle loads must exceed the unsprung masses")
     m_tr = sf + sr
     x_tr = wb * sf / m_tr  # moment balance about the rear axle
-    x_kp = m.fifth_wheel_ahead_of_rear
     ms = m_tr + m.kingpin_load
-    x_cm = (m_tr * x_tr + m.kingpin_load * x_kp) / ms
+    x_cm = (m_tr * x_tr + m.kingpin_load * m.fifth_wheel_ahead_of_rear) / ms
+    x_kp = m.fifth_wheel_ahead_of_rear
+    if m.payload_inertia:
+        z_tr, z_kp = m.cog_height, m.kingpin_cog_height
+        z_cm = (m_tr * z_tr + m.kingpin_load * z_kp) / ms
+        bw, bh = m.kingpin_box
+        # Parallel-axis shifts of the tractor and the kingpin block to the common CoG.
+        ixx = (
+            m.roll_inertia
+            + m_tr * (z_tr - z_cm) ** 2
+            + m.kingpin_load * ((bw**2 + bh**2) / 12 + (z_kp - z_cm) ** 2)
+        )
+        iyy = (
+            m.pitch_inertia
+            + m_tr * ((x_tr - x_cm) ** 2 + (z_tr - z_cm) ** 2)
+            + m.kingpin_load * ((x_kp - x_cm) ** 2 + (z_kp - z_cm) ** 2)
+        )
+        izz = (
+            m.yaw_inertia
+            + m_tr * (x_tr - x_cm) ** 2
+            + m.kingpin_load * ((x_kp - x_cm) ** 2 + bw**2 / 12)
+        )
+    else:
+        z_cm = p.geometry.frame_height
+        ixx = m.roll_inertia
+        # Parallel-axis shift in x of the tractor and the kingpin point mass.
+        iyy = m.pitch_inertia + m_tr * (x_tr - x_cm) ** 2 + m.kingpin_load * (x_kp - x_cm) ** 2
+        izz = m.yaw_inertia
     if m.dynamic_index is not None:
         iyy = m.dynamic_index * ms * x_cm * (wb - x_cm)
+    # Yaw is no DOF; it is only kept inside the triangle inequality (A + B >= C etc.).
+    izz = min(max(izz, abs(iyy - ixx)), iyy + ixx)
+    ro = p.roll
+    if ro.roll_axis:
+        h_ra = ro.roll_centre_rear + (ro.roll_centre_front - ro.roll_centre_rear) * x_cm / wb
     else:
-        # Parallel-axis shift of the tractor and the kingpin point mass to the common CoM.
-        iyy = m.pitch_inertia + m_tr * (x_tr - x_cm) ** 2 + m.kingpin_load * (x_kp - x_cm) ** 2
+        h_ra = z_cm
     f_front = ms * GRAVITY * x_cm / wb / 2
     f_rear = ms * GRAVITY * (wb - x_cm) / wb / 2
     t_front = f_front + m.unsprung_front * GRAVITY / 2
@@ -149,7 +187,10 @@ def derive(p: VehicleParams) -> Derived:
         sprung_mass=ms,
         x_cm=x_cm,
         pitch_inertia=iyy,
-        roll_inertia=m.roll_inertia,
+        roll_inertia=ixx,
+        yaw_inertia=izz,
+        cog_height=z_cm,
+        roll_axis_height=h_ra,
         spring_force_front=f_front,
         spring_force_rear=f_rear,
         tyre_force_front=t_front,
