@@ -321,11 +321,11 @@
     <!-- rear_left: tyre kt = 1.7e+06 N/m, ct = 0 Ns/m, static deflection
          d = tyre load / kt = 0.0074992 m; bias = (kt d, -kt, -ct). -->
     <general name="tyre_rear_left" class="tyre" tendon="tyre_rear_left" gainprm="1700000" biasprm="12748.645000000002 -1700000 0"/>
-    <!-- damper: rebound 25000, compression 8000 Ns/m, knee 0.2 m/s, slope above x0.4 -->
-    <general name="damper_rebound_rear_left" class="damper_rebound" tendon="damper_rear_left" biasprm="0 0 -10000"/>
-    <general name="damper_rebound_knee_rear_left" class="damper_knee" tendon="damper_rear_left" biasprm="0 0 -15000" forcerange="-3000 0"/>
-    <general name="damper_compression_rear_left" class="damper_compression" tendon="damper_rear_left" biasprm="0 0 -3200"/>
-    <general name="damper_compression_knee_rear_left" class="damper_knee" tendon="damper_rear_left" biasprm="0 0 -4800" forcerange="0 960"/>
+    <!-- damper: rebound 45000, compression 15000 Ns/m, knee 0.4 m/s, slope above x0.4 -->
+    <general name="damper_rebound_rear_left" class="damper_rebound" tendon="damper_rear_left" biasprm="0 0 -18000"/>
+    <general name="damper_rebound_knee_rear_left" class="damper_knee" tendon="damper_rear_left" biasprm="0 0 -27000" forcerange="-10800 0"/>
+    <general name="damper_compression_rear_left" class="damper_compression" tendon="damper_rear_left" biasprm="0 0 -6000"/>
+    <general name="damper_compression_knee_rear_left" class="damper_knee" tendon="damper_rear_left" biasprm="0 0 -9000" forcerange="0 3600"/>
     <!-- bump stop: gap 0.075 m, piece i: F = rate_i max(0, -x - gap - onset_i),
          bias = (-rate_i (gap + onset_i), -rate_i, 0); rebound stop: F = -k max(0, x - 0.1). -->
     <general name="bumpstop_1_rear_left" class="bumpstop" tendon="bumpstop_rear_left" biasprm="-75000 -1000000 0"/>
@@ -335,11 +335,11 @@
     <!-- rear_right: tyre kt = 1.7e+06 N/m, ct = 0 Ns/m, static deflection
          d = tyre load / kt = 0.0074992 m; bias = (kt d, -kt, -ct). -->
     <general name="tyre_rear_right" class="tyre" tendon="tyre_rear_right" gainprm="1700000" biasprm="12748.645000000002 -1700000 0"/>
-    <!-- damper: rebound 25000, compression 8000 Ns/m, knee 0.2 m/s, slope above x0.4 -->
-    <general name="damper_rebound_rear_right" class="damper_rebound" tendon="damper_rear_right" biasprm="0 0 -10000"/>
-    <general name="damper_rebound_knee_rear_right" class="damper_knee" tendon="damper_rear_right" biasprm="0 0 -15000" forcerange="-3000 0"/>
-    <general name="damper_compression_rear_right" class="damper_compression" tendon="damper_rear_right" biasprm="0 0 -3200"/>
-    <general name="damper_compression_knee_rear_right" class="damper_knee" tendon="damper_rear_right" biasprm="0 0 -4800" forcerange="0 960"/>
+    <!-- damper: rebound 45000, compression 15000 Ns/m, knee 0.4 m/s, slope above x0.4 -->
+    <general name="damper_rebound_rear_right" class="damper_rebound" tendon="damper_rear_right" biasprm="0 0 -18000"/>
+    <general name="damper_rebound_knee_rear_right" class="damper_knee" tendon="damper_rear_right" biasprm="0 0 -27000" forcerange="-10800 0"/>
+    <general name="damper_compression_rear_right" class="damper_compression" tendon="damper_rear_right" biasprm="0 0 -6000"/>
+    <general name="damper_compression_knee_rear_right" class="damper_knee" tendon="damper_rear_right" biasprm="0 0 -9000" forcerange="0 3600"/>
     <!-- bump stop: gap 0.075 m, piece i: F = rate_i max(0, -x - gap - onset_i),
          bias = (-rate_i (gap + onset_i), -rate_i, 0); rebound stop: F = -k max(0, x - 0.1). -->
     <general name="bumpstop_1_rear_right" class="bumpstop" tendon="bumpstop_rear_right" biasprm="-75000 -1000000 0"/>

@@ -251,8 +251,11 @@ class VehicleParams:
     tyre_rear: Tyre = field(default_factory=lambda: Tyre(stiffness=1700e3))
     leaf_front: LeafSpring = field(default_factory=LeafSpring)
     damper_front: Damper = field(default_factory=lambda: Damper(rebound=18e3, compression=6e3))
+    #: Sized to pass the road-friendly test of 96/53/EC Annex II at the laden load (mean
+    #: damping ratio 0.25 at 1.55 Hz, ``vehicle.roadfriendly``); one fixed damper, so the
+    #: unladen tractor is overdamped, as real ones are [E].
     damper_rear: Damper = field(
-        default_factory=lambda: Damper(rebound=25e3, compression=8e3, knee_velocity=0.2)
+        default_factory=lambda: Damper(rebound=45e3, compression=15e3, knee_velocity=0.4)
     )
     bumpstop_front: BumpStop = field(default_factory=BumpStop)
     bumpstop_rear: BumpStop = field(default_factory=BumpStop)
