@@ -183,8 +183,9 @@ def test_baseline_single_env_interface():
 
 
 def test_baseline_sanity_smooth_and_rough():
-    """Smooth: lowering saves energy and never hits. Rough: the speed rule hits, the
-    roughness-inhibited rule hits fewer."""
+    """Smooth: lowering saves energy and never hits. Rough: the lowered truck comes close
+    to its bump stops (with the road-friendly laden dampers it no longer reaches them on
+    this short route), the roughness-inhibited rule less often."""
     probe = RideHeightVectorEnv(1, nthread=1)
     res = {}
     for name in ("fixed_normal", "speed_rule", "speed_rule_inhibited"):
@@ -194,8 +195,12 @@ def test_baseline_sanity_smooth_and_rough():
     normal, rule = res["fixed_normal", "smooth"], res["speed_rule", "smooth"]
     assert rule.aero_saved > normal.aero_saved + 20e3  # J over 3 km
     assert rule.bump_hits == 0
-    assert res["speed_rule", "rough"].bump_hits > 0
-    assert res["speed_rule_inhibited", "rough"].bump_hits < res["speed_rule", "rough"].bump_hits
+    def closeness(r):
+        return r.bump_hits + r.near_miss
+
+    assert closeness(res["speed_rule", "rough"]) > 0
+    assert closeness(res["fixed_normal", "rough"]) < closeness(res["speed_rule", "rough"])
+    assert closeness(res["speed_rule_inhibited", "rough"]) < closeness(res["speed_rule", "rough"])
     assert not any(r.diverged for r in res.values())
 
 

@@ -433,7 +433,7 @@ class TruckCore:
         ctrl[:, :, self.tyre_ctrl] = road
         vrate = self.ctl.valve_rate(ids, self.k[ids], nsub)
         ctrl[:, :, self.valve_ctrl] = vrate[:, :, None]
-        warn0 = self.batch.warning[ids, :, 0].sum(axis=1)
+        warn0 = self.batch.warning[ids, :, 1].sum(axis=1)
         sd = self.sd[:n] if n < self.n else self.sd
         self.batch.rollout(
             nsub,
@@ -443,7 +443,7 @@ class TruckCore:
             ids=None if n == self.n else ids,
             out={"sensordata": sd},
         )
-        warned = self.batch.warning[ids, :, 0].sum(axis=1) > warn0
+        warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
         ext = sd[:, :, self.c_ext]
         bad = warned | diverged_rows(sd, self.c_ext).any(axis=1)
         self.diverged[ids] |= bad

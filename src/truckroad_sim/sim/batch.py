@@ -249,7 +249,9 @@ def _run_group(
         """Roll ``ids`` by ``nstep``; returns {sim: reason} of those that did not finish."""
         full = ids.size == nsim and nstep == chunk
         control = ctrl_all if full else ctrl_all[ids, :nstep]
-        w0 = batch.warning[ids, :, 0].copy()
+        # warning is (nsim, mjNWARNING, 2) of mjWarningStat (lastinfo, number): the count
+        # is column 1; column 0 is the DOF or index of the last warning, often 0.
+        w0 = batch.warning[ids, :, 1].copy()
         bad: dict[int, str] = {}
         try:
             batch.rollout(
@@ -262,7 +264,7 @@ def _run_group(
         except mujoco.batch.SimulationError as exc:
             for s in exc.ids:
                 bad[int(s)] = f"MuJoCo error: {batch.error(int(s))}"
-        rise = batch.warning[ids, :, 0] - w0
+        rise = batch.warning[ids, :, 1] - w0
         for s, row in zip(ids, rise, strict=True):
             name = warning_names(row)
             if name is not None and int(s) not in bad:
