@@ -195,6 +195,7 @@ def test_baseline_sanity_smooth_and_rough():
     normal, rule = res["fixed_normal", "smooth"], res["speed_rule", "smooth"]
     assert rule.aero_saved > normal.aero_saved + 20e3  # J over 3 km
     assert rule.bump_hits == 0
+
     def closeness(r):
         return r.bump_hits + r.near_miss
 
