@@ -183,7 +183,8 @@ def test_record_every_decimates(unladen) -> None:
 
 def test_default_mode_error_on_rough_road_with_lift_off() -> None:
     """Default implicitfast 1 ms vs the reference mode RK4 2 ms on 125 m of ISO D at 25 m/s,
-    laden (wheels lift off several % of the time): worst-corner RMS deflection error < 3 %
+    laden (with the road-friendly dampers a wheel is off the road 0.8 % of the time, in
+    short hops that the integrator must resolve): worst-corner RMS deflection error < 3 %
     (measured 1.5 %). The reference itself is within 0.5 % of RK4 at 1 ms."""
     from truckroad_sim.road import RoadSpec, generate
     from truckroad_sim.sim.convergence import convergence_errors
@@ -197,7 +198,7 @@ def test_default_mode_error_on_rough_road_with_lift_off() -> None:
         modes=[("implicitfast", 0.001), ("RK4", 0.001)],
         reference=("RK4", 0.002),
     )
-    assert ref.lift_off.any(axis=1).mean() > 0.01, "the test needs lift-off"
+    assert ref.lift_off.any(axis=1).mean() > 0.005, "the test needs lift-off"
     default, rk4_fine = errs
     assert default.rms_error < 0.03
     assert default.rms_error_tyre < 0.04
