@@ -4,6 +4,8 @@
 nothing that finished and ``--resume`` skips exactly the cases whose file exists;
 ``RESULTS/results.parquet`` is the consolidated table, rewritten (atomically) at the end
 of every run; ``RESULTS/sweep.json`` records the sweep and its provenance.
+Rows set aside because the study changed (a forced resume) go to
+``RESULTS/stale/<UTC time>/`` (kept, never deleted).
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
+import tempfile
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +23,45 @@ import numpy as np
 
 from truckroad_sim.io import atomic_write_bytes, atomic_write_json
 
-__all__ = ["ResultStore", "Table", "load_results"]
+__all__ = ["OutputFolderError", "ResultStore", "Table", "check_output_folder", "load_results"]
+
+
+class OutputFolderError(ValueError):
+    """A results folder that cannot be created or written (raised before any work)."""
+
+
+def check_output_folder(path: str | Path) -> Path:
+    """Make sure ``path`` is (or can become) a writable folder, before any simulation.
+
+    Creates it when missing and writes and removes a probe file in it, so a folder that
+    is a file, lies under a file, or is not writable fails now with a clear message
+    instead of after hours of simulation.
+
+    Raises
+    ------
+    OutputFolderError
+        Naming the folder and what is wrong.
+    """
+    p = Path(path)
+    for anc in (p, *p.parents):
+        if anc.exists() or anc.is_symlink():
+            if not anc.is_dir():
+                what = "is a file" if anc == p else f"lies under {anc}, which is a file"
+                raise OutputFolderError(
+                    f"output folder {p}: {what}, not a folder; choose another -o/--output"
+                )
+            break
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", suffix=".tmp", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise OutputFolderError(
+            f"output folder {p}: cannot write there ({reason}); choose another -o/--output"
+        ) from None
+    return p
 
 
 class Table:
@@ -85,9 +128,8 @@ class ResultStore:
     """
 
     def __init__(self, root: str | Path) -> None:
-        self.root = Path(root)
-        self.parts = self.root / "parts"
-        self.parts.mkdir(parents=True, exist_ok=True)
+        self.root = check_output_folder(root)
+        self.parts = check_output_folder(self.root / "parts")
 
     def done(self) -> set[str]:
         """Case ids that have a result file."""
@@ -100,6 +142,29 @@ class ResultStore:
         buf = io.BytesIO()
         pq.write_table(_to_arrow([row]), buf)
         return atomic_write_bytes(self.parts / f"{row['case_id']}.parquet", buf.getvalue())
+
+    def set_aside(self, case_ids: set[str]) -> Path | None:
+        """Move these cases' rows to ``stale/<UTC time>/`` (out of the table, kept)."""
+        if not case_ids:
+            return None
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+        dest = self.root / "stale" / stamp
+        dest.mkdir(parents=True, exist_ok=True)
+        for cid in sorted(case_ids):
+            src = self.parts / f"{cid}.parquet"
+            if src.exists():
+                os.replace(src, dest / src.name)
+        old = self.root / "sweep.json"
+        if old.is_file():
+            os.replace(old, dest / "sweep.json")
+        return dest
+
+    def manifest(self) -> dict[str, Any] | None:
+        """The recorded ``sweep.json`` (None if there is none or it is unreadable)."""
+        try:
+            return json.loads((self.root / "sweep.json").read_text())
+        except (OSError, ValueError):
+            return None
 
     def write_manifest(self, info: dict[str, Any]) -> Path:
         """Record the sweep (name, source, grid, seeds, provenance) beside the results."""

@@ -22,15 +22,34 @@ error naming the sweep file, the key, the value and what is allowed.
 Seeds: case ``k`` of every grid point draws from ``SeedSequence([seed, k])``, so all grid
 points of one seed index drive the same road realisation (common random numbers: the
 differences between grid points are the parameters', not the roads').
+
+Case identity: a case's id is a hash of everything that determines its result (the
+resolved scenario, the grid point, the seed index and seed, the installed versions of
+the stack and, in a git checkout, the code's commit and uncommitted changes; see
+:func:`code_version`), so a resumed sweep can tell a finished case of *this* study from
+one of an earlier version of it.
+
+Paths: the base scenario of a study resolves only inside the study file's folder or the
+bundled scenarios (a reference that is absolute or climbs out with ``..`` is refused;
+give such a base explicitly with ``base_scenario=``, ``--scenario`` on the command line).
+Study names are plain names (they name the output folder).
+
+Size guards: the number of seeds and cases and each case's memory (road samples and
+recorded drive samples) are checked against :class:`SizeLimits` before anything is
+expanded or allocated.
 """
 
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
 import math
+import os
+import re
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,10 +57,150 @@ from typing import Any
 import numpy as np
 
 from truckroad_sim.config import ConfigError, from_dict, load_toml, to_dict
-from truckroad_sim.resources import scenario_path
+from truckroad_sim.provenance import versions
+from truckroad_sim.resources import scenarios_dir
 from truckroad_sim.scenario import Scenario
 
-__all__ = ["Case", "Sweep", "load_sweep"]
+__all__ = [
+    "Case",
+    "SizeLimits",
+    "Sweep",
+    "case_memory",
+    "code_version",
+    "expected_work",
+    "identity",
+    "load_sweep",
+]
+
+# Bytes per sample, measured (peak RSS of one case against road length, 0.5-6 km at
+# 20 m/s: 28.5 kB per metre) with some headroom: a recorded drive sample holds ~47
+# float64 channels plus the estimator's copies; a road sample its two tracks, the
+# generator's FFT work space and the truth classification's copies.
+_DRIVE_SAMPLE_BYTES = 560
+_ROAD_SAMPLE_BYTES = 96
+_DEFAULT_TIMESTEP = 1e-3  # the model's own step [s] (DriveScenario.timestep default)
+
+
+@dataclass(frozen=True)
+class SizeLimits:
+    """Size guards of a sweep, checked before anything is expanded or allocated.
+
+    Parameters
+    ----------
+    max_cases : int
+        Most cases (grid points x seeds) a sweep may have; each writes a result file.
+        Environment: ``TRUCKROAD_MAX_CASES``.
+    max_case_memory : int
+        Most memory [bytes] one case may need (estimated by :func:`case_memory`).
+        Environment: ``TRUCKROAD_MAX_CASE_MEMORY`` (bytes, or with a K/M/G suffix).
+    """
+
+    max_cases: int = 100_000
+    max_case_memory: int = 4 * 1024**3
+
+    @classmethod
+    def from_env(cls, **overrides: int | None) -> SizeLimits:
+        """Defaults, then the environment, then the non-None ``overrides``."""
+        values: dict[str, int] = {}
+        for name, var in (
+            ("max_cases", "TRUCKROAD_MAX_CASES"),
+            ("max_case_memory", "TRUCKROAD_MAX_CASE_MEMORY"),
+        ):
+            raw = os.environ.get(var)
+            if raw:
+                try:
+                    values[name] = parse_size(raw)
+                except ValueError as exc:
+                    raise ConfigError(f"environment variable {var}={raw!r}: {exc}") from None
+        values |= {k: v for k, v in overrides.items() if v is not None}
+        limits = cls(**values)
+        if limits.max_cases < 1 or limits.max_case_memory < 1:
+            raise ConfigError(f"size limits must be positive, got {limits}")
+        return limits
+
+
+def parse_size(text: str) -> int:
+    """``"4G"``, ``"512M"``, ``"100000"`` -> bytes (or a count); powers of 1024."""
+    m = re.fullmatch(r"\s*(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)[iI]?[bB]?\s*", str(text))
+    if not m:
+        raise ValueError(f"{text!r} is not a size; give a number, optionally with K, M, G or T")
+    scale = 1024 ** " KMGT".index(m.group(2).upper() or " ")
+    return int(float(m.group(1)) * scale)
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} TiB"  # pragma: no cover
+
+
+def case_memory(scenario: Scenario) -> tuple[int, int, int]:
+    """Estimated memory of one case: (road samples, recorded drive samples, bytes).
+
+    The road has ``length / dx`` samples; the drive lasts ``duration`` (default: the
+    road's length at the speed, an upper bound) and records every ``record_every``-th
+    physics step. The byte count uses per-sample costs measured on real cases (about
+    28.5 kB per metre of road at 20 m/s and the default 1 ms step).
+    """
+    road = scenario.road
+    length = float(sum(seg.length for seg in road.segments))
+    n_road = int(length / road.dx) + 1
+    d = scenario.drive
+    if d.duration is not None:
+        duration = float(d.duration)
+    else:
+        duration = length / d.speed if d.speed > 0 else float("inf")
+    step = d.timestep or _DEFAULT_TIMESTEP
+    samples = duration / step / d.record_every
+    n_drive = int(samples) if math.isfinite(samples) else 2**62
+    return n_road, n_drive, n_road * _ROAD_SAMPLE_BYTES + n_drive * _DRIVE_SAMPLE_BYTES
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """The package version and, in a git checkout, the commit and uncommitted changes.
+
+    ``"<version>"`` for an installed package; ``"<version> git <describe>"`` in a
+    checkout, with a hash of the uncommitted diff of the package folder when it is
+    dirty (so editing the code between two runs changes the cases' identity).
+    """
+    from truckroad_sim import __version__
+
+    pkg = Path(__file__).resolve().parents[1]
+    out = __version__
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(pkg), *args], capture_output=True, text=True, check=True, timeout=20
+        ).stdout.strip()
+
+    try:
+        # Tracked here? (a venv inside some other checkout must not lend its commit.)
+        git("ls-files", "--error-unmatch", "__init__.py")
+        describe = git("describe", "--always", "--dirty", "--abbrev=12")
+        if describe.endswith("-dirty"):
+            diff = git("diff", "HEAD", "--", ".")
+            describe += "-" + hashlib.sha256(diff.encode()).hexdigest()[:12]
+        out += f" git {describe}"
+    except (OSError, subprocess.SubprocessError):
+        pass  # not a checkout, or no git: the version is all we know
+    return out
+
+
+def identity(
+    scenario: dict[str, Any], point: dict[str, Any], seed_index: int, seed: int
+) -> dict[str, Any]:
+    """Everything that determines a case's result (hashed into its id)."""
+    return {
+        "scenario": scenario,
+        "point": point,
+        "seed_index": seed_index,
+        "seed": seed,
+        "versions": versions(),
+        "code": code_version(),
+    }
 
 
 @dataclass(frozen=True)
@@ -51,7 +210,8 @@ class Case:
     Attributes
     ----------
     case_id : str
-        Stable identifier (hash of the sweep name, overrides and seed index).
+        Content identifier: hash of :func:`identity` (resolved scenario, grid point,
+        seed index and seed, versions and code version).
     index : int
         Position in the expanded sweep.
     seed_index : int
@@ -113,18 +273,70 @@ class Sweep:
         ]
         return [a | b for a in crossed for b in rows]
 
+    @property
+    def n_points(self) -> int:
+        """Number of grid points (cases per seed index)."""
+        return self.n_cases // len(self.seed_indices)
+
+    def fingerprint(self) -> dict[str, Any]:
+        """The study's definition and the code that runs it (recorded beside the results,
+        compared on resume to say what changed)."""
+        return {
+            "sweep": self.name,
+            "base_scenario": to_dict(self.base),
+            "grid": self.grid,
+            "zip": self.zipped,
+            "seeds": list(self.seed_indices),
+            "seed": self.seed,
+            "versions": versions(),
+            "code": code_version(),
+        }
+
     def cases(self) -> list[Case]:
         """Expand into cases (validated); deterministic order and ids."""
         out = []
         base = to_dict(self.base)
         for point in self.points():
             scenario = _apply(base, point, self.source)
+            resolved = to_dict(scenario)
             for k in self.seed_indices:
                 seed = int(np.random.SeedSequence([self.seed, k]).generate_state(1, np.uint32)[0])
-                key = json.dumps([self.name, point, k], sort_keys=True, default=str)
-                cid = hashlib.sha1(key.encode()).hexdigest()[:12]
+                key = json.dumps(identity(resolved, point, k, seed), sort_keys=True, default=str)
+                cid = hashlib.sha256(key.encode()).hexdigest()[:16]
                 out.append(Case(cid, len(out), k, seed, point, scenario, self.name))
         return out
+
+    def check_size(self, limits: SizeLimits | None = None) -> None:
+        """Refuse a sweep whose cases or per-case memory exceed ``limits``.
+
+        Raises
+        ------
+        ConfigError
+            Naming the study, the estimate, the limit and how to raise it.
+        """
+        limits = limits or SizeLimits.from_env()
+        n = self.n_cases
+        if n > limits.max_cases:
+            raise ConfigError(
+                f"{self.source}: {len(self.seed_indices)} seeds x {self.n_points} grid points = "
+                f"{n} cases, more than the limit of {limits.max_cases} (each case writes a "
+                "result file and takes seconds to minutes); lower 'seeds' or the grid, or "
+                "raise the limit (--max-cases, TRUCKROAD_MAX_CASES)"
+            )
+        base = to_dict(self.base)
+        for point in self.points():
+            scenario = _apply(base, point, self.source)
+            n_road, n_drive, nbytes = case_memory(scenario)
+            if nbytes > limits.max_case_memory:
+                label = ", ".join(f"{k}={v!r}" for k, v in point.items()) or "base scenario"
+                raise ConfigError(
+                    f"{self.source} (grid point {label}): one case needs about "
+                    f"{_fmt_bytes(nbytes)} ({n_road:.3g} road samples, {n_drive:.3g} recorded "
+                    f"drive samples), more than the limit of "
+                    f"{_fmt_bytes(limits.max_case_memory)}; shorten the road or the drive, "
+                    "coarsen road.dx, raise drive.record_every, or raise the limit "
+                    "(--max-case-memory, TRUCKROAD_MAX_CASE_MEMORY)"
+                )
 
 
 def _set_path(data: Any, path: str, value: Any, source: str) -> None:
@@ -167,19 +379,127 @@ def _apply(base: dict[str, Any], point: dict[str, Any], source: str) -> Scenario
         raise ConfigError(f"{source} (grid point {label}): {exc}") from exc
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file (every case is expanded and checked).
+def expected_work(sweep: Sweep) -> tuple[int, float]:
+    """Distinct drives of a sweep and their total simulated time [s] (rough cost).
+
+    Cases that differ only in the signal chain or the estimator share one drive (as the
+    runner groups them); an identified response adds its 5 km identification drive per
+    vehicle and speed.
+    """
+    base = to_dict(sweep.base)
+    drives: dict[str, float] = {}
+    for point in sweep.points():
+        sc = _apply(base, point, sweep.source)
+        length = float(sum(seg.length for seg in sc.road.segments))
+        d = sc.drive
+        seconds = float(d.duration) if d.duration is not None else length / d.speed
+        key = json.dumps([to_dict(sc.road), to_dict(sc.vehicle), to_dict(d)], sort_keys=True)
+        for k in sweep.seed_indices:
+            drives[f"{key}/{k}"] = seconds
+        if sc.estimator.model == "identified":
+            ident = json.dumps([to_dict(sc.vehicle), d.speed], sort_keys=True)
+            drives[f"identify/{ident}"] = 5000.0 / d.speed
+    return len(drives), sum(drives.values())
+
+
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
+def check_study_name(name: Any, source: str) -> str:
+    """A study name is a plain folder name: no separators, not absolute, no ``..``."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{source}: key 'name': missing or not a string")
+    if Path(name).is_absolute() or ".." in name or not _NAME.fullmatch(name):
+        raise ConfigError(
+            f"{source}: key 'name': value {name!r}: a study name names its output folder, so "
+            "it must be a plain name (letters, digits, '_', '-', '.'; not absolute, no '..', "
+            "no '/'); choose the output folder with -o instead"
+        )
+    return name
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.resolve().relative_to(root.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def resolve_base(ref: Any, study: Path) -> Path:
+    """Where a study's ``scenario = ...`` reference points, confined to the allowed roots.
+
+    A path relative to the study file's folder (staying inside it), a path inside the
+    bundled scenarios, or the name of a bundled scenario. Absolute references and ones
+    that climb out of both roots are refused: a study file from elsewhere must not read
+    arbitrary files. An explicit base on the command line (``--scenario``) bypasses this.
 
     Raises
     ------
     ConfigError
-        Naming the file, the key, the value and what is allowed.
+        For a reference outside the allowed roots.
+    FileNotFoundError
+        If nothing of that name exists there (the message lists the bundled names).
+    """
+    if not isinstance(ref, str) or not ref:
+        raise ConfigError(f"{study}: key 'scenario': missing or not a string")
+    folder, bundled = study.parent, scenarios_dir()
+    roots = f"the study's folder {folder} or the bundled scenarios {bundled}"
+    if Path(ref).is_absolute() or "\\" in ref or "\x00" in ref:
+        raise ConfigError(
+            f"{study}: key 'scenario': value {ref!r}: a study may only name a scenario in "
+            f"{roots}; give another base explicitly with --scenario on the command line"
+        )
+    names = [ref] if ref.endswith(".toml") else [ref, f"{ref}.toml"]
+    for root in (folder, bundled):
+        for name in names:
+            candidate = root / name
+            if _inside(candidate, root) and candidate.is_file():
+                return candidate
+    if not any(_inside(root / ref, root) for root in (folder, bundled)):
+        raise ConfigError(
+            f"{study}: key 'scenario': value {ref!r} leaves the allowed folders ({roots}); "
+            "give another base explicitly with --scenario on the command line"
+        )
+    listed = sorted(q.stem for q in bundled.glob("*.toml"))
+    raise FileNotFoundError(
+        f"{study}: key 'scenario': {ref!r}: no such file in the study's folder {folder}, and no "
+        f"bundled scenario of that name; bundled: {', '.join(listed) or '(none)'}"
+    )
+
+
+def load_sweep(
+    path: str | Path,
+    *,
+    base_scenario: str | Path | None = None,
+    limits: SizeLimits | None = None,
+) -> Sweep:
+    """Read and validate a sweep file (every case is expanded and checked).
+
+    Parameters
+    ----------
+    path : str or Path
+        The study file (TOML).
+    base_scenario : str or Path, optional
+        Use this scenario file as the base instead of the study's ``scenario`` (any
+        path: the caller chose it explicitly).
+    limits : SizeLimits, optional
+        Size guards (default :meth:`SizeLimits.from_env`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key, the value and what is allowed (also for a reference
+        outside the allowed folders, and for a sweep beyond the size limits).
     FileNotFoundError
         If the file or its base scenario does not exist.
     """
+    from truckroad_sim.scenario import load_scenario
+
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such sweep file")
+    limits = limits or SizeLimits.from_env()
     data = load_toml(p)
     allowed = {"name", "scenario", "seeds", "seed", "grid", "zip", "description", "claims"}
     unknown = sorted(set(data) - allowed)
@@ -187,14 +507,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError(
             f"{p}: key '{unknown[0]}': unknown key; allowed: {', '.join(sorted(allowed))}"
         )
-    for key in ("name", "scenario"):
-        if not isinstance(data.get(key), str) or not data[key]:
-            raise ConfigError(f"{p}: key '{key}': missing or not a string")
-    base_ref = data["scenario"]
-    local = p.parent / base_ref
-    from truckroad_sim.scenario import load_scenario
-
-    base = load_scenario(local if local.is_file() else scenario_path(base_ref))
+    name = check_study_name(data.get("name"), str(p))
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{p}: key 'description': value {description!r} must be a string")
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not (
         (isinstance(seeds, int) and seeds > 0) or isinstance(seeds, list)
@@ -202,21 +518,35 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError(
             f"{p}: key 'seeds': value {seeds!r}: give a count (> 0) or a list of indices"
         )
+    n_seeds = seeds if isinstance(seeds, int) else len(seeds)
+    if n_seeds > limits.max_cases:  # before building the index tuple
+        raise ConfigError(
+            f"{p}: key 'seeds': {n_seeds} seeds is more than the limit of {limits.max_cases} "
+            "cases; lower it or raise the limit (--max-cases, TRUCKROAD_MAX_CASES)"
+        )
     indices = tuple(range(seeds)) if isinstance(seeds, int) else tuple(seeds)
-    if not all(isinstance(i, int) and i >= 0 for i in indices) or len(set(indices)) != len(indices):
+    if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in indices) or len(
+        set(indices)
+    ) != len(indices):
         raise ConfigError(
             f"{p}: key 'seeds': indices must be distinct integers >= 0, got {seeds!r}"
         )
+    if base_scenario is not None:
+        base = load_scenario(base_scenario)
+    else:
+        base = load_scenario(resolve_base(data.get("scenario"), p))
     seed = data.get("seed", base.seed)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"{p}: key 'seed': value {seed!r} must be an integer >= 0")
+    if any(i >= 2**63 for i in indices) or seed >= 2**63:
+        raise ConfigError(f"{p}: seeds and seed indices must be below 2**63")
     grid, zipped = data.get("grid", {}), data.get("zip", {})
-    for table, name in ((grid, "grid"), (zipped, "zip")):
+    for table, tname in ((grid, "grid"), (zipped, "zip")):
         if not isinstance(table, dict):
-            raise ConfigError(f"{p}: key '{name}': must be a table of lists")
+            raise ConfigError(f"{p}: key '{tname}': must be a table of lists")
         for k, v in table.items():
             if not isinstance(v, list) or not v:
-                raise ConfigError(f"{p}: key '{name}.{k}': value {v!r} must be a non-empty list")
+                raise ConfigError(f"{p}: key '{tname}.{k}': value {v!r} must be a non-empty list")
     if zipped and len({len(v) for v in zipped.values()}) != 1:
         lengths = {k: len(v) for k, v in zipped.items()}
         raise ConfigError(f"{p}: key 'zip': lists must have equal lengths, got {lengths}")
@@ -225,18 +555,23 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError(f"{p}: key '{sorted(overlap)[0]}' is in both [grid] and [zip]")
     claims = data.get("claims", [])
     known = {f"T{i}" for i in range(1, 9)}
-    if not isinstance(claims, list) or not set(claims) <= known:
+    if (
+        not isinstance(claims, list)
+        or not all(isinstance(c, str) for c in claims)
+        or not set(claims) <= known
+    ):
         raise ConfigError(f"{p}: key 'claims': value {claims!r}: use a list of T1..T8")
     sweep = Sweep(
-        data["name"],
+        name,
         base,
         dict(grid),
         dict(zipped),
         indices,
         seed,
         str(p),
-        data.get("description", ""),
+        description,
         tuple(claims),
     )
+    sweep.check_size(limits)  # before expanding anything
     sweep.cases()  # validate every grid point now, before anything runs
     return sweep
