@@ -190,15 +190,23 @@ def code_version() -> str:
 
 
 def identity(
-    scenario: dict[str, Any], point: dict[str, Any], seed_index: int, seed: int
+    scenario: dict[str, Any],
+    point: dict[str, Any],
+    seed_index: int,
+    seed: int,
+    stack: dict[str, str] | None = None,
 ) -> dict[str, Any]:
-    """Everything that determines a case's result (hashed into its id)."""
+    """Everything that determines a case's result (hashed into its id).
+
+    ``stack`` is :func:`~truckroad_sim.provenance.versions` (looked up when None; pass
+    it when building many identities, the lookup reads package metadata).
+    """
     return {
         "scenario": scenario,
         "point": point,
         "seed_index": seed_index,
         "seed": seed,
-        "versions": versions(),
+        "versions": stack if stack is not None else versions(),
         "code": code_version(),
     }
 
@@ -296,12 +304,14 @@ class Sweep:
         """Expand into cases (validated); deterministic order and ids."""
         out = []
         base = to_dict(self.base)
+        stack = versions()
         for point in self.points():
             scenario = _apply(base, point, self.source)
             resolved = to_dict(scenario)
             for k in self.seed_indices:
                 seed = int(np.random.SeedSequence([self.seed, k]).generate_state(1, np.uint32)[0])
-                key = json.dumps(identity(resolved, point, k, seed), sort_keys=True, default=str)
+                ident = identity(resolved, point, k, seed, stack)
+                key = json.dumps(ident, sort_keys=True, default=str)
                 cid = hashlib.sha256(key.encode()).hexdigest()[:16]
                 out.append(Case(cid, len(out), k, seed, point, scenario, self.name))
         return out
