@@ -510,7 +510,10 @@ def load_sweep(
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such sweep file")
     limits = limits or SizeLimits.from_env()
-    data = load_toml(p)
+    try:
+        data = load_toml(p)
+    except UnicodeDecodeError as exc:  # tomllib's own error names no file
+        raise ConfigError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     allowed = {"name", "scenario", "seeds", "seed", "grid", "zip", "description", "claims"}
     unknown = sorted(set(data) - allowed)
     if unknown:

@@ -1,0 +1,359 @@
+"""Sweep guards: confined paths, output folders checked first, size limits, the study loader
+under random bad input, and the `truckroad studies` listing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from truckroad_sim.cli.main import build_parser, main
+from truckroad_sim.config import ConfigError
+from truckroad_sim.resources import scenarios_dir
+from truckroad_sim.validation.sweep import (
+    SizeLimits,
+    case_memory,
+    load_sweep,
+    parse_size,
+)
+
+STUDY = """
+name = "{name}"
+scenario = "{scenario}"
+seeds = 1
+seed = 3
+[grid]
+"road.segments.0.length" = [100.0]
+"drive.speed" = [25.0]
+"estimator.skip" = [5.0]
+"""
+
+
+def _write(folder: Path, name="guarded", scenario="iso_c_1km", extra="", file="study.toml"):
+    p = folder / file
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(STUDY.format(name=name, scenario=scenario) + extra)
+    return p
+
+
+# --- paths ---
+
+
+@pytest.mark.parametrize("name", ["/tmp/evil", "../escape", "a/../../b", "sub/dir", ".hidden", ""])
+def test_study_names_that_could_leave_the_output_folder_are_refused(tmp_path, name):
+    with pytest.raises(ConfigError, match=r"key 'name'") as exc:
+        load_sweep(_write(tmp_path, name=name))
+    assert str(tmp_path / "study.toml") in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    "ref",
+    ["../../../../etc/passwd", "/etc/passwd", "../outside.toml", "sub/../../outside.toml"],
+)
+def test_scenario_references_outside_the_allowed_roots_are_refused(tmp_path, ref):
+    (tmp_path / "outside.toml").write_text((scenarios_dir() / "iso_c_1km.toml").read_text())
+    study = _write(tmp_path / "studies", scenario=ref)
+    with pytest.raises(ConfigError, match=r"key 'scenario'.*(leaves the allowed|may only name)"):
+        load_sweep(study)
+
+
+def test_scenario_references_inside_the_roots_resolve(tmp_path):
+    base = (scenarios_dir() / "iso_c_1km.toml").read_text().replace("iso_c_1km", "mine")
+    (tmp_path / "bases").mkdir()
+    (tmp_path / "bases" / "mine.toml").write_text(base.replace("seed = 1", "seed = 5"))
+    assert load_sweep(_write(tmp_path, scenario="bases/mine.toml")).base.name == "mine"
+    assert load_sweep(_write(tmp_path, scenario="bases/mine")).base.name == "mine"
+    assert load_sweep(_write(tmp_path, scenario="iso_c_1km")).base.name == "iso_c_1km"
+    # an explicit base (the command line's --scenario) may be anywhere
+    elsewhere = tmp_path / "elsewhere.toml"
+    elsewhere.write_text(base)
+    study = _write(tmp_path / "studies", scenario="../elsewhere.toml")
+    assert load_sweep(study, base_scenario=elsewhere.resolve()).base.name == "mine"
+
+
+def test_cli_scenario_option_overrides_a_refused_reference(tmp_path, capsys):
+    study = _write(tmp_path / "studies", scenario="/etc/passwd")
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "-o", str(out), "--limit", "1", "--workers", "1"]) == 2
+    assert "--scenario on the command line" in capsys.readouterr().err
+    base = scenarios_dir() / "iso_c_1km.toml"
+    args = ["sweep", str(study), "-o", str(out), "--scenario", str(base), "--workers", "1"]
+    assert main(args) == 0
+    assert json.loads((out / "sweep.json").read_text())["base_scenario"]["name"] == "iso_c_1km"
+
+
+def test_bundled_study_names_do_not_walk_paths(capsys):
+    assert main(["sweep", "../studies/thesis_quick", "--limit", "1"]) == 2
+    assert "no such sweep file, nor a bundled study" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sub", ["", "sub", "sub/deeper"])
+def test_an_output_folder_that_is_or_lies_under_a_file_fails_before_simulating(
+    tmp_path, capsys, sub
+):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
+    out = afile / sub if sub else afile
+    t0 = time.perf_counter()
+    assert main(["sweep", str(study), "-o", str(out), "--workers", "1"]) == 2
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert f"output folder {out}" in err and "file, not a folder" in err
+    assert "Traceback" not in err
+    assert afile.read_text() == "not a folder"
+    assert elapsed < 10  # refused up front, not after the 4 simulations
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder")
+def test_an_unwritable_output_folder_fails_before_simulating(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert main(["sweep", str(_write(tmp_path)), "-o", str(ro / "x"), "--workers", "1"]) == 2
+    finally:
+        ro.chmod(0o700)
+    assert "cannot write there" in capsys.readouterr().err
+
+
+# --- size guards ---
+
+
+def test_a_hundred_million_seeds_are_refused_at_once(tmp_path):
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("seeds = 1", "seeds = 100000000"))
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=r"100000000 seeds .* limit of 100000 .*--max-cases"):
+        load_sweep(study)
+    assert time.perf_counter() - t0 < 5  # refused before building anything
+
+
+def test_too_many_cases_name_the_count_and_the_limit(tmp_path, capsys):
+    study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
+    with pytest.raises(ConfigError, match=r"1 seeds x 4 grid points = 4 cases, .* limit of 3"):
+        load_sweep(study, limits=SizeLimits(max_cases=3))
+    assert main(["sweep", str(study), "--max-cases", "3", "-o", str(tmp_path / "o")]) == 2
+    assert "limit of 3" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_memory_estimate_counts_road_and_drive_samples(tmp_path):
+    sc = load_sweep(_write(tmp_path)).cases()[0].scenario
+    n_road, n_drive, nbytes = case_memory(sc)
+    assert n_road == round(100.0 / 0.05) + 1
+    assert n_drive == round(100.0 / 25.0 / 1e-3)  # 4 s of driving at the 1 ms step
+    assert nbytes == n_road * 96 + n_drive * 560
+
+
+def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path):
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("[100.0]", "[2e7]"))
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(study)
+    msg = str(exc.value)
+    # 4e8 road samples x 96 B + 8e8 drive samples (25 m/s, 1 ms) x 560 B = 453 GiB
+    assert "4e+08 road samples" in msg and "8e+08 recorded drive samples" in msg
+    assert "about 453 GiB" in msg and "limit of 4 GiB" in msg and "length=20000000.0" in msg
+
+
+def test_memory_limit_from_the_environment_and_the_cli(tmp_path, monkeypatch, capsys):
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("[100.0]", "[2000.0]"))  # ~50 MiB
+    assert load_sweep(study).n_cases == 1
+    monkeypatch.setenv("TRUCKROAD_MAX_CASE_MEMORY", "10M")
+    with pytest.raises(ConfigError, match=r"limit of 10 MiB"):
+        load_sweep(study)
+    monkeypatch.setenv("TRUCKROAD_MAX_CASE_MEMORY", "lots")
+    with pytest.raises(ConfigError, match="TRUCKROAD_MAX_CASE_MEMORY='lots'"):
+        load_sweep(study)
+    monkeypatch.delenv("TRUCKROAD_MAX_CASE_MEMORY")
+    argv = ["sweep", str(study), "--max-case-memory", "20M", "-o", str(tmp_path / "o")]
+    assert main(argv) == 2
+    assert "limit of 20 MiB" in capsys.readouterr().err
+    # a longer record step or a set duration lower the estimate
+    study.write_text(study.read_text() + '"drive.record_every" = [10]\n')
+    assert load_sweep(study, limits=SizeLimits(max_case_memory=parse_size("20M"))).n_cases == 1
+
+
+def test_parse_size():
+    assert parse_size("4G") == 4 * 1024**3
+    assert parse_size("512 MiB") == 512 * 1024**2
+    assert parse_size("100000") == 100000
+    with pytest.raises(ValueError, match="not a size"):
+        parse_size("4 parsecs")
+
+
+@pytest.mark.slow
+def test_the_memory_estimate_bounds_the_measured_peak(tmp_path):
+    """Peak RSS growth of one 3 km case in a fresh process vs the estimate (within 0.7-2x)."""
+    import subprocess
+    import sys
+
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("[100.0]", "[3000.0]").replace("[25.0]", "[20.0]"))
+    code = (
+        "import resource\n"
+        "from truckroad_sim.validation.sweep import load_sweep\n"
+        "from truckroad_sim.validation.case import run_group\n"
+        f"c = load_sweep({str(study)!r}).cases()[0]\n"
+        "import truckroad_sim.sim\n"
+        "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "run_group([c])\n"
+        "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - r0) * 1024)\n"
+    )
+    grown = int(
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout.split()[-1]
+    )
+    estimate = case_memory(load_sweep(study).cases()[0].scenario)[2]
+    assert 0.7 * estimate < grown < 2.0 * estimate
+
+
+# --- the study loader under random bad input ---
+
+_KEYS = st.sampled_from(
+    [
+        "drive.speed",
+        "road.segments.0.length",
+        "road.segments.0.iso_class",
+        "road.segments.1.length",
+        "road.dx",
+        "sensors.level_chain",
+        "estimator.distance",
+        "estimator.skip",
+        "vehicle.preset",
+        "drive.record_every",
+        "drive",
+        "seed",
+        "nope.nothing",
+        "",
+        "road..dx",
+        "drive.speed.x",
+    ]
+)
+_SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**63), 2**63 - 1),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+    st.sampled_from(["A", "C", "H", "analog", "thesis", "../x", "/etc/passwd", "iso_c_1km"]),
+)
+_VALUES = st.recursive(
+    _SCALARS,
+    lambda inner: (
+        st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3)
+    ),
+    max_leaves=6,
+)
+
+
+def _toml(value) -> str:
+    """Our own tiny TOML writer (inline forms only), for values hypothesis makes."""
+    if value is None:
+        return '""'  # TOML has no null
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return "{" + ", ".join(f"{json.dumps(k)} = {_toml(v)}" for k, v in value.items()) + "}"
+
+
+_TOP = st.fixed_dictionaries(
+    {},
+    optional={
+        "name": st.one_of(st.text(max_size=10), _SCALARS, st.just("ok_name")),
+        "scenario": st.one_of(_SCALARS, st.just("iso_c_1km")),
+        "seeds": st.one_of(_SCALARS, st.lists(st.integers(-3, 10), max_size=4)),
+        "seed": _SCALARS,
+        "description": _VALUES,
+        "claims": _VALUES,
+        "grid": st.dictionaries(_KEYS, _VALUES, max_size=3) | _SCALARS,
+        "zip": st.dictionaries(_KEYS, _VALUES, max_size=2) | _SCALARS,
+        "colour": _SCALARS,
+    },
+)
+
+
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=_TOP)
+def test_random_study_files_never_raise_anything_but_a_clear_error(tmp_path, data):
+    path = tmp_path / "random.toml"
+    lines = [f"{json.dumps(k)} = {_toml(v)}" for k, v in data.items()]
+    path.write_text("\n".join(lines) + "\n")
+    error = _load_error(path)
+    if isinstance(error, ConfigError):
+        assert str(path) in str(error)  # names the file
+    elif isinstance(error, FileNotFoundError):
+        assert "no such" in str(error)
+    else:
+        assert error.n_cases == len(error.cases()) >= 1  # a valid study after all
+
+
+def _load_error(path: Path):
+    """The clear error load_sweep gives (anything else propagates and fails the test),
+    or the sweep when the file happens to be valid."""
+    try:
+        return load_sweep(path)
+    except (ConfigError, FileNotFoundError) as exc:
+        return exc
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(blob=st.binary(max_size=200), cut=st.integers(0, 400))
+def test_corrupted_or_truncated_study_files_give_a_clear_error(tmp_path, blob, cut):
+    good = (scenarios_dir() / "studies" / "thesis_quick.toml").read_bytes()
+    path = tmp_path / "broken.toml"
+    path.write_bytes(good[:cut] + blob)
+    error = _load_error(path)
+    if isinstance(error, (ConfigError, FileNotFoundError)):
+        assert str(path) in str(error)
+
+
+# --- the studies listing and the help ---
+
+
+def test_truckroad_studies_lists_every_bundled_study(capsys):
+    assert main(["studies"]) == 0
+    text = capsys.readouterr().out
+    for p in (scenarios_dir() / "studies").glob("*.toml"):
+        sweep = load_sweep(p)
+        assert f"{sweep.name}  [" in text
+        assert sweep.description in text
+        assert f"{sweep.n_cases} cases" in text
+    assert text.count("expected duration about") == len(
+        list((scenarios_dir() / "studies").glob("*.toml"))
+    )
+
+
+def test_every_sweep_option_has_help():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for command in ("sweep", "studies", "report"):
+        for action in sub.choices[command]._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help and action.help != argparse.SUPPRESS, (command, action.dest)
