@@ -5,13 +5,20 @@ Run: ``python benchmarks/bench_sweep.py [--quick]``.
 A 64-case closed-loop sweep (ISO classes A-D x 4 speeds x 4 seeds, 1 km roads, the
 thesis truck, analog and spec chains alternating) run on 1 and 2 local workers: cases
 per minute, simulated kilometres per wall-clock second, and the scaling from 1 to 2
-workers (same process, same machine: the ratio is the trustworthy part).
+workers (same process, same machine: the ratio is the trustworthy part). Then the
+cost of a fault: the 2-worker sweep again with one worker SIGKILLed after the first
+finished case (the pool replaces it and reruns its case): extra wall time against the
+undisturbed 2-worker run, and a check that every case finished exactly once.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import os
+import signal
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -46,10 +53,37 @@ def main() -> None:
             wall = time.perf_counter() - t0
             km = sum(r["sim_km"] for r in run.table.rows() if not r["drive_reused"])
             results[workers] = wall
-            print(f"{workers} worker(s): {sweep.n_cases} cases in {wall:.1f} s = "
-                  f"{60 * sweep.n_cases / wall:.1f} cases/min, {km / wall:.2f} simulated km per "
-                  f"wall-clock second ({run.failed} failed)")
+            print(
+                f"{workers} worker(s): {sweep.n_cases} cases in {wall:.1f} s = "
+                f"{60 * sweep.n_cases / wall:.1f} cases/min, {km / wall:.2f} simulated km per "
+                f"wall-clock second ({run.failed} failed)"
+            )
         print(f"scaling 1 -> 2 workers: {results[1] / results[2]:.2f}x (ideal 2.00x)")
+
+        out = Path(tmp) / "killed"
+        killed: list[int] = []
+
+        def kill_one() -> None:  # the pool's workers are this process's children
+            while not list(out.glob("parts/*.parquet")):
+                time.sleep(0.01)
+            victims = multiprocessing.active_children()
+            if victims:
+                os.kill(victims[0].pid, signal.SIGKILL)
+                killed.append(victims[0].pid)
+
+        thread = threading.Thread(target=kill_one, daemon=True)
+        thread.start()
+        t0 = time.perf_counter()
+        run = run_sweep(sweep, out, workers=2, progress=False)
+        wall = time.perf_counter() - t0
+        thread.join(timeout=5)
+        ids = [r["case_id"] for r in run.table.rows()]
+        intact = len(ids) == len(set(ids)) == sweep.n_cases and run.failed_total == 0
+        print(
+            f"2 workers, one SIGKILLed after the first case ({len(killed)} killed): {wall:.1f} s, "
+            f"{wall - results[2]:+.1f} s against undisturbed; all {sweep.n_cases} cases once: "
+            f"{intact}"
+        )
 
 
 if __name__ == "__main__":

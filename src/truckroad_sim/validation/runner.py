@@ -55,7 +55,7 @@ class StaleResultsError(ValueError):
 
 
 class NoWorkersError(RuntimeError):
-    """A Dask scheduler that has (or keeps) no workers for longer than the allowed wait."""
+    """A Dask scheduler that cannot be reached, or has no workers for longer than the wait."""
 
 
 class Progress:
@@ -382,7 +382,14 @@ def _dask(
             "running on a Dask cluster needs dask.distributed: pip install 'truckroad_sim[cluster]'"
         ) from exc
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
-    with Client(scheduler, timeout="30s") as client:
+    try:
+        client = Client(scheduler, timeout=f"{worker_timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise NoWorkersError(
+            f"cannot reach the Dask scheduler {scheduler} within {worker_timeout:g} s ({exc}); "
+            "check the address (tcp://host:8786) and that the scheduler runs"
+        ) from None
+    with client:
 
         def has_workers() -> bool:
             return bool(client.nthreads())
