@@ -259,12 +259,11 @@ class _Pool:
         self.workers.append(w)
         return w
 
-    def replace(self, w: _Worker) -> None:
+    def remove(self, w: _Worker) -> None:
         with contextlib.suppress(OSError):
             w.conn.close()
         w.proc.join(timeout=5)
         self.workers.remove(w)
-        self.spawn()
 
     def close(self, graceful: bool) -> None:
         for w in self.workers:
@@ -305,9 +304,12 @@ def _local(
     pool = _Pool(workers)
     graceful = False
     try:
-        for _ in range(min(workers, len(tasks))):
-            pool.spawn()
         while True:
+            # (Re)fill the pool, but only as far as there is work: a dead worker is
+            # replaced when its successor has something to do.
+            n_busy = sum(w.task is not None for w in pool.workers)
+            for _ in range(min(workers, n_busy + len(queue)) - len(pool.workers)):
+                pool.spawn()
             for w in pool.workers:
                 if w.task is None and queue:
                     tid = queue.popleft()
@@ -334,7 +336,7 @@ def _local(
                 w.proc.join(timeout=5)
                 cause = _death_cause(w.proc.exitcode)
                 tid, pid = w.task, w.proc.pid
-                pool.replace(w)
+                pool.remove(w)
                 if tid is None:
                     log(f"sweep: idle worker {pid} {cause}; replaced")
                     continue
