@@ -175,12 +175,28 @@ def test_memory_limit_from_the_environment_and_the_cli(tmp_path, monkeypatch, ca
     with pytest.raises(ConfigError, match="TRUCKROAD_MAX_CASE_MEMORY='lots'"):
         load_sweep(study)
     monkeypatch.delenv("TRUCKROAD_MAX_CASE_MEMORY")
+    monkeypatch.setenv("TRUCKROAD_MAX_MEMORY_GB", "0.01")  # the package-wide knob counts too
+    with pytest.raises(ConfigError, match=r"limit of 9.54 MiB"):
+        load_sweep(study)
+    monkeypatch.delenv("TRUCKROAD_MAX_MEMORY_GB")
     argv = ["sweep", str(study), "--max-case-memory", "20M", "-o", str(tmp_path / "o")]
     assert main(argv) == 2
     assert "limit of 20 MiB" in capsys.readouterr().err
     # a longer record step or a set duration lower the estimate
     study.write_text(study.read_text() + '"drive.record_every" = [10]\n')
     assert load_sweep(study, limits=SizeLimits(max_case_memory=parse_size("20M"))).n_cases == 1
+
+
+def test_more_workers_than_memory_for_their_cases_is_refused(tmp_path, monkeypatch):
+    from truckroad_sim.validation import runner
+
+    study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
+    sweep = load_sweep(study)
+    per_case = case_memory(sweep.cases()[0].scenario)[2]  # 100 m: about 2.4 MB
+    monkeypatch.setattr(runner, "_physical_memory", lambda: int(2.5 * per_case))
+    with pytest.raises(ConfigError, match=r"4 workers x .* run with --workers 2"):
+        runner.run_sweep(sweep, tmp_path / "out", workers=4, progress=False)
+    assert not (tmp_path / "out" / "sweep.json").exists()  # refused before writing
 
 
 def test_parse_size():

@@ -503,6 +503,31 @@ def _stale_message(store: ResultStore, sweep: Sweep, stale: set[str], n_done: in
     )
 
 
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_parallel_memory(cases: list[Case], n_parallel: int) -> None:
+    """Refuse to start more workers than the machine's memory holds cases at once."""
+    from truckroad_sim.config import ConfigError
+    from truckroad_sim.validation.sweep import case_memory
+
+    total = _physical_memory()
+    if not cases or n_parallel < 1 or total is None:
+        return
+    peak = max(case_memory(c.scenario)[2] for c in cases)
+    if n_parallel * peak > total:
+        fits = max(1, total // max(peak, 1))
+        raise ConfigError(
+            f"{n_parallel} workers x about {peak / 1e9:.3g} GB per case = "
+            f"{n_parallel * peak / 1e9:.3g} GB, more than this machine's "
+            f"{total / 1e9:.3g} GB of memory; run with --workers {fits} (or fewer)"
+        )
+
+
 def run_sweep(
     sweep: Sweep,
     out: str | Path,
@@ -570,6 +595,8 @@ def run_sweep(
     """
     if max_attempts < 1:
         raise ValueError(f"max_attempts must be >= 1, got {max_attempts!r}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
     store = ResultStore(out)
     cases = sweep.cases()
     done = store.done()
@@ -593,6 +620,9 @@ def run_sweep(
     pending = [c for c in cases if c.case_id not in done]
     if limit is not None:
         pending = pending[:limit]
+    if not scheduler:  # before anything is written
+        n_tasks = len({simulation_key(c) for c in pending})
+        _check_parallel_memory(pending, min(workers or os.cpu_count() or 1, n_tasks))
     store.write_manifest(
         {
             "sweep": sweep.name,

@@ -92,7 +92,8 @@ class SizeLimits:
         Environment: ``TRUCKROAD_MAX_CASES``.
     max_case_memory : int
         Most memory [bytes] one case may need (estimated by :func:`case_memory`).
-        Environment: ``TRUCKROAD_MAX_CASE_MEMORY`` (bytes, or with a K/M/G suffix).
+        Environment: ``TRUCKROAD_MAX_CASE_MEMORY`` (bytes, or with a K/M/G suffix), else
+        ``TRUCKROAD_MAX_MEMORY_GB`` (the whole package's memory limit, in 1e9 bytes).
     """
 
     max_cases: int = 100_000
@@ -112,6 +113,14 @@ class SizeLimits:
                     values[name] = parse_size(raw)
                 except ValueError as exc:
                     raise ConfigError(f"environment variable {var}={raw!r}: {exc}") from None
+        gb = os.environ.get("TRUCKROAD_MAX_MEMORY_GB", "").strip()
+        if gb and "max_case_memory" not in values:
+            try:
+                values["max_case_memory"] = int(float(gb) * 1e9)
+            except (ValueError, OverflowError):
+                raise ConfigError(
+                    f"environment variable TRUCKROAD_MAX_MEMORY_GB={gb!r}: give a number of GB"
+                ) from None
         values |= {k: v for k, v in overrides.items() if v is not None}
         limits = cls(**values)
         if limits.max_cases < 1 or limits.max_case_memory < 1:
