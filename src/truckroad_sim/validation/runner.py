@@ -430,6 +430,11 @@ def _dask(
                         "see distributed.scheduler.allowed-failures"
                     )
                     rows = [_failed_row(c, msg, "") for c in tasks[tid]]
+                except Exception as exc:  # cancelled, lost connection: the cluster's doing
+                    rows = [
+                        _failed_row(c, f"DaskError: {type(exc).__name__}: {exc}", "")
+                        for c in tasks[tid]
+                    ]
                 yield rows, 1
             if pending and not done:
                 if has_workers():
