@@ -190,7 +190,16 @@ def test_a_case_that_always_kills_its_worker_becomes_a_failed_row(tmp_path):
         assert "2 times" in r["error"] and r["attempts"] == 2
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize(
+    "sig",
+    [
+        signal.SIGKILL,
+        # the same kernel mechanism (PR_SET_PDEATHSIG) and the parent's Ctrl-C clean-up
+        pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+        pytest.param(signal.SIGINT, marks=pytest.mark.slow),
+    ],
+    ids=["SIGKILL", "SIGTERM", "SIGINT"],
+)
 def test_a_killed_parent_leaves_no_orphans_and_resume_completes(tmp_path, sig):
     study = _study(tmp_path, seeds=8)
     out = tmp_path / "out"
