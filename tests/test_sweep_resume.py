@@ -188,3 +188,13 @@ def test_resume_of_results_from_before_content_ids_is_refused(finished):
     part.rename(part.with_name("0123456789ab.parquet"))  # an old-style 12-digit id
     with pytest.raises(StaleResultsError, match="not recorded: an older truckroad_sim"):
         run_sweep(load_sweep(study), out, resume=True, workers=1, progress=False)
+
+
+def test_cli_without_resume_never_overwrites_and_flags_need_resume(finished, capsys):
+    study, out = finished
+    before = _snapshot(out)
+    assert main(["sweep", str(study), "-o", str(out), "--workers", "1"]) == 2
+    assert "already holds 2 finished cases" in capsys.readouterr().err
+    assert main(["sweep", str(study), "-o", str(out), "--force"]) == 2
+    assert "only apply with --resume" in capsys.readouterr().err
+    assert _snapshot(out) == before
