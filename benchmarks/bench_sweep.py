@@ -8,7 +8,9 @@ per minute, simulated kilometres per wall-clock second, and the scaling from 1 t
 workers (same process, same machine: the ratio is the trustworthy part). Then the
 cost of a fault: the 2-worker sweep again with one worker SIGKILLed after the first
 finished case (the pool replaces it and reruns its case): extra wall time against the
-undisturbed 2-worker run, and a check that every case finished exactly once.
+undisturbed 2-worker run, and a check that every case finished exactly once. With
+``--pool``, the runner's own pool against ``concurrent.futures.ProcessPoolExecutor``
+(what the runner used before it survived dead workers) on the same tasks.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ seed = 1
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="16 cases of 400 m")
+    ap.add_argument("--pool", action="store_true", help="also time ProcessPoolExecutor")
     args = ap.parse_args()
     seeds, length = (1, 400.0) if args.quick else (4, 1000.0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -84,6 +87,28 @@ def main() -> None:
             f"{wall - results[2]:+.1f} s against undisturbed; all {sweep.n_cases} cases once: "
             f"{intact}"
         )
+        if args.pool:
+            wall = _executor(sweep, 2)
+            print(
+                f"ProcessPoolExecutor, 2 workers: {wall:.1f} s; own pool / executor = "
+                f"{results[2] / wall:.2f} (the own pool also writes the result files)"
+            )
+
+
+def _executor(sweep, workers: int) -> float:
+    """The same tasks on ``concurrent.futures.ProcessPoolExecutor`` (no result files)."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from truckroad_sim.validation.case import run_group
+    from truckroad_sim.validation.runner import _groups, _main_hidden, _safe
+
+    ctx = multiprocessing.get_context("spawn")
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool, _main_hidden():
+        futures = [pool.submit(_safe, run_group, g) for g in _groups(sweep.cases())]
+        n = sum(len(f.result()) for f in as_completed(futures))
+    assert n == sweep.n_cases
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":
