@@ -47,7 +47,11 @@ def fake_drive(seconds=30.0, fs=1000.0):
         valve=valve,
         bumpstop_force=bump,
         tyre_force=np.full((n, 4), 12500.0),
-        meta={"case": "fake"},
+        # the geometry of the vehicle presets: bellows 1.25 m apart, sensor at y = 0.43 m
+        meta={
+            "case": "fake",
+            "vehicle": {"geometry": {"bellows_spacing_rear": 1.25, "sensor_y": 0.43}},
+        },
     )
 
 
@@ -324,7 +328,7 @@ def test_fast_blf_writer_equals_python_can_per_message_writer(encoded, tmp_path)
         assert x.is_extended_id and y.is_extended_id
 
 
-def test_fast_asc_writer_writes_what_python_can_writes(encoded, tmp_path):
+def test_asc_writer_writes_what_python_can_writes_with_padded_milliseconds(encoded, tmp_path):
     import can
 
     from truckroad_sim.can.frames import DEFAULT_START
@@ -336,5 +340,47 @@ def test_fast_asc_writer_writes_what_python_can_writes(encoded, tmp_path):
             w.on_message_received(m)
     a = fast.read_text().splitlines()
     b = (tmp_path / "slow.asc").read_text().splitlines()
-    assert a[1:] == b[1:]  # line 0 is the wall-clock date of writing
-    assert len(a) == len(frames) + 6  # header (3), trigger block, start event, footer
+    assert len(a) == len(b) == len(frames) + 6  # header (3), trigger block, start, footer
+    assert a[1:3] == b[1:3] and a[4] == b[4] and a[-1] == b[-1]
+    # the first frame is 13.3 ms after the start: python-can writes ".13", we write ".013"
+    t_abs = DEFAULT_START + frames.t[0]
+    ms = int(round(t_abs % 1 * 1e3, 6))
+    assert 10 <= ms < 100
+    assert a[3].endswith(f":00.{ms:03d} 2009") and b[3].endswith(f":00.{ms} 2009")
+    assert a[0] == "date " + a[3].removeprefix("Begin Triggerblock ")  # not the wall clock
+    # data lines: the same frames in the same layout; times relative to the whole
+    # millisecond of the date (ours) or to the first frame (python-can's)
+    offset = t_abs - np.floor(t_abs * 1e3) / 1e3
+    for x, y in zip(a[5:-1], b[5:-1], strict=True):
+        tx, rest_x = x.split(None, 1)
+        ty, rest_y = y.split(None, 1)
+        assert rest_x == rest_y
+        assert abs(float(tx) - float(ty) - offset) <= 1.01e-6
+
+
+def test_asc_first_frame_absolute_time_reads_back(tmp_path):
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START, parse_asc_date
+
+    t = np.array([0.027, 0.127, 0.5])  # 27 ms after the start: python-can writes ".27"
+    frames = Frames(t, np.full(3, 0x18FE592F, np.uint32), np.full((3, 8), 0x11, np.uint8))
+    path = write_log(frames, tmp_path / "d.asc")
+    first = next(iter(can.ASCReader(str(path), relative_timestamp=False)))
+    assert first.timestamp == pytest.approx(DEFAULT_START + 0.027, abs=1e-6)  # not 0.27 s
+    back = read_log(path)
+    assert back.start_epoch == pytest.approx(DEFAULT_START + 0.027, abs=1e-6)
+    np.testing.assert_allclose(back.t, t - t[0], atol=1e-6)
+    # a log from python-can's own writer: its ".27" is read as 27 ms, not 270 ms
+    with can.ASCWriter(str(tmp_path / "pc.asc")) as w:
+        for m in Frames(frames.t + DEFAULT_START, frames.can_id, frames.data).to_messages():
+            w.on_message_received(m)
+    assert "00:00:00.27 2009" in (tmp_path / "pc.asc").read_text()
+    assert read_log(tmp_path / "pc.asc").start_epoch == pytest.approx(
+        DEFAULT_START + 0.027, abs=1e-6
+    )
+    assert parse_asc_date("Mon Jun 01 12:00:00.270 AM 2009") == pytest.approx(
+        parse_asc_date("Mon Jun 01 00:00:00.270 2009")
+    )
+    with pytest.raises(ValueError, match="not an ASC date"):
+        parse_asc_date("yesterday")

@@ -4,25 +4,36 @@ Encoding samples every signal of a message on that message's one schedule (perio
 fixed random phase, latency, jitter, drops from :class:`~truckroad_sim.sensors.Broadcast`),
 sends "not available" where a signal is not measured (the leaf-sprung front axle) or not
 yet valid (before its first sample), and serialises the frames on a 250 kbit/s bus, so
-time stamps are strictly increasing. Decoding inverts it with the same DBC.
+time stamps are strictly increasing. A message marked ``on_request`` goes out as the
+answer to a J1939 Request (RQST, PGN 59904) that the logging tool puts on the bus
+:data:`RESPONSE_TIME` before it. Broadcast periods must be the DBC's declared cycle times.
+
+Decoding inverts it with the same DBC, keeping only what belongs to the suspension's
+messages: one bus channel, each message from the source address its DBC sender has; the
+rest is counted in :attr:`DecodedLog.excluded`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from truckroad_sim.can.dbc import load_database, pack, unpack
-from truckroad_sim.can.frames import Frames
+from truckroad_sim.can.dbc import declared_schedule, load_database, pack, unpack
+from truckroad_sim.can.frames import Frames, pgn_of
 from truckroad_sim.sensors.bus import BusSignals
 
-__all__ = ["FRAME_TIME", "DecodedLog", "DecodedSignal", "decode", "encode"]
+__all__ = ["FRAME_TIME", "RESPONSE_TIME", "DecodedLog", "DecodedSignal", "decode", "encode"]
 
 #: Duration of one 8-byte extended frame at 250 kbit/s (about 128 bits with stuffing) [s].
 FRAME_TIME = 128 / 250_000
+
+#: Time from a request to the ECU's answer [s] (J1939-21 allows up to 200 ms; a
+#: suspension ECU answers within a few milliseconds).
+RESPONSE_TIME = 0.002
 
 _SI = {"mm": (1e-3, "m"), "kPa": (1e3, "Pa"), "km/h": (1 / 3.6, "m/s"), "kg": (1.0, "kg")}
 _CORNER = {
@@ -59,7 +70,11 @@ def _message_values(name: str, bus: BusSignals, ts: NDArray[np.float64]) -> dict
 
 
 def encode(
-    bus: BusSignals, rng: np.random.Generator, messages: tuple[str, ...] | None = None
+    bus: BusSignals,
+    rng: np.random.Generator,
+    messages: tuple[str, ...] | None = None,
+    *,
+    declared_rates: bool = True,
 ) -> Frames:
     """J1939 frames of the ECU signals, time-ordered.
 
@@ -71,24 +86,45 @@ def encode(
         Phases, jitter and drops.
     messages : tuple of str, optional
         Which messages to send (default: every message with a schedule in ``bus``).
+    declared_rates : bool
+        Refuse schedules the DBC does not declare: a broadcast period other than the
+        message's ``GenMsgCycleTime``, or a request for a message that is not requestable.
+        False allows a hypothetical ECU (the log then disagrees with its DBC).
 
     Returns
     -------
     Frames
         Strictly increasing time stamps: frames that would overlap on the bus are
-        delayed behind each other by :data:`FRAME_TIME`.
+        delayed behind each other by :data:`FRAME_TIME`. An on-request message's frames
+        are each preceded by the logger's RQST frame, :data:`RESPONSE_TIME` earlier.
+
+    Raises
+    ------
+    ValueError
+        For a schedule the DBC does not declare (with ``declared_rates``).
     """
     db = load_database()
     names = tuple(bus.broadcast) if messages is None else messages
+    rqst = db.get_message_by_name("RQST").frame_id
     t_parts, id_parts, data_parts = [], [], []
     for name in names:
         b = bus.broadcast[name]
+        if declared_rates:
+            _check_declared(name, b)
         nominal, stamps, sent = b.schedule(bus.t_start, bus.t_end, rng)
         ts = (nominal - b.latency)[sent]
+        frame_id = db.get_message_by_name(name).frame_id
         data, _ = pack(name, _message_values(name, bus, ts), int(sent.sum()))
         t_parts.append(stamps[sent])
-        id_parts.append(np.full(data.shape[0], db.get_message_by_name(name).frame_id, np.uint32))
+        id_parts.append(np.full(data.shape[0], frame_id, np.uint32))
         data_parts.append(data)
+        if b.on_request:  # every request is on the bus, also those whose answer is lost
+            req, _ = pack(
+                "RQST", {"RequestedPGN": np.full(stamps.size, pgn_of(frame_id))}, stamps.size
+            )
+            t_parts.append(stamps - RESPONSE_TIME)
+            id_parts.append(np.full(stamps.size, rqst, np.uint32))
+            data_parts.append(req)
     t = np.concatenate(t_parts) if t_parts else np.zeros(0)
     ids = np.concatenate(id_parts) if id_parts else np.zeros(0, np.uint32)
     data = np.concatenate(data_parts) if data_parts else np.zeros((0, 8), np.uint8)
@@ -99,6 +135,27 @@ def encode(
         k = np.arange(t.size) * FRAME_TIME
         t = k + np.maximum.accumulate(t - k)
     return Frames(t, ids, data)
+
+
+def _check_declared(name: str, b) -> None:
+    cycle, requestable = declared_schedule(name)
+    if b.on_request:
+        if not requestable:
+            raise ValueError(
+                f"{name} is polled (on_request) but the DBC does not declare it requestable "
+                "(GenMsgRequestable); broadcast it at its cycle time instead"
+            )
+    elif cycle is None:
+        raise ValueError(
+            f"{name} is broadcast every {b.period:g} s but the DBC declares it on request "
+            "only; use Broadcast(..., on_request=True)"
+        )
+    elif not math.isclose(b.period, cycle, rel_tol=1e-9):
+        raise ValueError(
+            f"{name} is broadcast every {1e3 * b.period:g} ms but the DBC declares "
+            f"{1e3 * cycle:g} ms (GenMsgCycleTime); use that period, poll the message "
+            "(Broadcast(..., on_request=True)), or pass declared_rates=False"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,11 +188,30 @@ class DecodedSignal:
 
 @dataclass(frozen=True, eq=False)
 class DecodedLog:
-    """All decoded signals of a log, by ``"MESSAGE.Signal"``, plus unknown frame counts."""
+    """All decoded signals of a log, by ``"MESSAGE.Signal"``, and what was left out.
+
+    Attributes
+    ----------
+    signals : dict of str to DecodedSignal
+    unknown_ids : dict of int to int
+        Frames of identifiers the DBC does not define, per identifier.
+    excluded : dict of str to int
+        Frames left out, by reason: kinds the reader skipped (``"error frames"``,
+        ``"remote frames"``, ``"11-bit frames"``, ``"CAN FD frames"``), other bus
+        channels (``"channel 2"``, numbered as in the log) and DBC messages from another
+        source address (``"ASC3 from source 0x30"``).
+    warnings : tuple of str
+        What is wrong with the log (truncated, damaged, a sidecar of another log).
+    meta : dict
+        ``channel`` decoded (numbered as in the log; None if the log has no channels or
+        all were decoded) and ``frames_decoded``.
+    """
 
     signals: dict[str, DecodedSignal]
     unknown_ids: dict[int, int] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    excluded: dict[str, int] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def __getitem__(self, key: str) -> DecodedSignal:
         if key not in self.signals:
@@ -167,23 +243,87 @@ class DecodedLog:
             )
         for cid, count in sorted(self.unknown_ids.items()):
             lines.append(f"unknown id {cid:#010x}: {count} frames (not in the DBC)")
+        for reason, count in self.excluded.items():
+            lines.append(
+                f"left out: {count} {reason if 'frames' in reason else reason + ' frames'}"
+            )
+        for w in self.warnings:
+            lines.append(f"warning: {w}")
         return "\n".join(lines)
 
 
-def decode(frames: Frames) -> DecodedLog:
-    """Decode frames with the shipped DBC (PGN match, any source address)."""
+def decode(
+    frames: Frames,
+    *,
+    channel: int | Literal["auto"] | None = "auto",
+    any_source: bool = False,
+) -> DecodedLog:
+    """Decode frames with the shipped DBC.
+
+    Parameters
+    ----------
+    frames : Frames
+        Frames as :func:`~truckroad_sim.can.read_log` returns them.
+    channel : int, "auto" or None
+        Bus channel to decode, numbered as the log numbers it (from 1). ``"auto"``: the
+        channel that carries the most frames of DBC messages (the lowest of equals);
+        None: every channel. Frames of other channels are counted, not decoded.
+    any_source : bool
+        Decode a DBC message from any source address (merged in time order). By default
+        only the source address of the message's DBC sender is decoded (ASC3, ASC4, ASC1
+        and VW from the suspension controller 0x2F): a second controller sending the same
+        parameter group would otherwise be mixed into the same series.
+
+    Returns
+    -------
+    DecodedLog
+        Signals, unknown identifiers, frames left out (by reason) and the reader's warnings.
+    """
     db = load_database()
+    excluded: dict[str, int] = dict(frames.skipped)
+    ids = frames.can_id
+    known = np.zeros(len(frames), dtype=bool)
+    msgs = {}
+    for cid in np.unique(ids):
+        try:
+            msgs[int(cid)] = db.get_message_by_frame_id(int(cid))
+        except KeyError:
+            continue
+        known |= ids == cid
+    keep = np.ones(len(frames), dtype=bool)
+    chosen: int | None = None
+    if frames.channel is not None and channel is not None:
+        ch = frames.channel.astype(np.int64) + 1  # as the log numbers it
+        if channel == "auto":
+            present, counts = np.unique(ch[known], return_counts=True)
+            chosen = int(present[np.argmax(counts)]) if present.size else int(np.min(ch))
+        else:
+            chosen = int(channel)
+            if not np.any(ch == chosen):
+                raise ValueError(
+                    f"no frames on channel {chosen}; the log has channel(s) "
+                    f"{', '.join(str(c) for c in np.unique(ch))}"
+                )
+        for c in np.unique(ch[ch != chosen]):
+            excluded[f"channel {c}" if c > 0 else "channel unknown"] = int(np.sum(ch == c))
+        keep &= ch == chosen
     signals: dict[str, DecodedSignal] = {}
     unknown: dict[int, int] = {}
-    for cid in np.unique(frames.can_id):
-        sel = frames.can_id == cid
-        try:
-            msg = db.get_message_by_frame_id(int(cid))
-        except KeyError:
+    decoded = 0
+    for cid in np.unique(ids[keep]):
+        sel = keep & (ids == cid)
+        msg = msgs.get(int(cid))
+        if msg is None:
             unknown[int(cid)] = int(sel.sum())
+            continue
+        sa, expected = int(cid) & 0xFF, msg.frame_id & 0xFF
+        if sa != expected and not any_source:
+            key = f"{msg.name} from source {sa:#04x}"
+            excluded[key] = excluded.get(key, 0) + int(sel.sum())
             continue
         values = unpack(msg.name, frames.data[sel])
         t = frames.t[sel]
+        decoded += int(sel.sum())
         for s in msg.signals:
             key = f"{msg.name}.{s.name}"
             if key in signals:  # the same PGN from several sources: merge in time order
@@ -194,4 +334,10 @@ def decode(frames: Frames) -> DecodedLog:
                 signals[key] = DecodedSignal(msg.name, s.name, tt[o], vv[o], s.unit or "")
             else:
                 signals[key] = DecodedSignal(msg.name, s.name, t, values[s.name], s.unit or "")
-    return DecodedLog(signals, unknown)
+    return DecodedLog(
+        signals,
+        unknown,
+        {"channel": chosen, "frames_decoded": decoded},
+        {k: v for k, v in excluded.items() if v},
+        tuple(frames.warnings),
+    )

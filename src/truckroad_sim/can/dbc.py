@@ -26,6 +26,7 @@ __all__ = [
     "PGN_MASK",
     "SignalLayout",
     "dbc_path",
+    "declared_schedule",
     "layouts",
     "load_database",
     "pack",
@@ -47,6 +48,23 @@ def load_database():
     import cantools
 
     return cantools.database.load_file(str(dbc_path()), frame_id_mask=PGN_MASK)
+
+
+def declared_schedule(message: str) -> tuple[float | None, bool]:
+    """How the DBC says ``message`` goes on the bus.
+
+    Returns
+    -------
+    cycle_time : float or None
+        Broadcast period [s] (``GenMsgCycleTime``); None for a message that is not
+        broadcast on its own.
+    requestable : bool
+        Whether the sender answers a J1939 Request for it (``GenMsgRequestable``).
+    """
+    msg = load_database().get_message_by_name(message)
+    attr = msg.dbc.attributes.get("GenMsgRequestable") if msg.dbc else None
+    cycle = msg.cycle_time
+    return (cycle / 1000.0 if cycle else None), bool(attr is not None and attr.value)
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,50 @@
-"""Frames: a column store of CAN frames, J1939 identifiers, and log files through python-can."""
+"""Frames: a column store of CAN frames, J1939 identifiers, and log files through python-can.
+
+Reading is forgiving and says what it did: frames that are not J1939 data frames (error,
+remote, 11-bit, CAN FD) are counted, a damaged record ends the read with a warning and
+the frames before it, a BLF whose header promises more objects than it holds is reported
+as truncated, and a ground-truth sidecar written for another log is flagged. Each such
+finding is a :class:`CanLogWarning` (also kept in :attr:`Frames.warnings`), not an error:
+the frames that are there are valid, and a logger that lost power mid-drive leaves just
+such a file.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import contextlib
+import datetime as _dt
+import hashlib
+import math
+import os
+import re
+import tempfile
+import warnings as _warnings
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Frames", "j1939_id", "pgn_of", "read_log", "write_log"]
+__all__ = [
+    "CanLogWarning",
+    "Frames",
+    "atomic_log_path",
+    "atomic_write_file",
+    "clean_stale_temps",
+    "file_sha256",
+    "j1939_id",
+    "parse_asc_date",
+    "pgn_of",
+    "read_log",
+    "temp_beside",
+    "write_log",
+]
+
+
+class CanLogWarning(UserWarning):
+    """A CAN log was read, but not all of it, or it does not match its sidecar."""
+
 
 #: Log types python-can writes and reads by suffix (``.mf4`` needs asammdf).
 LOG_SUFFIXES = (".blf", ".asc", ".csv", ".log", ".trc", ".mf4")
@@ -47,22 +83,48 @@ class Frames:
         29-bit extended identifiers.
     data : ndarray of uint8, shape (n, 8)
         Payloads (J1939: always 8 bytes).
+    channel : ndarray of int16, optional
+        Bus channel per frame, counted from 0 as python-can does (-1 where the log does
+        not say); None when the format has no channels (CSV).
+    skipped : dict of str to int
+        Frames the reader left out, by kind (``"error frames"``, ``"remote frames"``,
+        ``"11-bit frames"``, ``"CAN FD frames"``).
+    warnings : tuple of str
+        What the reader found wrong with the log (truncation, damage, sidecar mismatch).
+    start_epoch : float, optional
+        Absolute time of ``t = 0`` [s since the epoch], where the log stores it.
     """
 
     t: NDArray[np.float64]
     can_id: NDArray[np.uint32]
     data: NDArray[np.uint8]
+    channel: NDArray[np.int16] | None = None
+    skipped: dict[str, int] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    start_epoch: float | None = None
 
     def __post_init__(self) -> None:
-        if not (self.t.shape[0] == self.can_id.shape[0] == self.data.shape[0]):
+        n = self.t.shape[0]
+        if not (n == self.can_id.shape[0] == self.data.shape[0]):
             raise ValueError("t, can_id and data must have the same length")
+        if self.channel is not None and self.channel.shape[0] != n:
+            raise ValueError("channel must have one entry per frame")
 
     def __len__(self) -> int:
         return int(self.t.size)
 
     def select(self, mask: NDArray[np.bool_]) -> Frames:
-        """The frames where ``mask`` is true."""
-        return Frames(self.t[mask], self.can_id[mask], self.data[mask])
+        """The frames where ``mask`` is true (read counts and warnings kept)."""
+        ch = None if self.channel is None else self.channel[mask]
+        return Frames(
+            self.t[mask],
+            self.can_id[mask],
+            self.data[mask],
+            ch,
+            dict(self.skipped),
+            self.warnings,
+            self.start_epoch,
+        )
 
     def to_messages(self, channel: int | str = 0) -> list:
         """python-can ``Message`` objects (extended ids, simulated time stamps)."""
@@ -76,17 +138,44 @@ class Frames:
 
     @classmethod
     def from_messages(cls, messages) -> Frames:
-        """Collect python-can messages (extended, data frames only; shorter payloads padded
-        with 0xFF as J1939 requires)."""
-        t, ids, rows = [], [], []
+        """Collect python-can messages: classic CAN data frames with 29-bit identifiers
+        (J1939), shorter payloads padded with 0xFF as J1939 requires. Error, remote, 11-bit
+        and CAN FD frames are left out and counted in :attr:`skipped`."""
+        t, ids, rows, chans = [], [], [], []
+        skipped = dict.fromkeys(_SKIP_KINDS, 0)
         for m in messages:
-            if m.is_error_frame or m.is_remote_frame or not m.is_extended_id:
+            kind = _skip_kind(m)
+            if kind:
+                skipped[kind] += 1
                 continue
-            t.append(m.timestamp)
+            t.append(float(m.timestamp))
             ids.append(m.arbitration_id)
             rows.append(bytes(m.data).ljust(8, b"\xff")[:8])
+            chans.append(m.channel if isinstance(m.channel, int) and m.channel >= 0 else -1)
         data = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(-1, 8).copy()
-        return cls(np.asarray(t, dtype=float), np.asarray(ids, dtype=np.uint32), data)
+        channel = np.asarray(chans, dtype=np.int16)
+        return cls(
+            np.asarray(t, dtype=float),
+            np.asarray(ids, dtype=np.uint32),
+            data,
+            None if channel.size and np.all(channel < 0) else channel,
+            {k: v for k, v in skipped.items() if v},
+        )
+
+
+_SKIP_KINDS = ("error frames", "remote frames", "CAN FD frames", "11-bit frames")
+
+
+def _skip_kind(m) -> str | None:
+    if m.is_error_frame:
+        return "error frames"
+    if m.is_remote_frame:
+        return "remote frames"
+    if m.is_fd:
+        return "CAN FD frames"  # J1939 here is classic CAN (J1939-21)
+    if not m.is_extended_id:
+        return "11-bit frames"
+    return None
 
 
 #: Wall-clock start of simulated logs [s since the epoch]: 2009-06-01 00:00:00 UTC, the
@@ -95,16 +184,23 @@ DEFAULT_START = 1243814400.0
 
 
 def write_log(
-    frames: Frames, path: str | Path, channel: int = 0, start_time: float = DEFAULT_START
+    frames: Frames,
+    path: str | Path,
+    channel: int = 0,
+    start_time: float = DEFAULT_START,
+    *,
+    atomic: bool = True,
 ) -> Path:
     """Write frames to a log file through python-can, by suffix (.blf, .asc, .csv, .log,
     .trc, .mf4), atomically (temporary file in the same folder, then a rename).
 
-    Frame time ``t`` is logged as ``start_time + t`` [s since the epoch].
+    Frame time ``t`` is logged as ``start_time + t`` [s since the epoch]. Temporary files
+    that earlier writes of the same log left behind when they were killed are removed
+    first (see :func:`clean_stale_temps`). ``atomic=False`` writes ``path`` directly (for
+    a caller that manages its own temporary file, such as
+    :func:`~truckroad_sim.can.truth.export_log`).
     """
     import can
-
-    from truckroad_sim.io import atomic_path
 
     p = Path(path)
     suffix = p.suffix.lower()
@@ -115,14 +211,114 @@ def write_log(
             import asammdf  # noqa: F401
         except ImportError:
             raise ValueError(f"{p}: MF4 logs need asammdf (pip install asammdf)") from None
-    with atomic_path(p) as tmp:
-        shifted = Frames(frames.t + start_time, frames.can_id, frames.data)
-        fast = {".blf": _blf_fast, ".asc": _asc_fast}.get(suffix)
-        if not (fast and fast(shifted, str(tmp), channel)):
+    if p.is_dir():
+        raise ValueError(f"{p}: is a folder, not a log file name")
+    shifted = Frames(frames.t + start_time, frames.can_id, frames.data)
+    with atomic_log_path(p) if atomic else contextlib.nullcontext(p) as tmp:
+        if suffix == ".asc":
+            _write_asc(shifted, tmp, channel)
+        elif not (suffix == ".blf" and _blf_fast(shifted, str(tmp), channel)):
             with can.Logger(str(tmp)) as logger:
                 for msg in shifted.to_messages(channel):
                     logger.on_message_received(msg)
     return p
+
+
+# Temporary files of this module carry the writer's process id, so a later write can tell
+# the leftovers of a killed writer (process gone) from a write in progress.
+_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[A-Za-z0-9_]+\.tmp(?P<suffix>\.[^.]*)?$")
+
+
+def _temp_prefix(p: Path) -> str:
+    return f".{p.name}.{os.getpid()}."
+
+
+def temp_beside(path: str | Path) -> Path:
+    """A new empty temporary file beside ``path``: same folder, same suffix, the writer's
+    process id in its name (so :func:`clean_stale_temps` can tell a leftover), the
+    permissions ``open`` would give. Stale temporaries of ``path`` are removed first."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    clean_stale_temps(p)
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(p), suffix=".tmp" + p.suffix, dir=p.parent)
+    os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
+    return Path(tmp)
+
+
+@contextlib.contextmanager
+def atomic_log_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (:func:`temp_beside`), renamed onto ``path`` on
+    success and removed on failure."""
+    p = Path(path)
+    tmp = temp_beside(p)
+    try:
+        yield tmp
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_file(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically through :func:`atomic_log_path` (fsynced)."""
+    with atomic_log_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return Path(path)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def clean_stale_temps(path: str | Path) -> list[Path]:
+    """Remove the temporary files a killed write of ``path`` left beside it.
+
+    Only this module's temporaries of exactly ``path`` (``.<name>.<pid>.<random>.tmp``)
+    whose writing process no longer runs are removed; a write in progress by a live
+    process is left alone. Process ids are local: on a folder shared between machines a
+    leftover of another host may be kept (never a live write removed).
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    p = Path(path)
+    removed = []
+    try:
+        candidates = list(p.parent.glob(f".{_glob_escape(p.name)}.*.tmp*"))
+    except OSError:
+        return removed
+    for c in candidates:
+        m = _TEMP_RE.match(c.name)
+        if not m or m["name"] != p.name or _alive(int(m["pid"])):
+            continue
+        with contextlib.suppress(OSError):
+            c.unlink()
+            removed.append(c)
+    return removed
+
+
+def _glob_escape(name: str) -> str:
+    """``name`` with glob metacharacters escaped."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True  # exists (another user) or cannot tell: keep the file
+    return True
 
 
 # One BLF CAN_MESSAGE object: base header, header v1 (nanosecond time) and CAN_MSG, the
@@ -194,40 +390,150 @@ def _blf_fast(frames: Frames, path: str, channel: int) -> bool:
     return True
 
 
-def _asc_fast(frames: Frames, path: str, channel: int) -> bool:
-    """Write ASC through python-can's ASCWriter with the data lines formatted in bulk.
+_DAYS = ("Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun")
+_MONTHS = ("Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec")
 
-    The writer writes its header, trigger block and footer as usual (the first frame goes
-    through its ``log_event``); the other lines are formatted exactly as its
-    ``on_message_received`` formats an extended data frame received on ``channel + 1``,
-    without building a ``Message`` per frame. Returns False if the writer lacks the
-    expected internals (the caller then writes message by message).
+
+def _asc_date(epoch_ms: int) -> str:
+    """ASC header date of an absolute time in whole milliseconds, local time as Vector
+    tools and python-can write it, with the milliseconds zero-padded to three digits
+    (python-can 4.x writes 27 ms as ".27", which every reader takes as 270 ms)."""
+    d = _dt.datetime.fromtimestamp(epoch_ms // 1000)
+    return (
+        f"{_DAYS[d.weekday()]} {_MONTHS[d.month - 1]} {d.day:02d} "
+        f"{d:%H:%M:%S}.{epoch_ms % 1000:03d} {d.year}"
+    )
+
+
+def _write_asc(frames: Frames, path: Path, channel: int) -> None:
+    """Write an ASC log in python-can's layout, formatted in bulk.
+
+    The lines are what python-can's ``ASCWriter`` writes for extended data frames
+    received on ``channel + 1`` (ASC channels count from 1), with two differences that
+    make the file exact and reproducible: the header and trigger-block dates carry
+    zero-padded milliseconds, and both are the log's start (the first frame's absolute
+    time, truncated to the millisecond the date can hold), not the wall clock of writing;
+    frame times are relative to that date, so the first frame's absolute time reads back
+    to the microsecond.
     """
-    import can
+    n = len(frames)
+    start_ms = math.floor(float(frames.t[0]) * 1000) if n else 0
+    date = _asc_date(start_ms)
+    ch = channel + 1
+    ids = [f"{i:X}x" for i in frames.can_id.tolist()]
+    blob = frames.data.tobytes()
+    rel = (frames.t - start_ms / 1000).tolist()
+    lines = [
+        f"date {date}\n",
+        "base hex  timestamps absolute\n",
+        "internal events logged\n",
+        f"Begin Triggerblock {date}\n",
+        f"{0.0: 9.6f} Start of measurement\n",
+    ]
+    lines += [
+        f"{t: 9.6f} {ch}  {i:<15} Rx   d 8 {blob[8 * k : 8 * k + 8].hex(' ').upper()}\n"
+        for k, (t, i) in enumerate(zip(rel, ids, strict=True))
+    ]
+    lines.append("End TriggerBlock\n")
+    with open(path, "w", encoding="ascii", newline="\n") as fh:
+        fh.write("".join(lines))
 
-    writer = can.ASCWriter(path)
-    if not all(hasattr(writer, a) for a in ("header_written", "started", "file", "log_event")):
-        writer.stop()
-        return False
-    try:
-        n = len(frames)
-        if n:
-            ch = channel + 1  # ASC channels count from 1, as python-can writes
-            ids = [f"{i:X}x" for i in frames.can_id.tolist()]
-            blob = frames.data.tobytes()
-            hexes = [blob[8 * k : 8 * k + 8].hex(" ").upper() for k in range(n)]
-            writer.log_event(f"{ch}  {ids[0]:<15} {'Rx':<4} d 8 {hexes[0]}", float(frames.t[0]))
-            rel = (frames.t - writer.started).tolist()
-            writer.file.write(
-                "".join(
-                    f"{t: 9.6f} {ch}  {i:<15} Rx   d 8 {h}\n"
-                    for t, i, h in zip(rel[1:], ids[1:], hexes[1:], strict=True)
-                )
-            )
-            writer.last_timestamp = float(frames.t[-1])
-    finally:
-        writer.stop()
-    return True
+
+_TRIGGER_RE = re.compile(r"^\s*Begin\s+Triggerblock\s+(?P<date>.+?)\s*$", re.IGNORECASE)
+_ASC_DATE_RE = re.compile(
+    r"^\w+\s+(?P<mon>\w+)\s+(?P<day>\d{1,2})\s+(?P<h>\d{1,2}):(?P<m>\d{2}):(?P<s>\d{2})"
+    r"(?:\.(?P<ms>\d{1,3}))?\s*(?P<ampm>[AP]M)?\s+(?P<year>\d{4})$",
+    re.IGNORECASE,
+)
+_MONTH_NO = {m.lower(): k + 1 for k, m in enumerate(_MONTHS)} | {
+    "mär": 3,
+    "mai": 5,
+    "okt": 10,
+    "dez": 12,
+}
+
+
+def parse_asc_date(text: str) -> float:
+    """Absolute time [s since the epoch, local time] of an ASC header date.
+
+    The millisecond field is read as a count of milliseconds, not a decimal fraction:
+    Vector tools always write three digits (where both readings agree), and python-can
+    4.x writes fewer for values under 100 ms (27 ms as ".27"), which only this reading
+    gets right.
+
+    Raises
+    ------
+    ValueError
+        If ``text`` is not an ASC date.
+    """
+    m = _ASC_DATE_RE.match(text.strip())
+    if not m or (m["mon"].lower()[:3] not in _MONTH_NO and m["mon"].lower() not in _MONTH_NO):
+        raise ValueError(f"not an ASC date: {text!r}")
+    month = _MONTH_NO.get(m["mon"].lower()[:3], _MONTH_NO.get(m["mon"].lower()))
+    hour = int(m["h"])
+    if m["ampm"]:
+        hour = hour % 12 + (12 if m["ampm"].upper() == "PM" else 0)
+    d = _dt.datetime(int(m["year"]), month, int(m["day"]), hour, int(m["m"]), int(m["s"]))
+    return d.timestamp() + int(m["ms"] or 0) / 1000
+
+
+def _asc_trigger_time(path: Path) -> float | None:
+    """Absolute time of the first trigger block of an ASC file (None if it has none)."""
+    with (
+        contextlib.suppress(OSError, UnicodeDecodeError, ValueError, OverflowError),
+        open(path, encoding="latin-1") as fh,
+    ):
+        for _, line in zip(range(200), fh, strict=False):
+            m = _TRIGGER_RE.match(line)
+            if m:
+                return parse_asc_date(m["date"])
+    return None
+
+
+def _asc_complete(path: Path) -> bool:
+    """Whether the ASC file ends with its ``End TriggerBlock`` line."""
+    with contextlib.suppress(OSError), open(path, "rb") as fh:
+        fh.seek(max(0, path.stat().st_size - 256))
+        return b"end triggerblock" in fh.read().lower()
+    return False
+
+
+_BLF_HEADER_SIZE = 144
+
+
+def _blf_header_counts(path: Path) -> tuple[int, int] | None:
+    """``(file size, object count)`` the BLF header promises, or None."""
+    import struct
+
+    with contextlib.suppress(OSError, struct.error):
+        with open(path, "rb") as fh:
+            head = fh.read(_BLF_HEADER_SIZE)
+        if head[:4] != b"LOGG":
+            return None
+        from can.io.blf import FILE_HEADER_STRUCT  # signature, sizes, counts, start, stop
+
+        fields = FILE_HEADER_STRUCT.unpack_from(head)
+        return int(fields[10]), int(fields[12])
+    return None
+
+
+def _collect(reader) -> tuple[Frames, int, str | None]:
+    """Frames of a python-can reader, the number of objects it yielded, and the error that
+    ended the read early (None if it read to the end)."""
+    messages = []
+    error = None
+    it = iter(reader)
+    while True:
+        try:
+            messages.append(next(it))
+        except StopIteration:
+            break
+        except Exception as exc:  # a damaged record: keep what came before it
+            error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            break
+    with contextlib.suppress(Exception):
+        reader.stop()
+    return Frames.from_messages(messages), len(messages), error
 
 
 def read_log(path: str | Path) -> Frames:
@@ -235,20 +541,120 @@ def read_log(path: str | Path) -> Frames:
 
     Time stamps are returned relative to the first frame of the log [s], whatever the
     format stores (BLF absolute, ASC relative to its trigger block, CSV as written): the
-    one convention every format supports exactly. The ground-truth sidecar of a
-    simulated log records the simulation time of that first frame.
+    one convention every format supports exactly; :attr:`Frames.start_epoch` keeps the
+    absolute time of that first frame where the format stores it. The ground-truth
+    sidecar of a simulated log records the simulation time of that first frame.
+
+    A log that is truncated or damaged part-way gives the frames before the damage and a
+    :class:`CanLogWarning` with the counts (also in :attr:`Frames.warnings`); so does a
+    sidecar beside the log that was written for different log content.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        If the file cannot be read as a CAN log at all, or holds no J1939 data frames;
+        the message names the file.
     """
     import can
 
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such CAN log")
+    suffix = p.suffix.lower()
     try:
-        frames = Frames.from_messages(can.LogReader(str(p)))
+        reader = can.LogReader(str(p))
     except Exception as exc:
-        raise ValueError(f"{p}: cannot read as a CAN log: {exc}") from exc
+        raise ValueError(f"{p}: cannot read as a CAN log: {_why(exc)}") from None
+    frames, n_objects, error = _collect(reader)
+    notes: list[str] = []
+    if error is not None:
+        if n_objects == 0:
+            raise ValueError(f"{p}: cannot read as a CAN log: {error}")
+        notes.append(
+            f"{p}: damaged after {n_objects} records ({error}); the {len(frames)} frames "
+            "before the damage are kept"
+        )
+    if suffix == ".blf":
+        counts = _blf_header_counts(p)
+        if counts is not None:
+            size, promised = counts
+            actual = p.stat().st_size
+            if actual < size:
+                notes.append(
+                    f"{p}: truncated BLF: {actual} of {size} bytes, {n_objects} of the "
+                    f"{promised} objects its header counts were read"
+                )
+            elif n_objects < promised:
+                notes.append(
+                    f"{p}: its BLF header counts {promised} objects, {n_objects} were read "
+                    "(the rest are damaged or of types python-can skips)"
+                )
+    elif suffix == ".asc" and not _asc_complete(p):
+        notes.append(f"{p}: truncated ASC (no 'End TriggerBlock' line); {len(frames)} frames read")
     if len(frames) == 0:
-        raise ValueError(f"{p}: the log holds no extended data frames")
+        skipped = ", ".join(f"{v} {k}" for k, v in frames.skipped.items()) or "nothing"
+        raise ValueError(
+            f"{p}: the log holds no J1939 frames (29-bit classic CAN data frames); "
+            f"read {skipped}" + (f"; {notes[0]}" if notes else "")
+        )
     order = np.argsort(frames.t, kind="stable")
     t = frames.t[order]
-    return Frames(t - t[0], frames.can_id[order], frames.data[order])
+    t0 = float(t[0])
+    if suffix == ".asc":
+        trigger = _asc_trigger_time(p)
+        start_epoch = None if trigger is None else trigger + t0
+    elif suffix in (".blf", ".csv", ".log") and t0 > 1e8:  # absolute time stamps
+        start_epoch = t0
+    else:
+        start_epoch = None
+    notes += _sidecar_mismatch(p)
+    for note in notes:
+        _warnings.warn(note, CanLogWarning, stacklevel=2)
+    return Frames(
+        t - t0,
+        frames.can_id[order],
+        frames.data[order],
+        None if frames.channel is None else frames.channel[order],
+        frames.skipped,
+        tuple(notes),
+        start_epoch,
+    )
+
+
+def _why(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _sidecar_mismatch(log: Path) -> list[str]:
+    """A warning if the log's ground-truth sidecar was written for other log content."""
+    import json
+
+    side = log.with_name(log.name + ".truth.npz")
+    if not side.is_file():
+        return []
+    try:
+        with np.load(side, allow_pickle=False) as z:
+            header = json.loads(str(z["header"]))
+        recorded = header.get("log_sha256")
+    except Exception as exc:
+        return [f"{side}: the ground-truth sidecar cannot be read ({_why(exc)})"]
+    if recorded is None:
+        return [f"{side}: the sidecar records no log hash; cannot check it belongs to {log.name}"]
+    actual = file_sha256(log)
+    if actual != recorded:
+        return [
+            f"{side}: written for a different {log.name} (sha256 {recorded[:12]}..., the log "
+            f"is {actual[:12]}...); its ground truth does not belong to these frames"
+        ]
+    return []

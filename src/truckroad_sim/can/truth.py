@@ -3,7 +3,10 @@
 A simulated log ``drive.blf`` gets ``drive.blf.truth.npz``: the full-rate drive (every
 array of the Drive), the ECU-internal signals before the bus, and a JSON header with the
 scenario, seed, signal chains, message schedules, the simulation time of the log's first
-frame (logs are read back relative to it), the DBC's SHA-256 and package versions.
+frame (logs are read back relative to it), the SHA-256 of the log file it belongs to,
+the DBC's SHA-256 and package versions. :func:`~truckroad_sim.can.read_log` warns when
+the log beside it has other content. :func:`export_log` writes both so that no crash
+leaves a log with the sidecar of another run.
 """
 
 from __future__ import annotations
@@ -12,19 +15,26 @@ import dataclasses
 import hashlib
 import io
 import json
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from truckroad_sim.can.dbc import dbc_path
-from truckroad_sim.can.frames import DEFAULT_START, Frames
+from truckroad_sim.can.frames import (
+    DEFAULT_START,
+    Frames,
+    atomic_write_file,
+    file_sha256,
+    temp_beside,
+    write_log,
+)
 from truckroad_sim.config import to_dict
-from truckroad_sim.io import atomic_write_bytes
 from truckroad_sim.provenance import versions
 from truckroad_sim.sensors.bus import BusSignals
 
-__all__ = ["read_ground_truth", "truth_path", "write_ground_truth"]
+__all__ = ["export_log", "read_ground_truth", "truth_path", "write_ground_truth"]
 
 
 def truth_path(log_path: str | Path) -> Path:
@@ -42,7 +52,76 @@ def write_ground_truth(
     start_time: float = DEFAULT_START,
     extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Write the sidecar of ``log_path`` atomically and return its path."""
+    """Write the sidecar of the log at ``log_path`` (which must exist: its SHA-256 goes
+    into the header) atomically and return its path.
+
+    A crash between writing a log and its sidecar leaves the old sidecar beside the new
+    log, which :func:`~truckroad_sim.can.read_log` then flags; :func:`export_log` avoids
+    that window altogether.
+    """
+    log = Path(log_path)
+    if not log.is_file():
+        raise FileNotFoundError(f"{log}: no such log; write it before its sidecar")
+    data = _sidecar_bytes(log.name, file_sha256(log), frames, bus, drive, start_time, extra)
+    return atomic_write_file(truth_path(log), data)
+
+
+def export_log(
+    frames: Frames,
+    path: str | Path,
+    bus: BusSignals,
+    drive: Any = None,
+    *,
+    channel: int = 0,
+    start_time: float = DEFAULT_START,
+    extra: dict[str, Any] | None = None,
+) -> tuple[Path, Path]:
+    """Write a log and its ground-truth sidecar so that they always belong together.
+
+    Both are written to temporary files first; then the old sidecar is removed, the log
+    renamed into place, and the sidecar renamed after it. Killed at any point, the folder
+    holds the old pair, the old log alone, the new log alone, or the new pair: never a
+    log with the sidecar of another run. Temporary files of killed earlier exports are
+    removed.
+
+    Returns
+    -------
+    log, sidecar : Path
+    """
+    p = Path(path)
+    side = truth_path(p)
+    if p.is_dir():
+        raise ValueError(f"{p}: is a folder, not a log file name")
+    tmp_log = temp_beside(p)
+    tmp_side = temp_beside(side)
+    try:
+        write_log(frames, tmp_log, channel, start_time, atomic=False)
+        with open(tmp_log, "rb+") as fh:
+            os.fsync(fh.fileno())
+        data = _sidecar_bytes(p.name, file_sha256(tmp_log), frames, bus, drive, start_time, extra)
+        with open(tmp_side, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        side.unlink(missing_ok=True)  # an old sidecar must not outlive its log
+        os.replace(tmp_log, p)
+        os.replace(tmp_side, side)
+    except BaseException:
+        tmp_log.unlink(missing_ok=True)
+        tmp_side.unlink(missing_ok=True)
+        raise
+    return p, side
+
+
+def _sidecar_bytes(
+    log_name: str,
+    log_sha256: str,
+    frames: Frames,
+    bus: BusSignals,
+    drive: Any,
+    start_time: float,
+    extra: dict[str, Any] | None,
+) -> bytes:
     arrays: dict[str, np.ndarray] = {}
     if drive is not None:
         for f in dataclasses.fields(drive):
@@ -54,8 +133,9 @@ def write_ground_truth(
             arrays[f"ecu.{group}.{corner}.t"] = sig.t
             arrays[f"ecu.{group}.{corner}.value"] = sig.value
     header = {
-        "format": "truckroad_sim.GroundTruth/1",
-        "log": Path(log_path).name,
+        "format": "truckroad_sim.GroundTruth/2",
+        "log": log_name,
+        "log_sha256": log_sha256,
         "first_frame_t": float(frames.t[0]) if len(frames) else None,
         "start_time_epoch_s": start_time,
         "frames": len(frames),
@@ -68,7 +148,7 @@ def write_ground_truth(
     } | (extra or {})
     buf = io.BytesIO()
     np.savez_compressed(buf, header=np.array(json.dumps(header, default=_plain)), **arrays)
-    return atomic_write_bytes(truth_path(log_path), buf.getvalue())
+    return buf.getvalue()
 
 
 def read_ground_truth(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -38,17 +38,49 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="spec",
         help="level signal-chain preset: analog, spec, thesis_observed (spec)",
     )
-    e.add_argument("--pressure-chain", default="spec", help="pressure signal-chain preset (spec)")
+    e.add_argument(
+        "--pressure-chain",
+        default="spec",
+        help="pressure signal-chain preset: analog, spec, thesis_observed (spec)",
+    )
     e.add_argument("--seed", type=int, default=0, help="seed of noise, phases, jitter (0)")
+    e.add_argument(
+        "--jitter",
+        type=float,
+        default=0.0015,
+        metavar="SECONDS",
+        help="timing jitter of every message, uniform in +/- this [s] (0.0015; 0 = none)",
+    )
     e.set_defaults(func=_export)
 
     d = cs.add_parser(
         "decode",
         help="decode a CAN log with the shipped DBC",
-        description="Decode a log to time series with units; N/A becomes NaN.",
+        description="Decode a log to time series with units; N/A becomes NaN. Frames that "
+        "are not the suspension's (error, remote, 11-bit, CAN FD frames, other channels, "
+        "other source addresses) are left out and counted. A truncated or damaged log "
+        "decodes what is there with a warning (exit 0; --strict makes it exit 1).",
     )
     d.add_argument("log", type=Path, help="CAN log (.blf, .asc, .csv, .log, .trc, .mf4)")
     d.add_argument("--npz", type=Path, help="write every decoded signal (t [s], value) to NPZ")
+    d.add_argument(
+        "--channel",
+        type=int,
+        default=None,
+        help="bus channel to decode, numbered as in the log from 1 (default: the channel "
+        "with the most frames of DBC messages)",
+    )
+    d.add_argument(
+        "--any-source",
+        action="store_true",
+        help="decode DBC messages from any source address, merged (default: only from the "
+        "DBC sender's address, e.g. ASC3 from 0x2F)",
+    )
+    d.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 if the log has warnings (truncated, damaged, sidecar of another log)",
+    )
     d.set_defaults(func=_decode)
 
     r = cs.add_parser(
@@ -57,7 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Send a log's frames with their time stamps, in real time "
         "or faster (e.g. --interface socketcan --channel can0).",
     )
-    r.add_argument("log", type=Path)
+    r.add_argument("log", type=Path, help="CAN log to replay (.blf, .asc, .csv, .log, .trc, .mf4)")
     r.add_argument("--interface", default="virtual", help="python-can interface (virtual)")
     r.add_argument("--channel", default="truckroad", help="bus channel (truckroad)")
     r.add_argument("--rate", type=float, default=1.0, help="1 = real time; 0 = as fast as possible")
@@ -67,27 +99,35 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _export(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from truckroad_sim.can import encode, write_log
-    from truckroad_sim.can.frames import DEFAULT_START
-    from truckroad_sim.can.truth import write_ground_truth
+    from truckroad_sim.can import encode
+    from truckroad_sim.can.frames import DEFAULT_START, LOG_SUFFIXES
+    from truckroad_sim.can.truth import export_log
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.sim.drive import Drive
 
     if not args.drive.is_file():
         raise FileNotFoundError(f"{args.drive}: no such Drive file")
+    for out in args.output:  # before any work
+        if out.suffix.lower() not in LOG_SUFFIXES:
+            raise ValueError(
+                f"{out}: unknown log type {out.suffix!r}; use one of {', '.join(LOG_SUFFIXES)}"
+            )
+        if out.is_dir():
+            raise ValueError(f"{out}: is a folder; give a log file name")
     drive = Drive.load(args.drive)
     rng = np.random.default_rng(args.seed)
-    bus = bus_signals_from_drive(drive, rng, args.level_chain, args.pressure_chain)
+    bus = bus_signals_from_drive(
+        drive, rng, args.level_chain, args.pressure_chain, jitter=args.jitter
+    )
     frames = encode(bus, rng)
     for out in args.output:
-        write_log(frames, out, start_time=DEFAULT_START)
-        truth = write_ground_truth(
-            out,
+        _, truth = export_log(
             frames,
+            out,
             bus,
             drive,
             start_time=DEFAULT_START,
-            extra={"seed": args.seed, "drive_file": str(args.drive)},
+            extra={"seed": args.seed, "drive_file": str(args.drive), "jitter_s": args.jitter},
         )
         span = frames.t[-1] - frames.t[0] if len(frames) else 0.0
         print(f"wrote {out} ({len(frames)} frames, {span:.1f} s) and {truth.name}")
@@ -96,16 +136,29 @@ def _export(args: argparse.Namespace) -> int:
 
 def _decode(args: argparse.Namespace) -> int:
     import io
+    import sys
+    import warnings
 
     import numpy as np
 
-    from truckroad_sim.can import decode, read_log
+    from truckroad_sim.can import CanLogWarning, decode, read_log
     from truckroad_sim.io import atomic_write_bytes
 
-    frames = read_log(args.log)
-    log = decode(frames)
-    print(f"{args.log}: {len(frames)} frames decoded (times relative to the first frame)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
+        frames = read_log(args.log)
+    log = decode(
+        frames, channel="auto" if args.channel is None else args.channel, any_source=args.any_source
+    )
+    kept = log.meta["frames_decoded"]
+    channel = "" if log.meta.get("channel") is None else f" on channel {log.meta['channel']}"
+    print(
+        f"{args.log}: {len(frames)} frames read, {kept} decoded{channel} "
+        "(times relative to the first frame)"
+    )
     print(log.summary())
+    for w in log.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     if args.npz:
         buf = io.BytesIO()
         arrays = {}
@@ -116,6 +169,9 @@ def _decode(args: argparse.Namespace) -> int:
         np.savez_compressed(buf, units=np.array(str(units)), **arrays)
         atomic_write_bytes(args.npz, buf.getvalue())
         print(f"wrote {args.npz}")
+    if args.strict and log.warnings:
+        print(f"{args.log}: {len(log.warnings)} warning(s) with --strict", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -9,7 +9,8 @@ samples every signal of a message on that message's one schedule.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ from numpy.typing import NDArray
 from truckroad_sim.constants import GRAVITY as G
 from truckroad_sim.sensors.chain import Broadcast, SampledSignal, SignalChain, chain_preset
 
-__all__ = ["BusSignals", "bus_signals_from_drive"]
+__all__ = ["BusSignals", "bus_signals_from_drive", "mirrored_sensor_level"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,8 +80,9 @@ def bus_signals_from_drive(
     level_chain: SignalChain | str = "spec",
     pressure_chain: SignalChain | str = "spec",
     *,
-    jitter: float = 0.0015,
+    jitter: float | Mapping[str, float] = 0.0015,
     nl2_threshold: float = -0.015,
+    vw_request_period: float = 1.0,
 ) -> BusSignals:
     """Run a simulated drive through the ECU's measurement chains.
 
@@ -90,20 +92,33 @@ def bus_signals_from_drive(
         A simulated drive: ``t`` [s], ``speed`` [m/s], ``level`` (rear-left sensor) [m],
         ``extension`` (n, 4) [m] positive in rebound, ``bellows_pressure`` (n, 2) [Pa],
         ``level_command`` [m], ``valve`` [1/s], ``bumpstop_force`` (n, 4) [N],
-        ``tyre_force`` (n, 4) [N].
+        ``tyre_force`` (n, 4) [N], and ``meta["vehicle"]["geometry"]`` (the vehicle
+        parameters the drive was simulated with: where the level sensor and the bellows sit).
     rng : numpy.random.Generator
         Noise, phases, jitter and drops.
     level_chain, pressure_chain : SignalChain or str
         Chains (or preset names) of the rear level sensors and bellows pressures; their
         broadcast stages set the schedules of ASC3 and ASC4.
-    jitter : float
-        Timing jitter of the other messages [s] (about +/- 1.5 ms on real buses).
+    jitter : float or mapping of str to float
+        Timing jitter [s] of every message (about +/- 1.5 ms on real buses), or per
+        message name (messages left out get none). A chain whose broadcast stage sets its
+        own jitter keeps it. Jitter is drawn from ``rng``: the same seed gives the same
+        time stamps to the bit.
     nl2_threshold : float
         A commanded level below this [m] is reported as NL2 ("lower for high speed").
+    vw_request_period : float
+        VW (axle weight) is an on-request message in J1939: the simulated logger asks for
+        it every this many seconds.
 
     Returns
     -------
     BusSignals
+
+    Raises
+    ------
+    ValueError
+        If the drive's metadata lacks the vehicle geometry, or a jitter is not below half
+        its message's period.
     """
     lc = chain_preset(level_chain) if isinstance(level_chain, str) else level_chain
     pc = (
@@ -113,12 +128,13 @@ def bus_signals_from_drive(
     )
     t = np.asarray(drive.t, dtype=float)
     speed = np.asarray(drive.speed, dtype=float)
-    ext = np.asarray(drive.extension, dtype=float)
-    # The ECU's level is the frame-to-axle distance above NL1: the corner's extension; the
-    # rear-left one is the thesis's analog sensor itself.
+    # ASC3 carries the frame-to-axle distance above NL1 at the two level sensors: the
+    # rear-left one is the thesis's analog sensor itself; the rear-right one sits at the
+    # mirrored point on the right frame rail. The rigid axle and frame make the distance
+    # linear across the track, so it follows from the two bellows-position extensions.
     level = {
         "RL": lc.internal(t, np.asarray(drive.level, dtype=float), rng, speed),
-        "RR": lc.internal(t, ext[:, 3], rng, speed),
+        "RR": lc.internal(t, mirrored_sensor_level(drive), rng, speed),
     }
     bp = np.asarray(drive.bellows_pressure, dtype=float)
     pressure = {
@@ -127,7 +143,13 @@ def bus_signals_from_drive(
     rear_load = np.asarray(drive.tyre_force)[:, 2:].sum(axis=1) / G
     cmd = np.asarray(drive.level_command, dtype=float)
     valve = np.asarray(drive.valve, dtype=float)
-    default = Broadcast(0.1, jitter=jitter)
+    schedules = {
+        "ASC1": Broadcast(0.1),
+        "ASC3": lc.broadcast or Broadcast(0.1),
+        "ASC4": pc.broadcast or Broadcast(0.1),
+        "CCVS1": Broadcast(0.1),
+        "VW": Broadcast(vw_request_period, on_request=True),
+    }
     return BusSignals(
         level=level,
         pressure=pressure,
@@ -140,19 +162,71 @@ def bus_signals_from_drive(
         bumper_range=_truth(
             t, (np.asarray(drive.bumpstop_force)[:, 2:] > 0).any(axis=1), "bumper_range", "-"
         ),
-        broadcast={
-            "ASC1": default,
-            "ASC3": lc.broadcast or default,
-            "ASC4": pc.broadcast or default,
-            "CCVS1": default,
-            "VW": Broadcast(1.0, jitter=jitter),
-        },
+        broadcast=_with_jitter(schedules, jitter),
         meta={
             "level_chain": lc.name,
             "pressure_chain": pc.name,
-            "drive": {k: v for k, v in getattr(drive, "meta", {}).items() if k != "params"},
+            # The vehicle parameters are in the drive's own metadata (the sidecar keeps it
+            # whole); the bus keeps the drive's identity only.
+            "drive": {k: v for k, v in getattr(drive, "meta", {}).items() if k != "vehicle"},
         },
     )
+
+
+def mirrored_sensor_level(drive: Any) -> NDArray[np.float64]:
+    """Frame-to-axle distance [m] at the rear-right sensor, mirror of the rear-left one.
+
+    Rigid rear axle and rigid frame: the distance is linear in the lateral position ``y``,
+    ``d(y) = (e_L + e_R) / 2 + (e_L - e_R) / 2 * y / s`` with the rear extensions ``e_L``,
+    ``e_R`` at the bellows (``y = +/- s``, ``s`` half the bellows spacing); the sensors sit
+    at ``y = +/- sensor_y``. The same formula at ``+sensor_y`` gives the drive's own
+    rear-left ``level`` (a test checks it on a simulated drive).
+    """
+    geometry = _geometry(drive)
+    s = 0.5 * float(geometry["bellows_spacing_rear"])
+    y = float(geometry["sensor_y"])
+    ext = np.asarray(drive.extension, dtype=float)
+    e_l, e_r = ext[:, 2], ext[:, 3]
+    return 0.5 * (e_l + e_r) - 0.5 * (e_l - e_r) * (y / s)
+
+
+def _geometry(drive: Any) -> Mapping[str, Any]:
+    meta = getattr(drive, "meta", None) or {}
+    try:
+        geometry = meta["vehicle"]["geometry"]
+        for key in ("bellows_spacing_rear", "sensor_y"):
+            if not float(geometry[key]) > 0:
+                raise ValueError(f"{key} = {geometry[key]!r} must be positive metres")
+    except (KeyError, TypeError) as exc:
+        raise ValueError(
+            f"the drive's meta has no vehicle geometry (meta['vehicle']['geometry'], missing "
+            f"{exc}); give a Drive from truckroad_sim.sim.simulate or Drive.load"
+        ) from None
+    return geometry
+
+
+def _with_jitter(
+    schedules: dict[str, Broadcast], jitter: float | Mapping[str, float]
+) -> dict[str, Broadcast]:
+    if isinstance(jitter, Mapping):
+        unknown = set(jitter) - set(schedules)
+        if unknown:
+            raise ValueError(
+                f"jitter for unknown message(s) {sorted(unknown)}; messages: {sorted(schedules)}"
+            )
+        per = dict(jitter)
+    else:
+        per = dict.fromkeys(schedules, float(jitter))
+    out = {}
+    for name, b in schedules.items():
+        j = per.get(name, 0.0)
+        if b.jitter == 0 and j:
+            try:
+                b = replace(b, jitter=float(j))
+            except ValueError as exc:
+                raise ValueError(f"{name}: {exc}") from None
+        out[name] = b
+    return out
 
 
 def _running_mean(x: NDArray, n: int) -> NDArray:

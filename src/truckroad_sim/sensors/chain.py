@@ -167,6 +167,10 @@ class Broadcast:
     phase : float, optional
         Time of the first frame after the start [s]; None draws a fixed random phase
         in ``[0, period)`` from the generator (as a real ECU's start-up would).
+    on_request : bool
+        The ECU sends the message only when asked: a logger requests it (J1939 Request,
+        PGN 59904) every ``period`` and the ECU answers at once, as the thesis's
+        logging script polled the level at 20 Hz. False: the ECU broadcasts on its own.
     """
 
     period: float = 0.1
@@ -174,6 +178,7 @@ class Broadcast:
     jitter: float = 0.0
     drop_probability: float = 0.0
     phase: float | None = None
+    on_request: bool = False
 
     def __post_init__(self) -> None:
         if not (self.period > 0 and math.isfinite(self.period)):
@@ -427,7 +432,7 @@ PRESETS: dict[str, dict[str, SignalChain]] = {
             resolution=1e-4,
             ecu_filter=LowPass(1, 0.2, cutoff_standstill=2.0),
             output_resolution=1e-3,
-            broadcast=Broadcast(0.05),
+            broadcast=Broadcast(0.05, on_request=True),
         ),
     },
     "pressure": {
@@ -443,7 +448,7 @@ PRESETS: dict[str, dict[str, SignalChain]] = {
             resolution=100.0,
             ecu_filter=LowPass(1, 0.2, cutoff_standstill=2.0),
             output_resolution=1000.0,
-            broadcast=Broadcast(0.05),
+            broadcast=Broadcast(0.05, on_request=True),
         ),
     },
 }
