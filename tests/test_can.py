@@ -1,9 +1,11 @@
 """J1939 CAN: ids, DBC packing, encode/write/read/decode round trips, timing, N/A, replay."""
 
+import re
 import subprocess
 import sys
 import textwrap
 import types
+import warnings
 
 import numpy as np
 import pytest
@@ -384,3 +386,246 @@ def test_asc_first_frame_absolute_time_reads_back(tmp_path):
     )
     with pytest.raises(ValueError, match="not an ASC date"):
         parse_asc_date("yesterday")
+
+
+# --- reading what is there, and saying what is not (issue 13) -----------------------
+
+
+def _messages(tmp_path, suffix):
+    """A log with suspension frames plus everything decode must leave out."""
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START
+
+    def asc3(mm):
+        return bytes(pack("ASC3", {"RelativeLevelRearAxleLeft": np.array([mm])}, 1)[0][0])
+
+    def m(t, cid, data, ch=0, **kw):
+        return can.Message(
+            timestamp=DEFAULT_START + t,
+            arbitration_id=cid,
+            data=data,
+            channel=ch,
+            **({"is_extended_id": True} | kw),
+        )
+
+    msgs = [m(0.1 * k, 0x18FE592F, asc3(10.0)) for k in range(10)]  # the ECU, channel 1
+    msgs += [m(0.1 * k + 0.01, 0x18FE5930, asc3(99.0)) for k in range(4)]  # another source
+    msgs += [m(0.1 * k + 0.02, 0x18FE592F, asc3(55.0), ch=1) for k in range(3)]  # channel 2
+    msgs += [m(0.1 * k + 0.03, 0x18FE592F, asc3(77.0), is_fd=True) for k in range(2)]
+    msgs += [m(0.1 * k + 0.04, 0x123, b"\x01" * 8, is_extended_id=False) for k in range(2)]
+    msgs.append(m(0.55, 0x18FE592F, b"", is_remote_frame=True, dlc=8))
+    msgs.append(m(0.56, 0, b"", is_error_frame=True))
+    msgs.sort(key=lambda x: x.timestamp)
+    path = tmp_path / f"mixed{suffix}"
+    with can.Logger(str(path)) as logger:
+        for x in msgs:
+            logger.on_message_received(x)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_frames_are_filtered_by_type_channel_and_source_with_counts(tmp_path, suffix, capsys):
+    from truckroad_sim.cli.main import main
+
+    path = _messages(tmp_path, suffix)
+    log = decode(read_log(path))
+    rl = log["ASC3.RelativeLevelRearAxleLeft"]
+    np.testing.assert_array_equal(rl.value, np.full(10, 10.0))  # the ECU's frames only
+    assert log.meta["channel"] == 1
+    assert log.excluded == {
+        "error frames": 1,
+        "remote frames": 1,
+        "CAN FD frames": 2,
+        "11-bit frames": 2,
+        "channel 2": 3,
+        "ASC3 from source 0x30": 4,
+    }
+    everything = decode(read_log(path), channel=None, any_source=True)
+    assert everything["ASC3.RelativeLevelRearAxleLeft"].t.size == 17
+    only2 = decode(read_log(path), channel=2)
+    np.testing.assert_array_equal(only2["ASC3.RelativeLevelRearAxleLeft"].value, [55.0] * 3)
+    with pytest.raises(ValueError, match="no frames on channel 3"):
+        decode(read_log(path), channel=3)
+    assert main(["can", "decode", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "left out: 4 ASC3 from source 0x30 frames" in out
+    assert "left out: 2 CAN FD frames" in out and "left out: 3 channel 2 frames" in out
+    assert "17 frames read, 10 decoded on channel 1" in out
+
+
+def test_csv_logs_have_no_channels_and_still_count_skipped_kinds(tmp_path):
+    log = decode(read_log(_messages(tmp_path, ".csv")))
+    # python-can's CSV has no channel or FD column: channel-2 and FD frames are data
+    # frames of the ECU's id here; the other source, 11-bit, remote and error are left out
+    assert log.meta["channel"] is None
+    assert log["ASC3.RelativeLevelRearAxleLeft"].t.size == 15
+    assert log.excluded == {
+        "error frames": 1,
+        "remote frames": 1,
+        "11-bit frames": 2,
+        "ASC3 from source 0x30": 4,
+    }
+
+
+def test_truncated_blf_is_counted_and_reported(encoded, tmp_path, capsys):
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.cli.main import main
+
+    _, _, frames = encoded
+    path = write_log(frames, tmp_path / "d.blf")
+    blob = path.read_bytes()
+    cut = tmp_path / "cut.blf"
+    cut.write_bytes(blob[: int(0.6 * len(blob))])
+    with pytest.warns(CanLogWarning, match=r"truncated BLF: \d+ of \d+ bytes") as rec:
+        back = read_log(cut)
+    n = int(re.search(r"bytes, (\d+) of the (\d+) objects", str(rec[0].message)).group(1))
+    total = int(re.search(r"of the (\d+) objects", str(rec[0].message)).group(1))
+    assert total == len(frames) and 0 < n == len(back) < len(frames)
+    np.testing.assert_array_equal(back.data, frames.data[:n])  # what is there is right
+    log = decode(back)
+    assert any("truncated BLF" in w for w in log.warnings)
+    assert "warning: " in log.summary()
+    assert main(["can", "decode", str(cut)]) == 0
+    err = capsys.readouterr().err
+    assert f"{n} of the {total} objects" in err
+    assert main(["can", "decode", str(cut), "--strict"]) == 1
+    # the whole file reads without a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        assert len(read_log(path)) == len(frames)
+
+
+def test_truncated_asc_and_damaged_csv_keep_the_frames_before(encoded, tmp_path):
+    from truckroad_sim.can import CanLogWarning
+
+    _, _, frames = encoded
+    for suffix in (".asc", ".csv"):
+        text = write_log(frames, tmp_path / f"d{suffix}").read_text()
+        cut = tmp_path / f"cut{suffix}"
+        lines = text.splitlines(keepends=True)
+        damaged = [*lines[:400], "12.5 this is no frame\n" if suffix == ".csv" else ""]
+        cut.write_text("".join(damaged))
+        with pytest.warns(CanLogWarning, match="truncated ASC|damaged after") as rec:
+            back = read_log(cut)
+        assert str(cut) in str(rec[0].message)
+        n = len(back)
+        assert 300 < n < 400
+        np.testing.assert_array_equal(back.data, frames.data[:n])
+
+
+def test_sidecar_records_the_log_hash_and_a_mismatch_is_flagged(encoded, tmp_path):
+    import hashlib
+
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.can.truth import export_log
+
+    _, bus, frames = encoded
+    log, _ = export_log(frames, tmp_path / "d.blf", bus, None, extra={"seed": 42})
+    header, _ = read_ground_truth(log)
+    assert header["log_sha256"] == hashlib.sha256(log.read_bytes()).hexdigest()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        read_log(log)  # the pair matches: no warning
+    # another run written into the same path without its sidecar
+    write_log(frames.select(frames.t < 10.0), log)
+    with pytest.warns(CanLogWarning, match="written for a different d.blf"):
+        back = read_log(log)
+    assert any("different" in w for w in decode(back).warnings)
+
+
+_KILL_AT = """
+import os, signal, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_can import fake_drive
+from truckroad_sim.can import encode
+from truckroad_sim.can.truth import export_log
+from truckroad_sim.sensors import bus_signals_from_drive
+rng = np.random.default_rng({seed})
+bus = bus_signals_from_drive(fake_drive(5.0), rng)
+frames = encode(bus, rng)
+calls = [0]
+real_replace, real_unlink = os.replace, os.unlink
+def step(real):
+    def wrapped(*a, **k):
+        calls[0] += 1
+        if calls[0] == {kill_at}:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(*a, **k)
+    return wrapped
+os.replace = step(real_replace)
+import pathlib
+real_path_unlink = pathlib.Path.unlink
+def path_unlink(self, missing_ok=False):
+    calls[0] += 1
+    if calls[0] == {kill_at}:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real_path_unlink(self, missing_ok=missing_ok)
+pathlib.Path.unlink = path_unlink
+export_log(frames, {path!r}, bus, None, extra={{"seed": {seed}}})
+"""
+
+
+@pytest.mark.parametrize("kill_at", [1, 2, 3, 99])
+def test_a_killed_re_export_never_pairs_a_log_with_another_runs_sidecar(encoded, tmp_path, kill_at):
+    """SIGKILL at each step of re-exporting into the same path: removing the old sidecar
+    (1), renaming the new log into place (2), renaming the new sidecar (3), never (99)."""
+    import os
+    import signal
+
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.can.frames import file_sha256
+    from truckroad_sim.can.truth import export_log, truth_path
+
+    path, side = tmp_path / "d.blf", truth_path(tmp_path / "d.blf")
+    tests = os.path.dirname(__file__)
+    _, bus, frames = encoded
+    export_log(frames, path, bus, extra={"seed": 1})  # the first run, complete
+    first = file_sha256(path)
+    run = _KILL_AT.format(tests=tests, seed=2, kill_at=kill_at, path=str(path))
+    r = subprocess.run([sys.executable, "-c", run], capture_output=True, text=True)
+    assert r.returncode == (0 if kill_at == 99 else -signal.SIGKILL), r.stderr
+    new_log = file_sha256(path) != first
+    assert new_log == (kill_at in (3, 99))
+    if kill_at in (1, 99):  # a pair: the old one or the new one, never mixed
+        header, _ = read_ground_truth(path)
+        assert header["seed"] == (1 if kill_at == 1 else 2)
+        assert header["log_sha256"] == file_sha256(path)
+    else:
+        assert not side.exists()  # killed between the two renames: the log alone
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        read_log(path)
+    temps = [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert len(temps) == {1: 2, 2: 2, 3: 1, 99: 0}[kill_at]
+    # the next export (another process) removes the killed one's temporaries
+    export_log(frames, path, bus)
+    assert [p for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_stale_temporaries_of_killed_writes_are_removed_live_ones_kept(tmp_path):
+    import os
+
+    from truckroad_sim.can import clean_stale_temps
+
+    path = tmp_path / "d.asc"
+    code = (
+        "import os, signal\n"
+        "from truckroad_sim.can.frames import atomic_log_path\n"
+        f"with atomic_log_path({str(path)!r}) as tmp:\n"
+        "    tmp.write_text('half a log')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True)
+    assert r.returncode < 0
+    stale = [p for p in tmp_path.iterdir() if p.name.startswith(".d.asc.")]
+    assert len(stale) == 1 and not path.exists()
+    live = tmp_path / f".d.asc.{os.getpid()}.abc123.tmp.asc"  # a write in progress here
+    live.write_text("")
+    other = tmp_path / ".d.asc.1.x.tmp.asc.keep"  # not one of ours: no match
+    other.write_text("")
+    frames = Frames(np.zeros(1), np.array([0x18FE592F], np.uint32), np.zeros((1, 8), np.uint8))
+    write_log(frames, path)
+    assert not stale[0].exists() and live.exists() and other.exists() and path.is_file()
+    assert clean_stale_temps(path) == []
