@@ -220,7 +220,8 @@ def test_plain_python_can_and_cantools_decode_our_log(encoded, tmp_path):
 
 
 def test_replay_on_a_virtual_bus_preserves_timestamps(encoded):
-    can = pytest.importorskip("can")
+    import can  # python-can is a required dependency
+
     _, _, frames = encoded
     part = frames.select(frames.t < frames.t[0] + 2.0)
     with (
@@ -629,3 +630,163 @@ def test_stale_temporaries_of_killed_writes_are_removed_live_ones_kept(tmp_path)
     write_log(frames, path)
     assert not stale[0].exists() and live.exists() and other.exists() and path.is_file()
     assert clean_stale_temps(path) == []
+
+
+# --- schedules as the DBC declares them ----------------------------------------------
+
+
+def _answers_follow_requests(frames, name):
+    """Times of ``name``'s frames and of the RQST frames asking for it."""
+    db = load_database()
+    msg = db.get_message_by_name(name)
+    rq = frames.can_id == db.get_message_by_name("RQST").frame_id
+    asked = unpack("RQST", frames.data[rq])["RequestedPGN"] == pgn_of(msg.frame_id)
+    return frames.t[frames.can_id == msg.frame_id], frames.t[rq][asked]
+
+
+@pytest.mark.parametrize("chain", ["spec", "thesis_observed"])
+def test_cycle_times_are_as_the_dbc_declares(chain):
+    from truckroad_sim.can import RESPONSE_TIME, declared_schedule
+
+    rng = np.random.default_rng(8)
+    bus = bus_signals_from_drive(fake_drive(20.0), rng, chain, chain, jitter=0.0)
+    frames = encode(bus, rng)
+    db = load_database()
+    for name, b in bus.broadcast.items():
+        cycle, requestable = declared_schedule(name)
+        t, asked = _answers_follow_requests(frames, name)
+        if b.on_request:
+            assert requestable, name
+            # every answer follows its request by the response time (+ bus queueing)
+            assert t.size == asked.size > 0
+            assert np.all((t - asked >= RESPONSE_TIME - 1e-12) & (t - asked < 0.004)), name
+            np.testing.assert_allclose(np.diff(asked), b.period, atol=4 * FRAME_TIME)
+        else:
+            assert asked.size == 0, name  # broadcast: nobody asks
+            np.testing.assert_allclose(np.diff(t), cycle, atol=4 * FRAME_TIME, err_msg=name)
+    # VW is on request only; ASC3 every 100 ms, or polled at 20 Hz under thesis_observed
+    assert declared_schedule("VW") == (None, True)
+    assert declared_schedule("ASC3") == (0.1, True)
+    assert bus.broadcast["VW"].on_request
+    assert bus.broadcast["ASC3"].on_request == (chain == "thesis_observed")
+    assert db.get_message_by_name("RQST").frame_id == j1939_id(6, 0xEA00, 0xFA, 0x2F)
+
+
+def test_undeclared_rates_are_refused():
+    import dataclasses
+
+    rng = np.random.default_rng(1)
+    bus = bus_signals_from_drive(fake_drive(3.0), rng)
+    fast = dataclasses.replace(bus, broadcast=bus.broadcast | {"ASC3": Broadcast(0.05)})
+    with pytest.raises(ValueError, match=r"ASC3 is broadcast every 50 ms but the DBC declares"):
+        encode(fast, rng)
+    assert len(encode(fast, rng, declared_rates=False)) > 0  # a hypothetical ECU, on purpose
+    cyclic_vw = dataclasses.replace(bus, broadcast=bus.broadcast | {"VW": Broadcast(1.0)})
+    with pytest.raises(ValueError, match=r"VW .* on request only"):
+        encode(cyclic_vw, rng)
+    asked = dataclasses.replace(
+        bus, broadcast=bus.broadcast | {"CCVS1": Broadcast(0.1, on_request=True)}
+    )
+    with pytest.raises(ValueError, match=r"CCVS1 is polled .* not declare it requestable"):
+        encode(asked, rng)
+
+
+def test_jitter_is_an_option_on_every_message_and_bit_reproducible():
+    drive = fake_drive(30.0)
+    db = load_database()
+
+    def stamps(jitter, seed=4):
+        rng = np.random.default_rng(seed)
+        bus = bus_signals_from_drive(drive, rng, "thesis_observed", "spec", jitter=jitter)
+        return bus, encode(bus, rng)
+
+    bus, frames = stamps(0.0015)
+    for name, b in bus.broadcast.items():
+        assert b.jitter == 0.0015, name
+        t = frames.t[frames.can_id == db.get_message_by_name(name).frame_id]
+        d = np.diff(t) - b.period
+        # uniform +/- 1.5 ms on each stamp: differences spread with std 1.5 ms / sqrt(1.5)
+        assert np.max(np.abs(d)) <= 2 * 0.0015 + 4 * FRAME_TIME, name
+        if t.size > 100:
+            assert 0.6e-3 < np.std(d) < 1.6e-3, name
+    _, again = stamps(0.0015)
+    np.testing.assert_array_equal(frames.t, again.t)  # same seed: the same bits
+    np.testing.assert_array_equal(frames.data, again.data)
+    _, other = stamps(0.0015, seed=5)
+    assert not np.array_equal(frames.t[:50], other.t[:50])
+    bus0, exact = stamps({"ASC3": 0.004})
+    assert bus0.broadcast["ASC3"].jitter == 0.004 and bus0.broadcast["ASC4"].jitter == 0.0
+    t4 = exact.t[exact.can_id == db.get_message_by_name("ASC4").frame_id]
+    np.testing.assert_allclose(np.diff(t4), 0.1, atol=4 * FRAME_TIME)
+    with pytest.raises(ValueError, match="unknown message"):
+        stamps({"ASC9": 0.001})
+    with pytest.raises(ValueError, match="ASC3: jitter"):
+        stamps(0.03)  # not below half of the 50 ms poll period
+
+
+def test_asc3_rear_right_is_the_mirror_of_the_rear_left_sensor():
+    from truckroad_sim.sensors.bus import mirrored_sensor_level
+
+    drive = fake_drive(5.0)
+    e_l, e_r = drive.extension[:, 2], drive.extension[:, 3]
+    # d(y) linear between the bellows at y = +/- 0.625 m; sensors at y = +/- 0.43 m
+    expected = e_r + (e_l - e_r) * (0.625 - 0.43) / 1.25
+    np.testing.assert_allclose(mirrored_sensor_level(drive), expected, rtol=0, atol=1e-15)
+    drive.meta = {"case": "no vehicle"}
+    with pytest.raises(ValueError, match=r"meta\['vehicle'\]\['geometry'\]"):
+        bus_signals_from_drive(drive, np.random.default_rng(0))
+
+
+# --- damaged logs never give a traceback ---------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_logs(tmp_path_factory):
+    rng = np.random.default_rng(11)
+    bus = bus_signals_from_drive(fake_drive(3.0), rng, "thesis_observed", "spec")
+    frames = encode(bus, rng)
+    folder = tmp_path_factory.mktemp("logs")
+    return {s: write_log(frames, folder / f"d{s}").read_bytes() for s in (".blf", ".asc", ".csv")}
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".csv"])
+def test_truncated_or_corrupted_logs_never_give_a_traceback(small_logs, tmp_path, suffix):
+    import contextlib
+    import io
+
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from truckroad_sim.cli.main import main
+
+    blob = small_logs[suffix]
+    path = tmp_path / f"damaged{suffix}"
+
+    @settings(
+        max_examples=40,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.function_scoped_fixture],
+    )
+    @given(
+        cut=st.integers(0, len(blob)),
+        flips=st.lists(st.tuples(st.integers(0, len(blob) - 1), st.integers(0, 255)), max_size=6),
+    )
+    def check(cut, flips):
+        b = bytearray(blob)
+        for at, value in flips:
+            b[at] = value
+        path.write_bytes(bytes(b[:cut]))
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(["can", "decode", str(path)])  # any exception fails the test
+        if code == 2:  # refused: one line naming the file
+            assert str(path) in err.getvalue()
+            assert "Traceback" not in err.getvalue()
+        else:
+            assert code == 0
+            assert "frames read" in out.getvalue()
+            if cut < len(blob) and suffix != ".csv":  # a cut BLF or ASC says so
+                assert "warning:" in err.getvalue() or cut >= len(blob) - 1
+
+    check()

@@ -6,6 +6,7 @@ import pytest
 from truckroad_sim.can import decode, encode, read_log, write_log
 from truckroad_sim.can.truth import read_ground_truth
 from truckroad_sim.cli.main import main
+from truckroad_sim.constants import GRAVITY
 from truckroad_sim.road import RoadSpec, generate
 from truckroad_sim.sensors import bus_signals_from_drive
 from truckroad_sim.sim import simulate
@@ -24,18 +25,32 @@ def test_simulated_drive_survives_the_bus(drive, tmp_path):
     log = decode(read_log(write_log(frames, tmp_path / "d.blf")))
     t, rl = log.series("ASC3.RelativeLevelRearAxleLeft")
     t = t + frames.t[0]
-    # each decoded value is the 100 Hz ECU sample held at its frame time, to 0.05 mm
-    # (half the 0.1 mm LSB) plus what the level moves within the 4 ms timing slack
+    # Spec chain: the ECU samples the sensor at 100 Hz (the latest 1 kHz record) to 0.1 mm,
+    # and a frame carries the sample held at its nominal time, which is within the jitter
+    # (1.5 ms) and the bus queueing (< 3 ms) of the frame's stamp. So each decoded value
+    # must be exactly one of the quantised sensor samples of the last 14.5 ms before the
+    # stamp (or 1.5 ms after it), to float precision.
+    fs = 1.0 / (drive.t[1] - drive.t[0])
+    t_adc = drive.t[0] + np.arange(0.0, drive.t[-1] - drive.t[0], 0.01)
+    y_adc = np.round(drive.level[np.floor((t_adc - drive.t[0]) * fs + 1e-6).astype(int)] / 1e-4)
+    y_adc = y_adc * 1e-4
+    lo = np.searchsorted(t_adc, t - 0.0145)
+    hi = np.searchsorted(t_adc, t + 0.0015, side="right")
+    err = np.array(
+        [
+            np.min(np.abs(y_adc[a:b] - v)) if b > a else np.inf
+            for a, b, v in zip(lo, hi, rl, strict=True)
+        ]
+    )
+    assert np.max(err) < 1e-9
     truth = np.interp(t, drive.t, drive.level)
-    slack = 0.004 * np.max(np.abs(np.gradient(drive.level, drive.t))) + 0.01
-    assert np.max(np.abs(rl - truth)) < 0.05e-3 + slack
     assert np.corrcoef(rl, truth)[0, 1] > 0.99
     _, p = log.series("ASC4.BellowPressureRearAxleLeft")
     assert np.all((p > 1e5) & (p < 1e6))  # Pa, a loaded bellows
     _, v = log.series("CCVS1.WheelBasedVehicleSpeed")
     np.testing.assert_allclose(v, 20.0, atol=1 / 256 / 3.6)
     _, w = log.series("VW.AxleWeight")
-    rear = drive.tyre_force[:, 2:].sum(axis=1).mean() / 9.80665
+    rear = drive.tyre_force[:, 2:].sum(axis=1).mean() / GRAVITY
     assert np.abs(w[-1] - rear) / rear < 0.03  # 5 s weighing average vs the mean tyre load
 
 
@@ -86,3 +101,36 @@ def test_cli_estimate_reads_a_drive_and_a_can_log(drive, tmp_path, capsys):
     # the 1 kHz truth and the 10 Hz / 0.1 mm bus signal give the same road level within
     # 1 dB (T4 on one drive; the axle load comes from the tyre forces and from VW)
     assert abs(10 * np.log10(levels[1] / levels[0])) < 1.0
+
+
+def test_asc3_rear_left_and_right_are_the_same_point_mirrored(drive):
+    from truckroad_sim.sensors.bus import mirrored_sensor_level
+
+    # The formula for the right sensor, mirrored to the left (y -> -y), must give the
+    # drive's own rear-left sensor tendon exactly: same point on the other rail.
+    g = drive.meta["vehicle"]["geometry"]
+    mirrored = type("Mirror", (), {})()
+    mirrored.extension = drive.extension[:, [0, 1, 3, 2]]
+    mirrored.meta = drive.meta
+    np.testing.assert_allclose(mirrored_sensor_level(mirrored), drive.level, rtol=0, atol=1e-12)
+    assert g["sensor_y"] < 0.5 * g["bellows_spacing_rear"]  # between the bellows, not at one
+    right = mirrored_sensor_level(drive)
+    corner = drive.extension[:, 3]
+    assert np.max(np.abs(right - corner)) > 1e-5  # not the corner extension (roll moves it)
+
+
+def test_vw_reads_the_static_axle_load_exactly_at_standstill(tmp_path):
+    from truckroad_sim.vehicle.params import preset
+
+    road = generate(RoadSpec.iso("A", 100.0), seed=1)
+    drive = simulate(road, 0.0, "thesis", duration=7.0, case="standstill")
+    rng = np.random.default_rng(0)
+    bus = bus_signals_from_drive(drive, rng)
+    log = decode(read_log(write_log(encode(bus, rng), tmp_path / "s.blf")))
+    _, w = log.series("VW.AxleWeight")
+    m = preset("thesis").masses
+    assert m.kingpin_load == 0.0  # solo tractor: the rear axle carries its own load only
+    static = m.rear_axle_load
+    assert w.size >= 6
+    # one gravity constant for the simulated weight and the bus: 0.5 kg LSB
+    np.testing.assert_allclose(w, static, rtol=0, atol=0.5)

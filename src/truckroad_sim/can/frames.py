@@ -88,7 +88,8 @@ class Frames:
         not say); None when the format has no channels (CSV).
     skipped : dict of str to int
         Frames the reader left out, by kind (``"error frames"``, ``"remote frames"``,
-        ``"11-bit frames"``, ``"CAN FD frames"``).
+        ``"11-bit frames"``, ``"CAN FD frames"``, and from damaged records ``"frames with
+        an invalid identifier"``, ``"frames without a valid time"``).
     warnings : tuple of str
         What the reader found wrong with the log (truncation, damage, sidecar mismatch).
     start_epoch : float, optional
@@ -151,7 +152,8 @@ class Frames:
             t.append(float(m.timestamp))
             ids.append(m.arbitration_id)
             rows.append(bytes(m.data).ljust(8, b"\xff")[:8])
-            chans.append(m.channel if isinstance(m.channel, int) and m.channel >= 0 else -1)
+            ch = m.channel
+            chans.append(ch if isinstance(ch, int) and 0 <= ch < 0x7FFF else -1)
         data = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(-1, 8).copy()
         channel = np.asarray(chans, dtype=np.int16)
         return cls(
@@ -163,7 +165,14 @@ class Frames:
         )
 
 
-_SKIP_KINDS = ("error frames", "remote frames", "CAN FD frames", "11-bit frames")
+_SKIP_KINDS = (
+    "error frames",
+    "remote frames",
+    "CAN FD frames",
+    "11-bit frames",
+    "frames with an invalid identifier",
+    "frames without a valid time",
+)
 
 
 def _skip_kind(m) -> str | None:
@@ -175,6 +184,10 @@ def _skip_kind(m) -> str | None:
         return "CAN FD frames"  # J1939 here is classic CAN (J1939-21)
     if not m.is_extended_id:
         return "11-bit frames"
+    if not 0 <= m.arbitration_id <= 0x1FFFFFFF:  # a damaged record
+        return "frames with an invalid identifier"
+    if not math.isfinite(m.timestamp):
+        return "frames without a valid time"
     return None
 
 
