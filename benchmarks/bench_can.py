@@ -2,8 +2,9 @@
 
 Run: ``python benchmarks/bench_can.py [--quick]``.
 
-Encodes one hour of the suspension ECU's traffic (ASC1, ASC3, ASC4, CCVS1 at 10 Hz or
-20 Hz, VW at 1 Hz) from a synthetic 100 Hz drive, writes it as BLF and ASC through
+Encodes one hour of the suspension ECU's traffic (ASC1 and CCVS1 broadcast at 10 Hz, ASC3
+and ASC4 polled at 20 Hz and VW at 1 Hz, each answer after its J1939 request) from a
+synthetic 100 Hz drive, writes it as BLF and ASC through
 python-can, and reports the time per hour of traffic at the issue's reference load of
 100 frames/s. The baseline, run in the same process, is python-can writing the same
 number of ready-made ``can.Message`` objects (the floor any python-can writer pays).
@@ -40,7 +41,7 @@ def synthetic_drive(seconds: float, fs: float = 100.0) -> types.SimpleNamespace:
         valve=np.zeros(n),
         bumpstop_force=np.zeros((n, 4)),
         tyre_force=np.full((n, 4), 12500.0),
-        meta={},
+        meta={"vehicle": {"geometry": {"bellows_spacing_rear": 1.25, "sensor_y": 0.43}}},
     )
 
 

@@ -30,7 +30,9 @@ class BusSignals:
     ----------
     level : dict of str to SampledSignal
         ECU-internal relative level per corner (``"FL", "FR", "RL", "RR"``) [m] above
-        normal level 1; corners the truck does not measure are absent (sent as N/A).
+        normal level 1, at the level sensors (rear left on the left frame rail, rear
+        right at the mirrored point); corners the truck does not measure are absent (sent
+        as N/A).
     pressure : dict of str to SampledSignal
         ECU-internal bellows gauge pressure per corner [Pa].
     speed : SampledSignal
@@ -44,7 +46,8 @@ class BusSignals:
     bumper_range : SampledSignal, optional
         1 while the rear axle is in its bump-stop range, else 0.
     broadcast : dict of str to Broadcast
-        Schedule (period, latency, jitter, drops) per message name.
+        Schedule (period, latency, jitter, drops, broadcast or on request) per message
+        name.
     meta : dict
         Chain names and the drive's provenance.
     """
