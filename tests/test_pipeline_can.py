@@ -134,3 +134,14 @@ def test_vw_reads_the_static_axle_load_exactly_at_standstill(tmp_path):
     assert w.size >= 6
     # one gravity constant for the simulated weight and the bus: 0.5 kg LSB
     np.testing.assert_allclose(w, static, rtol=0, atol=0.5)
+
+
+def test_estimate_reports_a_truncated_log(drive, tmp_path, capsys):
+    path = drive.save(tmp_path / "drive.npz")
+    assert main(["can", "export", str(path), "-o", str(tmp_path / "d.blf")]) == 0
+    blob = (tmp_path / "d.blf").read_bytes()
+    (tmp_path / "cut.blf").write_bytes(blob[: int(0.8 * len(blob))])
+    capsys.readouterr()
+    with pytest.warns(UserWarning, match=r"truncated BLF: \d+ of \d+ bytes, \d+ of the \d+"):
+        assert main(["estimate", str(tmp_path / "cut.blf")]) == 0
+    assert "Method 1" in capsys.readouterr().out
