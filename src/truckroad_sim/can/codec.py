@@ -227,8 +227,9 @@ class DecodedLog:
         ok = np.isfinite(value)
         return sig.t[ok], value[ok]
 
-    def summary(self) -> str:
-        """One line per signal: frames, valid share, range, unit."""
+    def summary(self, warnings: bool = True) -> str:
+        """One line per signal (frames, valid share, range, unit), then the frames left
+        out and (with ``warnings``) the warnings."""
         lines = []
         for key in sorted(self.signals):
             s = self.signals[key]
@@ -247,8 +248,8 @@ class DecodedLog:
             lines.append(
                 f"left out: {count} {reason if 'frames' in reason else reason + ' frames'}"
             )
-        for w in self.warnings:
-            lines.append(f"warning: {w}")
+        if warnings:
+            lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
 

@@ -156,7 +156,7 @@ def _decode(args: argparse.Namespace) -> int:
         f"{args.log}: {len(frames)} frames read, {kept} decoded{channel} "
         "(times relative to the first frame)"
     )
-    print(log.summary())
+    print(log.summary(warnings=False))
     for w in log.warnings:
         print(f"warning: {w}", file=sys.stderr)
     if args.npz:
