@@ -34,3 +34,21 @@ def test_the_truck_follows_a_level_request_from_the_bus():
     assert np.mean(drive.level_command[late]) == pytest.approx(-0.030, abs=1e-9)
     assert np.mean(drive.level[late]) == pytest.approx(-0.030, abs=0.010)
     assert np.mean(drive.level[drive.t < 2.0]) == pytest.approx(0.0, abs=0.005)
+
+
+def test_level_requests_take_seeded_jitter():
+    schedule = [(0.0, "normal"), (5.0, "-40 mm"), (9.0, "NL2")]
+    a = encode_level_requests(schedule, 12.0, jitter=0.02, rng=np.random.default_rng(3))
+    b = encode_level_requests(schedule, 12.0, jitter=0.02, rng=np.random.default_rng(3))
+    np.testing.assert_array_equal(a.t, b.t)  # bit-reproducible
+    plain = encode_level_requests(schedule, 12.0)
+    asc2 = a.can_id == plain.can_id[0]
+    d = a.t[asc2] - plain.t[plain.can_id == plain.can_id[0]]
+    assert 0.005 < np.std(d) < 0.02 and np.max(np.abs(d)) <= 0.02  # uniform +/- 20 ms
+    got = level_schedule(a)
+    assert [g[1] for g in got] == ["normal", -0.04, "NL2"]  # each ASC6 with its ASC2
+    np.testing.assert_allclose([g[0] for g in got], [0.0, 5.0, 9.0], atol=0.0201)
+    with pytest.raises(ValueError, match="random generator"):
+        encode_level_requests(schedule, 12.0, jitter=0.01)
+    with pytest.raises(ValueError, match="period/2"):
+        encode_level_requests(schedule, 12.0, jitter=0.06, rng=np.random.default_rng(0))

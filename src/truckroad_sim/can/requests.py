@@ -35,7 +35,12 @@ def _code(level: str | float) -> tuple[int, float]:
 
 
 def encode_level_requests(
-    schedule: list[tuple[float, str | float]], t_end: float, period: float = 0.1
+    schedule: list[tuple[float, str | float]],
+    t_end: float,
+    period: float = 0.1,
+    *,
+    jitter: float = 0.0,
+    rng: np.random.Generator | None = None,
 ) -> Frames:
     """ASC2 (and, for presets, ASC6) frames repeating a level schedule every ``period``.
 
@@ -48,13 +53,24 @@ def encode_level_requests(
         End of the frames [s].
     period : float
         Repetition period of the requests [s] (J1939: 100 ms while active).
+    jitter : float
+        Timing jitter [s]: each request is offset uniformly in ``[-jitter, +jitter]``
+        (below half the period); needs ``rng``. The level each request asks for is that of
+        its nominal time.
+    rng : numpy.random.Generator, optional
+        Source of the jitter (the same seed gives the same time stamps to the bit).
     """
     if not schedule:
         raise ValueError("empty level schedule")
+    if not 0 <= jitter < 0.5 * period:
+        raise ValueError(f"jitter {jitter!r} s must be in [0, period/2 = {0.5 * period:g} s)")
+    if jitter and rng is None:
+        raise ValueError("jitter needs a random generator: pass rng=np.random.default_rng(seed)")
     db = load_database()
-    t = np.arange(schedule[0][0], t_end, period)
+    nominal = np.arange(schedule[0][0], t_end, period)
+    t = nominal + rng.uniform(-jitter, jitter, nominal.size) if jitter else nominal
     starts = np.array([s[0] for s in schedule])
-    idx = np.searchsorted(starts, t + 1e-9, side="right") - 1
+    idx = np.searchsorted(starts, nominal + 1e-9, side="right") - 1
     codes = np.array([_code(s[1]) for s in schedule])
     rear_code, preset_mm = codes[idx, 0], codes[idx, 1]
     asc2, _ = pack("ASC2", {"NominalLevelRequestRearAxle": rear_code}, t.size)
@@ -102,8 +118,9 @@ def level_schedule(frames: Frames) -> list[tuple[float, str | float]]:
         if int(code) in _NAMES:
             level: str | float = _NAMES[int(code)]
         elif int(code) == 4 and preset is not None:
-            i = np.searchsorted(preset.t, t + 0.05, side="right") - 1  # the ASC6 of this request
-            if i < 0 or not np.isfinite(preset.value[i]):
+            # the ASC6 of this request: the first one at or after it, before the next request
+            i = int(np.searchsorted(preset.t, t, side="left"))
+            if i >= preset.t.size or preset.t[i] - t > 0.01 or not np.isfinite(preset.value[i]):
                 continue
             level = float(preset.value[i]) * 1e-3
         else:
