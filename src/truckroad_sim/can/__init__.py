@@ -1,7 +1,9 @@
 """J1939 CAN frames and logs of the air-suspension ECU (python-can, cantools).
 
 The shipped DBC (:func:`dbc_path`) defines ASC1, ASC2, ASC3, ASC4, ASC6, VW and CCVS1 as
-in the J1939 Digital Annex. :func:`encode` turns :class:`~truckroad_sim.sensors.BusSignals`
+in the J1939 Digital Annex, and the J1939 Request (RQST) a logger sends to poll the ECU;
+its cycle times and requestable flags are what :func:`encode` sends
+(:func:`declared_schedule`). :func:`encode` turns :class:`~truckroad_sim.sensors.BusSignals`
 into frames, :func:`write_log` / :func:`read_log` move them through python-can's BLF,
 ASC, CSV, MF4 formats, :func:`decode` gives time series with units, and :func:`replay`
 puts a log live on a bus. Reading counts what it leaves out and warns
