@@ -7,6 +7,9 @@ carries the truckroad_sim header (spec, seed, provenance) as base64 chunks, so a
 file written here reads back as the same profile with its spec; any other CRG
 file is read by sampling its surface along two tracks.
 
+This module is a codec on plain arrays: it does not import
+:mod:`truckroad_sim.road.profile` (which imports it), so the dependency runs one way.
+
 KRBI (float32) is the default format, read by every CRG tool: heights round-trip
 to about 3e-9 m for road-sized values; KDBI (float64) round-trips exactly.
 """
@@ -15,13 +18,15 @@ from __future__ import annotations
 
 import base64
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_path
+from truckroad_sim.io import FileFormatError, atomic_path
 
-__all__ = ["read_crg", "write_crg"]
+__all__ = ["CrgTracks", "read_crg_tracks", "write_crg"]
 
 _TAG = "truckroad:"  # prefix + index + ":" + chunk stays under the 72-character CT line
 _CHUNK = 48
@@ -35,7 +40,7 @@ def _pyopencrg():
     return pyopencrg
 
 
-def write_crg(profile, path: str | Path, fmt: str = "KRBI") -> Path:
+def write_crg(profile: Any, path: str | Path, fmt: str = "KRBI") -> Path:
     """Write a :class:`~truckroad_sim.road.RoadProfile` as an OpenCRG file, atomically.
 
     Parameters
@@ -51,7 +56,7 @@ def write_crg(profile, path: str | Path, fmt: str = "KRBI") -> Path:
     p = Path(path)
     half = 0.5 * (profile.spec.track_width if profile.spec is not None else 1.82)
     z = np.column_stack([profile.right, profile.left])
-    header = base64.b64encode(json.dumps(profile._header()).encode()).decode()
+    header = base64.b64encode(json.dumps(profile.header()).encode()).decode()
     comments = [
         "truckroad_sim road profile: long sections = right and left wheel tracks",
         f"track width {2 * half:g} m, dx {profile.dx:g} m, seed {profile.seed}",
@@ -62,65 +67,83 @@ def write_crg(profile, path: str | Path, fmt: str = "KRBI") -> Path:
     return p
 
 
-def read_crg(path: str | Path, track_width: float | None = None):
-    """Read an OpenCRG file as a :class:`~truckroad_sim.road.RoadProfile`.
+@dataclass(frozen=True)
+class CrgTracks:
+    """The two wheel tracks read from an OpenCRG file (plain data, no RoadProfile).
 
-    Files written by :func:`write_crg` come back with their spec, seed and event
-    layer. For other files the surface is sampled along ``v = -/+ track_width/2``
-    (default 1.82 m) at the file's ``u_inc``; their spec and seed are None and
-    their event layer zero.
+    Attributes
+    ----------
+    left, right : ndarray
+        Heights [m] along the tracks.
+    dx : float
+        Sampling interval along the reference line [m] (the file's ``u_inc``).
+    x0 : float
+        Position of the first sample [m] (the file's ``u_start``).
+    header : dict or None
+        The truckroad_sim header of a file written by :func:`write_crg`, else None.
     """
-    from truckroad_sim.config import ConfigError
-    from truckroad_sim.road.profile import RoadProfile, _from_header
 
+    left: np.ndarray
+    right: np.ndarray
+    dx: float
+    x0: float
+    header: dict | None
+
+
+def read_crg_tracks(path: str | Path, track_width: float | None = None) -> CrgTracks:
+    """Read the two wheel tracks of an OpenCRG file.
+
+    Files written by :func:`write_crg` give their two long sections and the header
+    (spec, seed, provenance). Other files are sampled along ``v = -/+ track_width/2``
+    (default 1.82 m) at the file's ``u_inc``.
+    :func:`truckroad_sim.road.load_profile` turns the result into a RoadProfile.
+
+    Raises
+    ------
+    FileFormatError
+        If PyOpenCRG cannot read the file, its header is damaged, or the tracks lie
+        outside the surface.
+    """
     crg = _pyopencrg()
     p = Path(path)
     try:
         road = crg.read(str(p))
-    except Exception as exc:
-        raise ConfigError(f"{p}: not a readable OpenCRG file: {exc}") from exc
+        comments = list(road.comments)
+        z = np.asarray(road.z, dtype=float)
+        dx, x0 = float(road.u_inc), float(road.u_start)
+    except Exception as exc:  # the parser raises anything on a damaged file
+        raise FileFormatError(f"{p}: not a readable OpenCRG file: {exc}") from None
     chunks = {}
-    for line in road.comments:
+    for line in comments:
         if line.startswith(_TAG):
             idx, _, data = line[len(_TAG) :].partition(":")
-            chunks[int(idx)] = data
+            if idx.isdigit():
+                chunks[int(idx)] = data
     if chunks:
-        header = json.loads(base64.b64decode("".join(chunks[i] for i in sorted(chunks))))
-        z = np.asarray(road.z, dtype=float)
-        # The CRG surface holds base + events; the event layer itself is not in the
-        # file, so it is rebuilt from the spec when there is one.
-        events = _event_layer(header, z.shape[0], float(road.u_inc))
-        arrays = {
-            "left": z[:, 1],
-            "right": z[:, 0],
-            "event_left": events[0],
-            "event_right": events[1],
-        }
-        prof = _from_header(header, str(p), arrays)
-        return prof
+        try:
+            header = json.loads(base64.b64decode("".join(chunks[i] for i in sorted(chunks))))
+        except (ValueError, RecursionError) as exc:
+            raise FileFormatError(
+                f"{p}: the truckroad_sim header in its $CT block is damaged: {exc}"
+            ) from None
+        if not isinstance(header, dict):
+            raise FileFormatError(f"{p}: the truckroad_sim header in its $CT block is not a table")
+        if z.ndim != 2 or z.shape[1] != 2:
+            raise FileFormatError(
+                f"{p}: a truckroad_sim CRG holds two long sections, found shape {z.shape}"
+            )
+        return CrgTracks(z[:, 1], z[:, 0], dx, x0, header)
     half = 0.5 * (track_width or 1.82)
-    u = np.asarray(road.u, dtype=float)
-    left = np.asarray(road.uv_to_z(u, half), dtype=float)
-    right = np.asarray(road.uv_to_z(u, -half), dtype=float)
+    try:
+        u = np.asarray(road.u, dtype=float)
+        left = np.asarray(road.uv_to_z(u, half), dtype=float)
+        right = np.asarray(road.uv_to_z(u, -half), dtype=float)
+        v_min, v_max = road.v_min, road.v_max
+    except Exception as exc:  # the evaluator raises anything on a damaged file
+        raise FileFormatError(f"{p}: cannot evaluate the OpenCRG surface: {exc}") from None
     if np.isnan(left).any() or np.isnan(right).any():
-        raise ConfigError(
+        raise FileFormatError(
             f"{p}: the surface has no data along v = +/-{half:g} m; pass track_width so both "
-            f"tracks lie inside v = {road.v_min:g} .. {road.v_max:g} m"
+            f"tracks lie inside v = {v_min:g} .. {v_max:g} m"
         )
-    return RoadProfile(
-        float(road.u_inc),
-        left,
-        right,
-        x0=float(road.u_start),
-        meta={"source_file": str(p), "format": "OpenCRG"},
-    )
-
-
-def _event_layer(header: dict, n: int, dx: float) -> np.ndarray:
-    from truckroad_sim.config import from_dict
-    from truckroad_sim.road.spec import RoadSpec, event_layer
-
-    if header.get("spec") is None:
-        return np.zeros((2, n))
-    spec = from_dict(RoadSpec, header["spec"])
-    return event_layer(spec.events, n, dx, float(header.get("x0", 0.0)))
+    return CrgTracks(left, right, dx, x0, None)

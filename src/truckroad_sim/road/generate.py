@@ -36,6 +36,7 @@ import scipy.fft
 import scipy.signal
 from numpy.typing import NDArray
 
+from truckroad_sim.limits import check_memory, road_bytes
 from truckroad_sim.provenance import provenance
 from truckroad_sim.road.iso8608 import N0, Spectrum
 from truckroad_sim.road.profile import RoadProfile
@@ -317,8 +318,14 @@ def generate(spec: RoadSpec, seed: SeedLike = None) -> RoadProfile:
     >>> classify(road).iso_class
     'C'
     """
-    rng, seed_int = make_rng(seed)
     n_total = spec.n_samples
+    # Before anything is allocated (a 2e7 m road at 5 cm would take tens of GB).
+    check_memory(
+        road_bytes(max(n_total, _fft_length(1, spec.dx, spec.n_min))),
+        f"a {spec.length:g} m road at dx = {spec.dx:g} m ({n_total} samples)",
+        "shorten the road or coarsen dx",
+    )
+    rng, seed_int = make_rng(seed)
     x = spec.dx * np.arange(n_total)
     heights = np.zeros((2, n_total))
     bounds = spec.boundaries
@@ -347,4 +354,7 @@ def generate(spec: RoadSpec, seed: SeedLike = None) -> RoadProfile:
             meta["seed_entropy"] = str(seq.entropy)
             meta["spawn_key"] = list(seq.spawn_key)
     total = heights + events
+    # Frozen here, so RoadProfile shares these rows instead of copying them.
+    total.setflags(write=False)
+    events.setflags(write=False)
     return RoadProfile(spec.dx, total[0], total[1], events[0], events[1], spec, seed_int, 0.0, meta)

@@ -12,9 +12,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from truckroad_sim.arrays import readonly
-from truckroad_sim.config import ConfigError, from_dict, to_dict
-from truckroad_sim.io import atomic_write_bytes
-from truckroad_sim.road.spec import RoadSpec
+from truckroad_sim.config import from_dict, to_dict
+from truckroad_sim.io import FileFormatError, atomic_write_bytes, npz_json, read_npz
+from truckroad_sim.road.crg import read_crg_tracks, write_crg
+from truckroad_sim.road.spec import RoadSpec, event_layer
 
 __all__ = ["RoadProfile", "load_profile"]
 
@@ -105,11 +106,6 @@ class RoadProfile:
         """Right track without the event layer [m]."""
         return self.right - self.event_right
 
-    @property
-    def has_events(self) -> bool:
-        """Whether an event layer is present."""
-        return bool(np.any(self.event_left) or np.any(self.event_right))
-
     def track(self, side: str, base: bool = False) -> NDArray[np.float64]:
         """Heights of ``side`` ('left' or 'right') [m], optionally without events."""
         if side not in ("left", "right"):
@@ -138,7 +134,8 @@ class RoadProfile:
 
     # ----------------------------------------------------------------- files
 
-    def _header(self) -> dict[str, Any]:
+    def header(self) -> dict[str, Any]:
+        """The JSON header stored in every file: format tag, dx, x0, seed, spec, meta."""
         return {
             "format": _FORMAT,
             "dx": self.dx,
@@ -164,12 +161,12 @@ class RoadProfile:
                 right=self.right,
                 event_left=self.event_left,
                 event_right=self.event_right,
-                header=np.array(json.dumps(self._header())),
+                header=np.array(json.dumps(self.header())),
             )
             atomic_write_bytes(p, buf.getvalue())
         elif suffix == ".csv":
             buf = io.StringIO()
-            buf.write("# " + json.dumps(self._header()) + "\n")
+            buf.write("# " + json.dumps(self.header()) + "\n")
             cols = np.column_stack(
                 [self.x, self.left, self.right, self.event_left, self.event_right]
             )
@@ -183,68 +180,144 @@ class RoadProfile:
             )
             atomic_write_bytes(p, buf.getvalue().encode())
         elif suffix == ".crg":
-            from truckroad_sim.road.crg import write_crg
-
             write_crg(self, p)
         else:
             raise ValueError(f"{p}: unknown road file type {suffix!r}; use .npz, .csv or .crg")
         return p
 
 
-def _from_header(header: dict[str, Any], source: str, arrays: dict[str, NDArray]) -> RoadProfile:
-    if header.get("format") != _FORMAT:
-        raise ConfigError(
-            f"{source}: not a truckroad_sim road profile (format {header.get('format')!r})"
-        )
+_ARRAYS = ("left", "right", "event_left", "event_right")
+#: A header's dx may differ from its spec's by rounding only (the spec is the source).
+_DX_RTOL = 1e-9
+
+
+def _from_header(header: Any, source: str, arrays: dict[str, NDArray]) -> RoadProfile:
+    """A RoadProfile from a file's header and arrays, checked against each other."""
+    if not isinstance(header, dict) or header.get("format") != _FORMAT:
+        got = header.get("format") if isinstance(header, dict) else header
+        raise FileFormatError(f"{source}: not a truckroad_sim road profile (format {got!r})")
     spec = None
     if header.get("spec") is not None:
         spec = from_dict(RoadSpec, header["spec"], source=source, where="spec")
-    seed = header.get("seed")
-    meta = dict(header.get("meta") or {})
+    seed, meta, x0 = header.get("seed"), header.get("meta") or {}, header.get("x0", 0.0)
+    dx = header.get("dx")
+    for key, value, ok in (
+        ("dx", dx, isinstance(dx, int | float) and not isinstance(dx, bool)),
+        ("x0", x0, isinstance(x0, int | float) and not isinstance(x0, bool)),
+        ("seed", seed, seed is None or (isinstance(seed, str) and seed.isdigit())),
+        ("meta", meta, isinstance(meta, dict)),
+    ):
+        if not ok:
+            raise FileFormatError(f"{source}: header key {key!r}: bad value {value!r}")
+    if spec is not None and abs(float(dx) - spec.dx) > _DX_RTOL * spec.dx:
+        raise FileFormatError(
+            f"{source}: header key 'dx': {dx!r} m, but the spec that generated the road has "
+            f"dx = {spec.dx!r} m; the file is inconsistent (edited or damaged)"
+        )
+    meta = dict(meta)
     meta.setdefault("source_file", source)
-    return RoadProfile(
-        float(header["dx"]),
-        arrays["left"],
-        arrays["right"],
-        arrays["event_left"],
-        arrays["event_right"],
-        spec,
-        None if seed is None else int(seed),
-        float(header.get("x0", 0.0)),
-        meta,
-    )
+    try:
+        return RoadProfile(
+            float(dx),
+            arrays["left"],
+            arrays["right"],
+            arrays["event_left"],
+            arrays["event_right"],
+            spec,
+            None if seed is None else int(seed),
+            float(x0),
+            meta,
+        )
+    except (ValueError, TypeError) as exc:
+        raise FileFormatError(f"{source}: {exc}") from None
 
 
-def load_profile(path: str | Path) -> RoadProfile:
+def _read_csv(p: Path) -> tuple[Any, dict[str, NDArray]]:
+    try:
+        with p.open(encoding="utf-8") as fh:
+            first = fh.readline()
+            if not first.startswith("# {"):
+                raise FileFormatError(
+                    f"{p}: missing the '# {{...}}' header line of a truckroad_sim CSV"
+                )
+            header = json.loads(first[2:])
+            fh.readline()  # column names
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except (ValueError, RecursionError) as exc:
+        raise FileFormatError(f"{p}: not a truckroad_sim road CSV: {exc}") from None
+    if data.shape[1] != 5:
+        raise FileFormatError(
+            f"{p}: a road CSV has 5 columns (x, left, right, event_left, event_right), "
+            f"found {data.shape[1]}"
+        )
+    return header, dict(zip(_ARRAYS, data[:, 1:5].T, strict=True))
+
+
+def _read_crg(p: Path, track_width: float | None) -> RoadProfile:
+    tracks = read_crg_tracks(p, track_width)
+    if tracks.header is None:
+        try:
+            return RoadProfile(
+                tracks.dx,
+                tracks.left,
+                tracks.right,
+                x0=tracks.x0,
+                meta={"source_file": str(p), "format": "OpenCRG"},
+            )
+        except ValueError as exc:
+            raise FileFormatError(f"{p}: {exc}") from None
+    # The CRG surface holds base + events; the event layer itself is not in the file,
+    # so it is rebuilt from the spec when there is one.
+    n = tracks.left.size
+    header = tracks.header
+    events = np.zeros((2, n))
+    if header.get("spec") is not None:
+        spec = from_dict(RoadSpec, header["spec"], source=str(p), where="spec")
+        events = event_layer(spec.events, n, tracks.dx, tracks.x0)
+    arrays = {
+        "left": tracks.left,
+        "right": tracks.right,
+        "event_left": events[0],
+        "event_right": events[1],
+    }
+    return _from_header(header, str(p), arrays)
+
+
+def load_profile(path: str | Path, track_width: float | None = None) -> RoadProfile:
     """Read a profile written by :meth:`RoadProfile.save` (``.npz``, ``.csv``) or any ``.crg``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; the type follows the suffix.
+    track_width : float, optional
+        For OpenCRG files not written by this package: the tracks are sampled at
+        ``v = -/+ track_width/2`` [m] (default 1.82 m).
 
     Raises
     ------
-    FileNotFoundError, ConfigError, ValueError
-        With the file name and what is wrong.
+    FileNotFoundError
+        If there is no such file.
+    ConfigError
+        (:class:`~truckroad_sim.io.FileFormatError`) with the file name and what is wrong:
+        truncated or corrupt file, missing array or header key, a header inconsistent
+        with its spec, a spec that does not validate.
+    ValueError
+        For an unknown suffix.
     """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such road file")
     suffix = p.suffix.lower()
     if suffix == ".npz":
-        with np.load(p, allow_pickle=False) as z:
-            header = json.loads(str(z["header"]))
-            arrays = {k: z[k] for k in ("left", "right", "event_left", "event_right")}
+        arrays = read_npz(p, ("header", *_ARRAYS), what="road profile")
+        header = npz_json(arrays, "header", p)
         return _from_header(header, str(p), arrays)
     if suffix == ".csv":
-        with p.open() as fh:
-            first = fh.readline()
-        if not first.startswith("# {"):
-            raise ConfigError(f"{p}: missing the '# {{...}}' header line of a truckroad_sim CSV")
-        header = json.loads(first[2:])
-        data = np.loadtxt(p, delimiter=",", skiprows=2, ndmin=2)
-        arrays = dict(
-            zip(("left", "right", "event_left", "event_right"), data[:, 1:5].T, strict=True)
-        )
+        header, arrays = _read_csv(p)
         return _from_header(header, str(p), arrays)
     if suffix == ".crg":
-        from truckroad_sim.road.crg import read_crg
-
-        return read_crg(p)
+        return _read_crg(p, track_width)
     raise ValueError(f"{p}: unknown road file type {suffix!r}; use .npz, .csv or .crg")

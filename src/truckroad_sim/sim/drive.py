@@ -1,4 +1,5 @@
-"""The :class:`Drive` record of one simulated drive, with NPZ save/load and provenance."""
+"""The :class:`Drive` record of one simulated drive, with NPZ save/load, provenance and a
+plausibility check (:meth:`Drive.health`)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,80 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_bytes
+from truckroad_sim.io import FileFormatError, atomic_write_bytes, npz_json, read_npz
 
-__all__ = ["ARRAY_FIELDS", "Drive"]
+__all__ = ["ARRAY_FIELDS", "Drive", "DriveHealth"]
+
+#: Channels kept in float64 by ``save(precision="float32")``: time and position need
+#: all digits (float32 resolves only 0.5 mm at 6 km), speed compresses to nothing.
+FULL_PRECISION = ("t", "speed", "x")
+#: Default lift-off limit of :meth:`Drive.health`: fraction of the time a wheel is off
+#: the ground. The estimator's linear quarter-car, the ECU's level signal and the
+#: tyre model all assume ground contact; a few per cent already bias them.
+LIFT_OFF_LIMIT = 0.05
+#: Default bump-stop rating of :meth:`Drive.health`, in multiples of the corner's
+#: static load (its mean tyre force): an assumed structural design load of 4 g
+#: vertical at the wheel. Forces far beyond it mean the run is outside what the
+#: suspension model (and a real truck) stands.
+BUMPSTOP_RATING = 4.0
+
+
+@dataclass(frozen=True)
+class DriveHealth:
+    """Physical plausibility of a drive, from its recorded arrays.
+
+    Attributes
+    ----------
+    lift_off_fraction : tuple of 4 float
+        Share of the records with each wheel off the ground (FL, FR, RL, RR) [-].
+    static_load : tuple of 4 float
+        Corner loads [N]: the mean tyre force of each wheel (equal to the static load,
+        as the mean vertical acceleration of a drive on a level road is zero).
+    max_bumpstop_force : tuple of 4 float
+        Largest bump-stop (or rebound-stop) force magnitude per corner [N].
+    bumpstop_limit : tuple of 4 float
+        The rating each is compared with [N].
+    n_records : int
+        Records the check is based on.
+    flags : tuple of str
+        One sentence per problem found (empty: plausible).
+    """
+
+    lift_off_fraction: tuple[float, float, float, float]
+    static_load: tuple[float, float, float, float]
+    max_bumpstop_force: tuple[float, float, float, float]
+    bumpstop_limit: tuple[float, float, float, float]
+    n_records: int
+    flags: tuple[str, ...]
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing was flagged."""
+        return not self.flags
+
+    def summary(self) -> str:
+        """One line per flag, or a one-line "plausible" with the worst numbers."""
+        if self.ok:
+            return (
+                f"plausible: lift-off at most {max(self.lift_off_fraction):.1%} of the time, "
+                f"bump-stop force at most {1e-3 * max(self.max_bumpstop_force):.1f} kN"
+            )
+        return "\n".join(f"IMPLAUSIBLE: {f}" for f in self.flags)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON summaries."""
+        return {
+            "ok": self.ok,
+            "lift_off_fraction": dict(zip(_CORNERS, self.lift_off_fraction, strict=True)),
+            "static_load_N": dict(zip(_CORNERS, self.static_load, strict=True)),
+            "max_bumpstop_force_N": dict(zip(_CORNERS, self.max_bumpstop_force, strict=True)),
+            "bumpstop_limit_N": dict(zip(_CORNERS, self.bumpstop_limit, strict=True)),
+            "n_records": self.n_records,
+            "flags": list(self.flags),
+        }
+
+
+_CORNERS = ("FL", "FR", "RL", "RR")
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,7 +94,10 @@ class Drive:
     Attributes
     ----------
     t : (n,) [s]
-        Time of each record (end of the physics step).
+        Time of each record: the state at the *start* of physics step ``i``,
+        ``t = i * timestep`` for the recorded steps ``i = 0, record_every, ...``; so
+        ``t[0] = 0`` is the initial (static) state and the last record is one step
+        before the simulated duration.
     speed : (n,) [m/s]
     x : (n,) [m]
         Road coordinate of the front axle; the rear axle is at ``x - wheelbase``.
@@ -111,27 +186,111 @@ class Drive:
         strip = lambda m: {k: v for k, v in m.items() if k != "provenance"}  # noqa: E731
         return strip(self.meta) == strip(other.meta)
 
-    def save(self, path: str | Path) -> Path:
+    def health(
+        self, *, lift_off_limit: float = LIFT_OFF_LIMIT, bumpstop_rating: float = BUMPSTOP_RATING
+    ) -> DriveHealth:
+        """Flag a physically absurd drive (wheels mostly in the air, bump stops crushed).
+
+        Parameters
+        ----------
+        lift_off_limit : float
+            Largest acceptable share of the time a wheel is off the ground [-].
+        bumpstop_rating : float
+            Structural rating of a bump stop, in multiples of its corner's static load.
+
+        Returns
+        -------
+        DriveHealth
+            The numbers and one flag (with the reason) per exceeded limit. A drive of
+            fewer than 2 records is flagged too: it shows nothing.
+        """
+        n = int(self.t.size)
+        lift = self.lift_off.mean(axis=0) if n else np.zeros(4)
+        load = np.abs(self.tyre_force).mean(axis=0) if n else np.zeros(4)
+        bump = np.abs(self.bumpstop_force).max(axis=0) if n else np.zeros(4)
+        limit = bumpstop_rating * load
+        flags = []
+        if n < 2:
+            flags.append(f"the drive holds {n} record(s): nothing of the ride is resolved")
+        for c, f in zip(_CORNERS, lift, strict=True):
+            if f > lift_off_limit:
+                flags.append(
+                    f"wheel {c} is off the ground {f:.1%} of the time (limit "
+                    f"{lift_off_limit:.0%}): the tyre, level and estimator models assume contact"
+                )
+        for c, f, lim, w in zip(_CORNERS, bump, limit, load, strict=True):
+            if f > lim:
+                flags.append(
+                    f"bump stop {c} reaches {1e-3 * f:.0f} kN, {f / max(w, 1e-9):.1f} x the "
+                    f"corner's static load (rating {bumpstop_rating:g} x = {1e-3 * lim:.0f} kN): "
+                    "beyond what the structure stands"
+                )
+        tup = lambda a: tuple(float(v) for v in a)  # noqa: E731
+        return DriveHealth(tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags))
+
+    def save(self, path: str | Path, *, precision: str = "float64") -> Path:
         """Write a compressed NPZ atomically; metadata goes in as JSON under ``meta``.
 
         ``.npz`` is appended if ``path`` has another suffix (as ``numpy.savez`` does).
         The file appears complete or not at all (temporary file and rename).
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file.
+        precision : {"float64", "float32"}
+            ``"float64"`` (default) round-trips bit-exactly. ``"float32"`` stores every
+            channel but ``t``, ``speed`` and ``x`` in single precision, about half the
+            file: a relative rounding of at most 6e-8 (under 0.01 micrometre on a
+            level, under 0.01 N on a tyre force), far below anything the model or
+            the sensor chain resolves (its finest quantisation step is 0.1 mm).
+            :meth:`load` returns float64 either way; the choice is recorded in
+            ``meta["storage"]``.
         """
+        if precision not in ("float64", "float32"):
+            raise ValueError(f"precision {precision!r}: use 'float64' or 'float32'")
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz")
+        arrays = self.arrays()
+        meta = dict(self.meta)
+        if precision == "float32":
+            arrays = {
+                k: a.astype(np.float32) if a.dtype == np.float64 and k not in FULL_PRECISION else a
+                for k, a in arrays.items()
+            }
+            meta["storage"] = {"precision": "float32", "full_precision": list(FULL_PRECISION)}
         buf = io.BytesIO()
-        np.savez_compressed(
-            buf, meta=np.array(json.dumps(self.meta, default=_json_default)), **self.arrays()
-        )
+        np.savez_compressed(buf, meta=np.array(json.dumps(meta, default=_json_default)), **arrays)
         return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> Drive:
-        """Read a Drive written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            arrays = {k: z[k] for k in ARRAY_FIELDS}
+        """Read a Drive written by :meth:`save` (either precision; float64 arrays back).
+
+        Raises
+        ------
+        FileNotFoundError
+            If there is no such file.
+        FileFormatError
+            Truncated or corrupt file, a missing array, arrays of inconsistent lengths,
+            or arrays too large for the memory limit; the message names the file.
+        """
+        p = Path(path)
+        z = read_npz(p, ("meta", *ARRAY_FIELDS), what="Drive")
+        meta = npz_json(z, "meta", p)
+        if not isinstance(meta, dict):
+            raise FileFormatError(f"{p}: array 'meta' should hold a JSON table")
+        arrays = {
+            k: z[k].astype(np.float64) if z[k].dtype == np.float32 else z[k] for k in ARRAY_FIELDS
+        }
+        n = arrays["t"].shape[:1]
+        bad = [f"{k} {a.shape}" for k, a in arrays.items() if a.ndim == 0 or a.shape[:1] != n]
+        if bad:
+            raise FileFormatError(
+                f"{p}: not a consistent Drive: t has {n[0] if n else 0} records but "
+                + ", ".join(bad)
+            )
         return cls(**arrays, meta=meta)
 
 
