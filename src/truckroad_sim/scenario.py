@@ -177,6 +177,12 @@ class EstimatorScenario:
             raise ValueError(f"method2_band must satisfy 0 < lo < hi Hz, got {self.method2_band!r}")
 
 
+#: The model's physics step when a scenario gives none [s].
+DEFAULT_TIMESTEP = 1e-3
+#: Longest record interval of a Drive [s]: 20 Hz, twice the wheel-hop frequency.
+MAX_RECORD_INTERVAL = 0.05
+
+
 @dataclass(frozen=True)
 class DriveScenario:
     """How the truck is driven over the road.
@@ -196,7 +202,8 @@ class DriveScenario:
     timestep : float, optional
         Physics time step [s]; default the model's 1 ms.
     record_every : int
-        Keep every k-th physics step in the Drive.
+        Keep every k-th physics step in the Drive; the record interval
+        ``record_every * timestep`` may be at most :data:`MAX_RECORD_INTERVAL`.
     """
 
     speed: float = 22.0
@@ -226,6 +233,14 @@ class DriveScenario:
             raise ValueError(f"timestep {self.timestep!r} s is outside 0.1..5 ms")
         if self.record_every < 1:
             raise ValueError(f"record_every must be >= 1, got {self.record_every!r}")
+        interval = self.record_every * (self.timestep or DEFAULT_TIMESTEP)
+        if interval > MAX_RECORD_INTERVAL:
+            raise ValueError(
+                f"record_every {self.record_every!r} records every {interval:g} s; at most "
+                f"{MAX_RECORD_INTERVAL:g} s (record_every <= "
+                f"{int(MAX_RECORD_INTERVAL / (self.timestep or DEFAULT_TIMESTEP) + 1e-9)} here) "
+                "resolves the wheel hop (about 10 Hz) the level signal and the estimator see"
+            )
 
 
 @dataclass(frozen=True)
@@ -288,3 +303,37 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             "with length and iso_class (or gd_n0)"
         )
     return from_dict(Scenario, data, source=str(path))
+
+
+def check_road_length(scenario: Scenario, distance: float, purpose: str) -> None:
+    """Refuse a scenario whose road cannot hold a drive of ``distance`` metres.
+
+    A drive starts with the rear axle at the road's start and ends when the front
+    axle reaches its end, so the road must be at least the wheelbase plus the distance
+    the stage analyses.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The case.
+    distance : float
+        Distance the stage needs driven [m].
+    purpose : str
+        What needs it, for the message (``"truckroad run's 500 m estimate windows"``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario, the road's length, the minimum and why.
+    """
+    from truckroad_sim.vehicle.params import preset
+
+    wb = preset(scenario.vehicle.preset).geometry.wheelbase
+    need = wb + distance
+    if scenario.road.length < need:
+        raise ConfigError(
+            f"scenario {scenario.name!r}: key 'road.segments': the road is "
+            f"{scenario.road.length:g} m long; {purpose} need(s) at least {need:g} m: the "
+            f"wheelbase ({wb:g} m, the drive starts with the rear axle at the road's start) "
+            f"plus {distance:g} m driven"
+        )

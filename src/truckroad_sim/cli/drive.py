@@ -5,16 +5,31 @@ Generates the road, simulates the drive in MuJoCo and writes, into
 ``drive_signals.png`` (level, deflection per corner, tyre forces with lift-off, bellows
 pressure, chassis acceleration), ``drive_summary.json`` and, with ``--video``,
 ``drive.gif``. Every file is written atomically.
+
+Before anything is simulated the output folder is checked and the memory the road and
+the drive need is estimated (:mod:`truckroad_sim.limits`). After the drive, its
+plausibility (:meth:`~truckroad_sim.sim.Drive.health`: lift-off, bump-stop forces) is
+printed and recorded in the summary; an implausible drive makes the command exit 1.
+
+``drive.npz`` is stored in float32 but for ``t``, ``speed`` and ``x`` (about half the
+size; see :meth:`~truckroad_sim.sim.Drive.save`); ``--full-precision`` keeps float64.
+With ``--video`` and no ``--duration`` only the rendered time is simulated.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["register", "run_drive_stage"]
+__all__ = ["MAX_GIF_FPS", "register", "run_drive_stage"]
+
+#: Shortest distance a drive must cover [m] (beyond the wheelbase it starts on).
+MIN_DRIVE_DISTANCE = 1.0
+#: Highest GIF frame rate: browsers show delays under 2/100 s as 1/10 s.
+MAX_GIF_FPS = 50.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,9 +50,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="output folder (default ./out); results go to OUTPUT/<scenario name>/",
     )
     p.add_argument(
-        "--duration", type=float, help="simulated time [s] (default: the scenario's / whole road)"
+        "--duration",
+        type=float,
+        help="simulated time [s] (default: the scenario's, else the whole road; with --video "
+        "the video's duration)",
     )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument(
+        "--record-every",
+        type=int,
+        metavar="K",
+        help="keep every K-th physics step in drive.npz (default: the scenario's, 1)",
+    )
+    p.add_argument(
+        "--full-precision",
+        action="store_true",
+        help="store drive.npz in float64 (bit-exact, about twice the size of the default, "
+        "which keeps t, speed and x in float64 and the rest in float32)",
+    )
     p.add_argument("--video", action="store_true", help="also write drive.gif (offscreen EGL)")
     p.add_argument(
         "--video-duration",
@@ -45,7 +75,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=10.0,
         help="seconds of the drive in the GIF, from the start (default 10)",
     )
-    p.add_argument("--fps", type=float, default=15.0, help="GIF frames per second (default 15)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=15.0,
+        help=f"GIF frames per second, at most {MAX_GIF_FPS:g} (default 15); the GIF's frame "
+        "delays (whole 1/100 s) alternate so the rate is exact on average",
+    )
     p.add_argument(
         "--road-scale",
         type=float,
@@ -56,12 +92,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _drive(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from truckroad_sim.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be positive seconds, got {args.duration}")
-    run_drive_stage(
+    if args.record_every is not None:
+        try:
+            drive = dataclasses.replace(sc.drive, record_every=args.record_every)
+        except ValueError as exc:
+            raise ValueError(f"--record-every: {exc}") from None
+        sc = dataclasses.replace(sc, drive=drive)
+    summary, _, _ = run_drive_stage(
         sc,
         args.output / sc.name,
         sc.seed if args.seed is None else args.seed,
@@ -70,8 +114,9 @@ def _drive(args: argparse.Namespace) -> int:
         video_duration=args.video_duration,
         fps=args.fps,
         road_scale=args.road_scale,
+        precision="float64" if args.full_precision else "float32",
     )
-    return 0
+    return 0 if summary["health"]["ok"] else 1
 
 
 class _Progress:
@@ -100,6 +145,7 @@ def run_drive_stage(
     video_duration: float = 10.0,
     fps: float = 15.0,
     road_scale: float = 1.0,
+    precision: str = "float32",
 ) -> tuple[dict[str, Any], Any, Any]:
     """Generate the road, simulate the drive and write its outputs into ``out``.
 
@@ -112,11 +158,20 @@ def run_drive_stage(
     seed : int
         Road seed.
     duration : float, optional
-        Simulated time [s]; default the scenario's, else the whole road.
+        Simulated time [s]; default the scenario's, else the whole road; with ``video``
+        the shorter of that and ``video_duration`` (only what is rendered).
     video : bool
         Also render ``drive.gif``.
     video_duration, fps, road_scale : float
         GIF length [s] from the start, frame rate [1/s] and vertical exaggeration.
+    precision : {"float32", "float64"}
+        Storage of ``drive.npz`` (:meth:`~truckroad_sim.sim.Drive.save`).
+
+    Raises
+    ------
+    OutputPathError, ResourceLimitError, ConfigError, ValueError
+        Before anything is simulated: ``out`` unusable, the road or the drive too large
+        for the memory limit, the road too short, bad video options.
 
     Returns
     -------
@@ -131,9 +186,11 @@ def run_drive_stage(
 
     from truckroad_sim.config import to_dict
     from truckroad_sim.figures import save_figure
-    from truckroad_sim.io import atomic_write_json
+    from truckroad_sim.io import atomic_write_json, ensure_output_dir
+    from truckroad_sim.limits import check_memory, drive_bytes, road_bytes
     from truckroad_sim.provenance import provenance
     from truckroad_sim.road import generate
+    from truckroad_sim.scenario import DEFAULT_TIMESTEP, check_road_length
     from truckroad_sim.sim import simulate
     from truckroad_sim.sim.plot import plot_drive
     from truckroad_sim.validation.case import vehicle_params
@@ -142,24 +199,50 @@ def run_drive_stage(
     n_steps = 5 if video else 4
     dr = scenario.drive
     spec = scenario.road
-    print(f"[1/{n_steps}] generating the road: {spec.length:.0f} m, seed {seed}")
-    road = generate(spec, seed)
+    if video and not (0 < fps <= MAX_GIF_FPS):
+        raise ValueError(
+            f"--fps {fps:g}: give 0 < fps <= {MAX_GIF_FPS:g} (GIF viewers slow frames shorter "
+            "than 2/100 s down to 1/10 s)"
+        )
+    if video and not video_duration > 0:
+        raise ValueError(f"--video-duration must be positive seconds, got {video_duration:g}")
+    # Everything that can be refused is refused before the road and the drive exist.
+    ensure_output_dir(out)
+    params = vehicle_params(scenario)
+    wb = params.geometry.wheelbase
+    check_road_length(scenario, MIN_DRIVE_DISTANCE, "a drive")
+    dur = duration if duration is not None else dr.duration
+    if video and duration is None:
+        # Simulate only what the GIF shows (plus one record past its last frame).
+        whole = dur if dr.speed_profile else (spec.length - wb) / float(dr.speed)
+        dur = min(whole if dur is None else dur, video_duration + 0.01)
     if dr.speed_profile:
         ts, vs = zip(*dr.speed_profile, strict=True)
         speed: Any = (np.array(ts, float), np.array(vs, float))
         speed_text = "speed profile"
     else:
         speed, speed_text = float(dr.speed), f"{dr.speed:g} m/s"
-    dur = duration if duration is not None else dr.duration
+    sim_dur = dur if dur is not None else (spec.length - wb) / float(dr.speed)
+    step = dr.timestep or DEFAULT_TIMESTEP
+    need = road_bytes(spec.n_samples) + drive_bytes(round(sim_dur / step), dr.record_every)
+    check_memory(
+        need,
+        f"{scenario.name}: a {spec.length:g} m road and a {sim_dur:g} s drive at "
+        f"{step * 1e3:g} ms steps (record_every {dr.record_every})",
+        "shorten the road or --duration, or raise record_every",
+    )
+    print(f"[1/{n_steps}] generating the road: {spec.length:.0f} m, seed {seed}")
+    road = generate(spec, seed)
     print(
         f"[2/{n_steps}] simulating {scenario.vehicle.preset} at {speed_text} "
-        f"({'whole road' if dur is None else f'{dur:g} s'}, {dr.integrator})"
+        f"({'whole road' if dur is None else f'{dur:g} s'}"
+        f"{', only what the GIF shows' if video and duration is None else ''}, {dr.integrator})"
     )
     t1 = time.perf_counter()
     drive = simulate(
         road,
         speed,
-        vehicle_params(scenario),
+        params,
         duration=dur,
         level=dr.level,
         charge_scale=scenario.vehicle.charge_scale,
@@ -178,8 +261,15 @@ def run_drive_stage(
         f"(model build included; real-time factor {sim_t / sim_s:.0f}); "
         f"lift-off {drive.lift_off.any(axis=1).mean():.2%} of the time"
     )
+    health = drive.health()
+    for line in health.summary().splitlines():
+        print(f"      {line}")
     print(f"[3/{n_steps}] writing drive.npz and drive_signals.png")
-    drive.save(out / "drive.npz")
+    npz = drive.save(out / "drive.npz", precision=precision)
+    print(
+        f"      drive.npz: {npz.stat().st_size / 1e6:.1f} MB ({drive.t.size} records, "
+        f"{precision}{' but t, speed, x' if precision == 'float32' else ''})"
+    )
     save_figure(
         lambda fig: plot_drive(
             drive, fig, title=f"{scenario.name}: {scenario.vehicle.preset}, {speed_text}"
@@ -223,6 +313,9 @@ def run_drive_stage(
             "max": float(1e3 * drive.level.max()),
         },
         "valve_pulses": drive.meta["valve_pulses"],
+        "health": health.to_dict(),
+        "drive_npz_bytes": npz.stat().st_size,
+        "drive_npz_precision": precision,
         "provenance": provenance(),
         "files": [*files, "drive_summary.json"],
     }
@@ -231,4 +324,10 @@ def run_drive_stage(
         f"[{n_steps}/{n_steps}] wrote {out}/{', '.join(summary['files'])} "
         f"({time.perf_counter() - t0:.2f} s)"
     )
+    if not health.ok:
+        print(
+            f"truckroad: warning: {scenario.name}: the drive is physically implausible "
+            "(see IMPLAUSIBLE above); its outputs are written but should not be trusted",
+            file=sys.stderr,
+        )
     return summary, road, drive

@@ -48,25 +48,31 @@ def load_signal(
     resolution: float | None = None,
 ):
     """Read a record into a :class:`~truckroad_sim.estimator.LevelSignal`."""
-    import json
 
     import numpy as np
 
     from truckroad_sim.constants import GRAVITY
     from truckroad_sim.estimator import LevelSignal
+    from truckroad_sim.io import FileFormatError, npz_json, read_npz
 
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no such file: {path}")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
     if _is_can_log(path):
         return _signal_from_can_log(path, axle_load, ecu_cutoff, resolution)
     if path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-        meta = json.loads(str(data.pop("meta"))) if "meta" in data else {}
+        names = _npz_names(path)
+        data = read_npz(path, (), names, what="Drive or series file")
+        meta = npz_json(data, "meta", path) if "meta" in data else {}
+        data.pop("meta", None)
     elif path.suffix == ".csv":
-        arr = np.genfromtxt(path, delimiter=",", names=True)
-        data = {k: np.asarray(arr[k], float) for k in arr.dtype.names}
+        try:
+            arr = np.genfromtxt(path, delimiter=",", names=True, encoding="utf-8")
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise FileFormatError(f"{path}: not a CSV table of series: {exc}") from None
+        if arr.dtype.names is None:
+            raise FileFormatError(f"{path}: no header row of column names (time, speed, level)")
+        data = {k: np.atleast_1d(np.asarray(arr[k], float)) for k in arr.dtype.names}
         meta = {}
     else:
         raise ValueError(f"{path}: use a .npz (Drive or log) or a .csv file")
@@ -74,11 +80,51 @@ def load_signal(
         # a Drive: the rear axle load is the mean rear tyre force over g
         axle_load = float(np.mean(np.sum(data["tyre_force"][:, 2:], axis=1)) / GRAVITY)
     data = {k: v for k, v in data.items() if np.ndim(v) == 1}
+    _check_lengths(path, data, level)
     if axle_load is None and isinstance(meta, dict) and meta.get("axle_load"):
         axle_load = float(meta["axle_load"])
-    return LevelSignal.from_drive(
-        data, level=level, axle_load=axle_load, ecu_cutoff=ecu_cutoff, resolution=resolution
-    )
+    try:
+        return LevelSignal.from_drive(
+            data, level=level, axle_load=axle_load, ecu_cutoff=ecu_cutoff, resolution=resolution
+        )
+    except (ValueError, TypeError) as exc:
+        raise FileFormatError(f"{path}: {exc}") from None
+
+
+def _npz_names(path: Path) -> tuple[str, ...]:
+    """Array names in an ``.npz`` (from its zip directory; nothing is decompressed)."""
+    import zipfile
+
+    from truckroad_sim.io import FileFormatError
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return tuple(n[:-4] if n.endswith(".npy") else n for n in zf.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise FileFormatError(
+            f"{path}: not a readable .npz: {exc}; the file is truncated, corrupt or of another type"
+        ) from None
+
+
+def _check_lengths(path: Path, data: dict, level: str | None) -> None:
+    """The time axis, the speed and the level must have one sample each per instant."""
+    from truckroad_sim.estimator.signals import LEVEL_NAMES, TIME_NAMES
+    from truckroad_sim.io import FileFormatError
+
+    t_name = next((n for n in TIME_NAMES if n in data), None)
+    if t_name is None:
+        return  # from_drive names what is missing
+    lvl = level or next((n for n in LEVEL_NAMES if n in data), None)
+    n = data[t_name].size
+    bad = [f"{k} has {data[k].size}" for k in ("speed", lvl) if k in data and data[k].size != n]
+    if bad:
+        raise FileFormatError(
+            f"{path}: the time axis {t_name!r} has {n} samples but "
+            + ", ".join(bad)
+            + "; every series needs one value per time sample"
+        )
+    if n < 8:
+        raise FileFormatError(f"{path}: {n} time samples; an estimate needs at least 8")
 
 
 _CAN_SUFFIXES = (".blf", ".asc", ".trc", ".log", ".mf4")
@@ -88,7 +134,7 @@ def _is_can_log(path: Path) -> bool:
     if path.suffix.lower() in _CAN_SUFFIXES:
         return True
     if path.suffix.lower() == ".csv":  # python-can's CSV log, not a table of series
-        with path.open() as fh:
+        with path.open(encoding="utf-8", errors="replace") as fh:
             return fh.readline().startswith("timestamp,arbitration_id")
     return False
 
@@ -128,22 +174,23 @@ def _truth(path: Path):
     """
     import numpy as np
 
+    from truckroad_sim.io import read_npz
     from truckroad_sim.road import classify
 
     arrays = None
     if path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as z:
-            if {"road", "x"} <= set(z.files):
-                arrays = {"road": z["road"], "x": z["x"]}
+        z = read_npz(path, (), ("road", "x"), what="Drive")
+        if {"road", "x"} <= set(z):
+            arrays = z
     else:
         from truckroad_sim.can.truth import truth_path
 
         side = truth_path(path)
         if side.is_file():
-            with np.load(side, allow_pickle=False) as z:
-                if {"drive.road", "drive.x"} <= set(z.files):
-                    arrays = {"road": z["drive.road"], "x": z["drive.x"]}
-    if arrays is None:
+            z = read_npz(side, (), ("drive.road", "drive.x"), what="ground-truth sidecar")
+            if {"drive.road", "drive.x"} <= set(z):
+                arrays = {"road": z["drive.road"], "x": z["drive.x"]}
+    if arrays is None or np.ndim(arrays["road"]) != 2 or np.shape(arrays["road"])[1] != 4:
         return None
     x, h = arrays["x"], arrays["road"][:, 2]
     dx = 0.05

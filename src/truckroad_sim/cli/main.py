@@ -21,7 +21,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="truckroad_sim: ISO 8608 roads, a MuJoCo truck, its ECU level signal, "
         "and road-roughness estimation.",
     )
-    parser.add_argument("--version", action="version", version=f"truckroad_sim {__version__}")
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"truckroad_sim {__version__}",
+        help="print the version and exit",
+    )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the full Python traceback of an unexpected error (for bug reports)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     run.register(sub)
     road.register(sub)
@@ -34,20 +44,56 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 2 bad input)."""
+    """Run the command line; returns the exit status.
+
+    0 ok; 1 the run finished but its result is flagged (e.g. a physically implausible
+    drive) or an unexpected error (one line, ``--debug`` shows the traceback); 2 bad
+    input (the message names the file, key or option and what is wrong); 130
+    interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, ValueError, FileNotFoundError) as exc:
-        print(f"truckroad: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(
             "truckroad: interrupted; finished outputs are complete (written atomically)",
             file=sys.stderr,
         )
         return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        code, text = _describe(exc)
+        print(text, file=sys.stderr)
+        return code
+
+
+def _describe(exc: BaseException) -> tuple[int, str]:
+    """Exit status and one-line message of an exception that reached the command line."""
+    if isinstance(exc, ConfigError | ValueError):
+        return 2, f"truckroad: error: {exc}"
+    if isinstance(exc, FileNotFoundError | IsADirectoryError | NotADirectoryError):
+        name = f"{exc.filename}: " if exc.filename and str(exc.filename) not in str(exc) else ""
+        return 2, f"truckroad: error: {name}{exc.strerror or exc}"
+    if isinstance(exc, PermissionError):
+        return 2, f"truckroad: error: {exc.filename}: permission denied"
+    if isinstance(exc, OSError):
+        where = f"{exc.filename}: " if exc.filename else ""
+        return 1, f"truckroad: error: {where}{exc.strerror or exc}"
+    sim = sys.modules.get("truckroad_sim.sim.simulate")
+    if sim is not None and isinstance(exc, sim.SimulationDivergedError):
+        return 1, f"truckroad: error: the simulation diverged: {exc}"
+    if isinstance(exc, MemoryError):
+        return 1, (
+            "truckroad: error: out of memory; make the input smaller or lower "
+            "TRUCKROAD_MAX_MEMORY_GB so it is refused up front"
+        )
+    first = str(exc).splitlines()[0] if str(exc) else ""
+    return 1, (
+        f"truckroad: unexpected error: {type(exc).__name__}: {first} "
+        "(run 'truckroad --debug ...' for the traceback and report it)"
+    )
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ from pathlib import Path
 from truckroad_sim.figures import save_figure
 from truckroad_sim.io import atomic_write_json
 
-__all__ = ["register"]
+__all__ = ["default_plot_path", "register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,7 +56,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fits, class and RMS per octave band.",
     )
     c.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
-    c.add_argument("--track", choices=("left", "right", "mean"), default="left")
+    c.add_argument(
+        "--track",
+        choices=("left", "right", "mean"),
+        default="left",
+        help="wheel track to classify (left)",
+    )
     c.add_argument(
         "--layer",
         choices=("total", "base"),
@@ -76,10 +81,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--plot", type=Path, help="write the PSD plot (PNG, PDF, SVG)")
     c.set_defaults(func=_classify)
 
-    pl = rs.add_parser("plot", help="plot a road file (PSD with ISO classes, or the profile)")
+    pl = rs.add_parser(
+        "plot",
+        help="plot a road file (PSD with ISO classes, or the profile)",
+        description="Plot a road file: its PSD against the ISO 8608 classes, or its profile. "
+        "Without -o the image goes next to the file, as FILE_psd.png or FILE_profile.png.",
+    )
     pl.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
-    pl.add_argument("--kind", choices=("psd", "profile"), default="psd")
-    pl.add_argument("-o", "--output", type=Path, required=True, help="image file")
+    pl.add_argument(
+        "--kind",
+        choices=("psd", "profile"),
+        default="psd",
+        help="psd = left-track PSD with the ISO classes (default), profile = heights over x",
+    )
+    pl.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="image file (PNG, PDF, SVG; default: next to FILE, <stem>_<kind>.png)",
+    )
     pl.set_defaults(func=_plot)
 
 
@@ -149,10 +169,16 @@ def _plot(args: argparse.Namespace) -> int:
     from truckroad_sim.road.plot import plot_profile
 
     road = load_profile(args.file)
+    output = args.output or default_plot_path(args.file, args.kind)
     if args.kind == "psd":
         res = classify(road)
-        save_figure(lambda ax: _psd(ax, res, args.file), args.output)
+        save_figure(lambda ax: _psd(ax, res, args.file), output)
     else:
-        save_figure(lambda ax: plot_profile(road, ax), args.output, size=(10.0, 3.5))
-    print(f"wrote {args.output}")
+        save_figure(lambda ax: plot_profile(road, ax), output, size=(10.0, 3.5))
+    print(f"wrote {output}")
     return 0
+
+
+def default_plot_path(file: Path, kind: str) -> Path:
+    """Where ``road plot FILE`` writes without ``-o``: ``<stem>_<kind>.png`` beside FILE."""
+    return Path(file).with_name(f"{Path(file).stem}_{kind}.png")

@@ -41,7 +41,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--road-only", action="store_true", help="only generate and classify the road")
     p.set_defaults(func=_run)
-    ls = sub.add_parser("scenarios", help="list the bundled scenarios")
+    ls = sub.add_parser(
+        "scenarios",
+        help="list the bundled scenarios",
+        description="List the bundled scenarios with their descriptions.",
+    )
     ls.set_defaults(func=_list)
 
 
@@ -54,15 +58,32 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Method 1 windows of the estimate stage along the road [m]: every STEP, WINDOW long.
+ALONG_STEP, ALONG_WINDOW = 250.0, 500.0
+#: Distance driven beyond one window, for the bus's start-up (first frames) [m].
+RUN_MARGIN = 10.0
+
+
 def _run(args: argparse.Namespace) -> int:
-    from truckroad_sim.scenario import load_scenario
+    from truckroad_sim.io import ensure_output_dir
+    from truckroad_sim.scenario import check_road_length, load_scenario
 
     sc = load_scenario(args.scenario)
     out = args.output / sc.name
     seed = sc.seed if args.seed is None else args.seed
+    if not args.road_only:
+        check_road_length(
+            sc,
+            ALONG_WINDOW + RUN_MARGIN,
+            f"truckroad run's estimate stage ({ALONG_WINDOW:g} m windows along the road; "
+            "--road-only needs no minimum)",
+        )
+    ensure_output_dir(out)
     run_road_stage(sc, out, seed)
     if not args.road_only:
-        run_closed_loop(sc, out, seed)
+        summary = run_closed_loop(sc, out, seed)
+        if not summary["drive_health"]["ok"]:
+            return 1
     return 0
 
 
@@ -83,9 +104,10 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     from truckroad_sim.road import classify
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.validation.case import level_chain
+    from truckroad_sim.vehicle.params import VehicleParams
 
     print("== truck ==")
-    _, road, drive = run_drive_stage(scenario, out, seed)
+    drive_summary, road, drive = run_drive_stage(scenario, out, seed)
     print("== ECU and J1939 bus ==")
     rng = np.random.default_rng([seed, 1])
     chain = level_chain(scenario.sensors)
@@ -99,14 +121,16 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     write_ground_truth(
         log_path, frames, bus, drive, extra={"seed": seed, "scenario": scenario.name}
     )
+    mb = lambda name: (out / name).stat().st_size / 1e6  # noqa: E731
     print(
         f"      {len(frames)} frames, level chain {chain.name!r} -> drive.blf "
-        "(+ drive.blf.truth.npz)"
+        f"({mb('drive.blf'):.1f} MB) + drive.blf.truth.npz ({mb('drive.blf.truth.npz'):.1f} MB)"
     )
     print("== estimate from the decoded log ==")
     log = decode(read_log(log_path))
     t_l, y = log.series("ASC3.RelativeLevelRearAxleLeft")
-    _, w = log.series("VW.AxleWeight")
+    # VW goes out about once a second: a drive shorter than that has none.
+    w = log.series("VW.AxleWeight")[1] if "VW.AxleWeight" in log.signals else np.zeros(0)
     signal = LevelSignal.from_mapping(
         {"level": (t_l, y), "speed": log.series("CCVS1.WheelBasedVehicleSpeed")},
         time=None,
@@ -115,9 +139,10 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     )
     cfg = Method1Config.thesis()
     whole = estimate(signal, config=cfg)
-    along = estimate_along(signal, step=250.0, window=500.0, config=cfg)
-    # Truth: the left track the rear-left wheel drove over, segment by segment.
-    wb = drive.meta.get("params", {}).get("geometry", {}).get("wheelbase", 3.7)
+    along = estimate_along(signal, step=ALONG_STEP, window=ALONG_WINDOW, config=cfg)
+    # Truth: the left track the rear-left wheel drove over, segment by segment; the
+    # rear axle is one wheelbase (of the truck that drove, from the Drive) behind x.
+    wb = VehicleParams.from_dict(drive.meta["vehicle"]).geometry.wheelbase
     x0 = float(drive.x[0]) - wb + (t_l[0] + frames.t[0] - drive.t[0]) * float(drive.speed[0])
     bounds = scenario.road.boundaries
     rows = []
@@ -169,6 +194,7 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         "scenario": scenario.name,
         "seed": seed,
         "level_chain": chain.name,
+        "drive_health": drive_summary["health"],
         "windows": rows,
         "windows_right": f"{sum(right)}/{len(right)} valid windows",
         "whole_drive": {

@@ -36,7 +36,14 @@ from truckroad_sim.sim.simulate import RoadLike
 from truckroad_sim.vehicle.model import CORNERS, _index, apply_params, load_spec
 from truckroad_sim.vehicle.params import VehicleParams, preset
 
-__all__ = ["DriveRenderer", "drive_qpos", "gl_available", "render_drive", "save_gif"]
+__all__ = [
+    "DriveRenderer",
+    "drive_qpos",
+    "gif_delays",
+    "gl_available",
+    "render_drive",
+    "save_gif",
+]
 
 #: Along-road extent of the drawn road relative to the rear axle [m].
 ROAD_WINDOW = (-9.0, 14.0)
@@ -288,10 +295,32 @@ def render_drive(
     return frames
 
 
+def gif_delays(n_frames: int, fps: float) -> list[int]:
+    """Per-frame GIF delays [ms], whole hundredths of a second, exact on average.
+
+    A GIF stores each frame's delay in 1/100 s, so 15 fps (66.7 ms) cannot be one
+    delay: frame ``k`` is shown from ``round(100 k / fps)`` to ``round(100 (k+1) / fps)``
+    hundredths, i.e. 70, 60, 70, 70, 60, ... ms for 15 fps. No frame is more than
+    5 ms off its true time and the total is exact to 5 ms.
+    """
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    ticks = np.round(100.0 * np.arange(n_frames + 1) / fps).astype(int)
+    delays = 10 * np.diff(ticks)
+    if n_frames and delays.min() < 10:
+        raise ValueError(f"fps {fps:g} is faster than a GIF can show (100 frames per second)")
+    return delays.tolist()
+
+
 def save_gif(frames: np.ndarray, path: str | Path, fps: float = 15.0) -> Path:
-    """Write frames (n, h, w, 3) uint8 as a looping GIF, atomically (Pillow)."""
+    """Write frames (n, h, w, 3) uint8 as a looping GIF at ``fps``, atomically (Pillow).
+
+    The delays come from :func:`gif_delays`, so the GIF plays at ``fps`` on average.
+    """
     from PIL import Image
 
+    if len(frames) == 0:
+        raise ValueError("no frames to write")
     images = [Image.fromarray(f) for f in frames]
     buf = io.BytesIO()
     images[0].save(
@@ -299,7 +328,7 @@ def save_gif(frames: np.ndarray, path: str | Path, fps: float = 15.0) -> Path:
         format="GIF",
         save_all=True,
         append_images=images[1:],
-        duration=round(1000.0 / fps),
+        duration=gif_delays(len(images), fps),
         loop=0,
         optimize=False,
     )
