@@ -140,7 +140,7 @@ def _convert_tagged(classes: list[Any], value: Any, source: str, where: str) -> 
     if not isinstance(value, dict):
         _fail(source, where, f"value {value!r} should be a table with a 'kind' key")
     kind = value.get("kind")
-    if kind not in by_kind:
+    if not isinstance(kind, str) or kind not in by_kind:
         _fail(
             source,
             f"{where}.kind" if where else "kind",

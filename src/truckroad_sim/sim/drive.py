@@ -23,7 +23,7 @@ FULL_PRECISION = ("t", "speed", "x")
 #: tyre model all assume ground contact; a few per cent already bias them.
 LIFT_OFF_LIMIT = 0.05
 #: Default bump-stop rating of :meth:`Drive.health`, in multiples of the corner's
-#: static load (its mean tyre force): an assumed structural design load of 4 g
+#: static load (its tyre force at t = 0): an assumed structural design load of 4 g
 #: vertical at the wheel. Forces far beyond it mean the run is outside what the
 #: suspension model (and a real truck) stands.
 BUMPSTOP_RATING = 4.0
@@ -38,8 +38,8 @@ class DriveHealth:
     lift_off_fraction : tuple of 4 float
         Share of the records with each wheel off the ground (FL, FR, RL, RR) [-].
     static_load : tuple of 4 float
-        Corner loads [N]: the mean tyre force of each wheel (equal to the static load,
-        as the mean vertical acceleration of a drive on a level road is zero).
+        Static corner loads [N]: the tyre forces of the first record, the static state
+        the drive starts from (``t[0] = 0``).
     max_bumpstop_force : tuple of 4 float
         Largest bump-stop (or rebound-stop) force magnitude per corner [N].
     bumpstop_limit : tuple of 4 float
@@ -206,7 +206,13 @@ class Drive:
         """
         n = int(self.t.size)
         lift = self.lift_off.mean(axis=0) if n else np.zeros(4)
-        load = np.abs(self.tyre_force).mean(axis=0) if n else np.zeros(4)
+        # Record 0 is the static state the drive starts from: its tyre forces are the
+        # static corner loads (the mean over a violent drive is not: wheels leave the road).
+        load = np.zeros(4)
+        if n:
+            load = np.where(
+                self.tyre_force[0] > 0, self.tyre_force[0], self.tyre_force.mean(axis=0)
+            )
         bump = np.abs(self.bumpstop_force).max(axis=0) if n else np.zeros(4)
         limit = bumpstop_rating * load
         flags = []
