@@ -83,6 +83,11 @@ def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
     ):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "run_summary.json").read_text())
+    assert summary["drive_health"]["ok"], summary["drive_health"]["flags"]
+    # No larger than needed: 272,557 records; float64 made 93 MB for the drive and as
+    # much again for the sidecar, float32 but t/speed/x gives 45 MB each.
+    assert (out / "drive.npz").stat().st_size < 50e6
+    assert (out / "drive.blf.truth.npz").stat().st_size < 50e6
     windows = [w for w in summary["windows"] if w["valid"]]
     assert len(windows) >= 15  # 500 m windows every 250 m over 6 km
     right = np.mean([w["m1_class"] == w["true_class"] for w in windows])

@@ -118,8 +118,14 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     bus = bus_signals_from_drive(drive, rng, chain, "spec")
     frames = encode(bus, rng)
     log_path = write_log(frames, out / "drive.blf")
+    # The sidecar embeds the drive as drive.npz stores it (float32 but t, speed, x):
+    # half the size, and nothing the truth is compared at is lost (Drive.save).
     write_ground_truth(
-        log_path, frames, bus, drive, extra={"seed": seed, "scenario": scenario.name}
+        log_path,
+        frames,
+        bus,
+        drive.stored("float32"),
+        extra={"seed": seed, "scenario": scenario.name},
     )
     mb = lambda name: (out / name).stat().st_size / 1e6  # noqa: E731
     print(

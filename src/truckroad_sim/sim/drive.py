@@ -253,22 +253,34 @@ class Drive:
             :meth:`load` returns float64 either way; the choice is recorded in
             ``meta["storage"]``.
         """
-        if precision not in ("float64", "float32"):
-            raise ValueError(f"precision {precision!r}: use 'float64' or 'float32'")
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz")
-        arrays = self.arrays()
-        meta = dict(self.meta)
-        if precision == "float32":
-            arrays = {
-                k: a.astype(np.float32) if a.dtype == np.float64 and k not in FULL_PRECISION else a
-                for k, a in arrays.items()
-            }
-            meta["storage"] = {"precision": "float32", "full_precision": list(FULL_PRECISION)}
+        d = self.stored(precision)
         buf = io.BytesIO()
-        np.savez_compressed(buf, meta=np.array(json.dumps(meta, default=_json_default)), **arrays)
+        np.savez_compressed(
+            buf, meta=np.array(json.dumps(d.meta, default=_json_default)), **d.arrays()
+        )
         return atomic_write_bytes(path, buf.getvalue())
+
+    def stored(self, precision: str = "float32") -> Drive:
+        """This Drive with its arrays as :meth:`save` stores them at ``precision``.
+
+        ``"float32"`` gives float32 arrays for every float channel but ``t``, ``speed``
+        and ``x`` (and ``meta["storage"]`` saying so), for writers of other files that
+        embed the Drive (the CAN ground-truth sidecar); ``"float64"`` returns ``self``.
+        """
+        if precision not in ("float64", "float32"):
+            raise ValueError(f"precision {precision!r}: use 'float64' or 'float32'")
+        if precision == "float64":
+            return self
+        arrays = {
+            k: a.astype(np.float32) if a.dtype == np.float64 and k not in FULL_PRECISION else a
+            for k, a in self.arrays().items()
+        }
+        meta = dict(self.meta)
+        meta["storage"] = {"precision": "float32", "full_precision": list(FULL_PRECISION)}
+        return Drive(**arrays, meta=meta)
 
     @classmethod
     def load(cls, path: str | Path) -> Drive:
