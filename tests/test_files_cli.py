@@ -203,3 +203,17 @@ def test_video_simulates_only_what_it_renders(tmp_path, capsys) -> None:
             durations.append(im.info["duration"])
     # 10 frames at 15 fps (t = 0 .. 0.6 s): 670 ms in 70/60 ms steps.
     assert sum(durations) == 670 and set(durations) <= {60, 70}
+
+
+def test_error_kinds_map_to_statuses() -> None:
+    from truckroad_sim.cli.main import _describe
+    from truckroad_sim.sim import SimulationDivergedError
+
+    assert _describe(SimulationDivergedError("bad qacc at 3 s")) == (
+        1,
+        "truckroad: error: the simulation diverged: bad qacc at 3 s",
+    )
+    code, text = _describe(FileNotFoundError(2, "No such file or directory", "x.toml"))
+    assert code == 2 and text == "truckroad: error: x.toml: No such file or directory"
+    code, text = _describe(MemoryError())
+    assert code == 1 and "TRUCKROAD_MAX_MEMORY_GB" in text

@@ -74,15 +74,17 @@ def _describe(exc: BaseException) -> tuple[int, str]:
     if isinstance(exc, ConfigError | ValueError):
         return 2, f"truckroad: error: {exc}"
     if isinstance(exc, FileNotFoundError | IsADirectoryError | NotADirectoryError):
-        name = f"{exc.filename}: " if exc.filename and str(exc.filename) not in str(exc) else ""
-        return 2, f"truckroad: error: {name}{exc.strerror or exc}"
+        if exc.strerror and exc.filename:  # raised by the OS: "[Errno 2] ...: 'x'"
+            return 2, f"truckroad: error: {exc.filename}: {exc.strerror}"
+        return 2, f"truckroad: error: {exc}"  # the package's own, naming the file
     if isinstance(exc, PermissionError):
         return 2, f"truckroad: error: {exc.filename}: permission denied"
     if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
         return 1, f"truckroad: error: {where}{exc.strerror or exc}"
-    sim = sys.modules.get("truckroad_sim.sim.simulate")
-    if sim is not None and isinstance(exc, sim.SimulationDivergedError):
+    # Only if the simulator was imported (main itself must not import mujoco).
+    diverged = getattr(sys.modules.get("truckroad_sim.sim"), "SimulationDivergedError", None)
+    if diverged is not None and isinstance(exc, diverged):
         return 1, f"truckroad: error: the simulation diverged: {exc}"
     if isinstance(exc, MemoryError):
         return 1, (
