@@ -175,3 +175,49 @@ def test_killed_write_leaves_a_recognisable_temp_that_the_next_write_removes(
     assert len(left) == 1 and left[0].startswith(".out.npz.") and ".tmp" in left[0]
     atomic_write_bytes(target, b"whole")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.npz"]
+
+
+def test_run_places_the_rear_axle_one_wheelbase_of_the_drives_truck_back(calm) -> None:
+    import dataclasses
+
+    from truckroad_sim.cli.run import rear_axle_position
+    from truckroad_sim.vehicle.params import VehicleParams
+
+    p = VehicleParams.from_dict(calm.meta["vehicle"])
+    assert rear_axle_position(calm, 0.0) == pytest.approx(calm.x[0] - p.geometry.wheelbase)
+    # A truck with a 5.2 m wheelbase: the Drive's own parameters decide, not 3.7 m.
+    long = p.with_(geometry=dataclasses.replace(p.geometry, wheelbase=5.2))
+    other = dataclasses.replace(calm, meta=dict(calm.meta, vehicle=long.to_dict()))
+    assert rear_axle_position(other, 1.0) == pytest.approx(calm.x[0] - 5.2 + 22.0)
+    with pytest.raises(KeyError):  # no silent fallback when the parameters are missing
+        rear_axle_position(dataclasses.replace(calm, meta={}), 0.0)
+
+
+def test_crg_and_profile_import_one_way() -> None:
+    import ast
+    import inspect
+
+    import truckroad_sim.road.crg as crg
+    import truckroad_sim.road.profile as profile
+
+    def imported(module) -> set[str]:
+        names = set()
+        for node in ast.walk(ast.parse(inspect.getsource(module))):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+            elif isinstance(node, ast.Import):
+                names.update(a.name for a in node.names)
+        return names
+
+    assert "truckroad_sim.road.profile" not in imported(crg)  # anywhere, also in functions
+    assert "truckroad_sim.road.crg" in imported(profile)
+    assert not hasattr(profile.RoadProfile, "has_events")  # dead code removed
+
+
+def test_estimate_reads_a_float32_drive(calm, tmp_path) -> None:
+    from truckroad_sim.cli.estimate import load_signal
+
+    sig = load_signal(calm.save(tmp_path / "d.npz", precision="float32"))
+    assert sig.fs == pytest.approx(1000.0)
+    assert sig.level.dtype == np.float64
+    np.testing.assert_allclose(sig.level, calm.level, rtol=2**-24)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from truckroad_sim.io import atomic_write_json
 
-__all__ = ["register", "run_road_stage"]
+__all__ = ["rear_axle_position", "register", "run_closed_loop", "run_road_stage"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -104,7 +104,6 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     from truckroad_sim.road import classify
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.validation.case import level_chain
-    from truckroad_sim.vehicle.params import VehicleParams
 
     print("== truck ==")
     drive_summary, road, drive = run_drive_stage(scenario, out, seed)
@@ -146,10 +145,8 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     cfg = Method1Config.thesis()
     whole = estimate(signal, config=cfg)
     along = estimate_along(signal, step=ALONG_STEP, window=ALONG_WINDOW, config=cfg)
-    # Truth: the left track the rear-left wheel drove over, segment by segment; the
-    # rear axle is one wheelbase (of the truck that drove, from the Drive) behind x.
-    wb = VehicleParams.from_dict(drive.meta["vehicle"]).geometry.wheelbase
-    x0 = float(drive.x[0]) - wb + (t_l[0] + frames.t[0] - drive.t[0]) * float(drive.speed[0])
+    # Truth: the left track the rear-left wheel drove over, segment by segment.
+    x0 = rear_axle_position(drive, t_l[0] + frames.t[0])
     bounds = scenario.road.boundaries
     rows = []
     for k in range(len(along)):
@@ -217,6 +214,18 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         "estimate_psd.png, estimate_along.png =="
     )
     return summary
+
+
+def rear_axle_position(drive, t: float) -> float:
+    """Road coordinate [m] of the rear axle at time ``t`` [s] of a constant-speed Drive.
+
+    The rear axle is one wheelbase behind ``drive.x`` (the front axle); the wheelbase is
+    that of the truck that drove, from the Drive's ``meta["vehicle"]``.
+    """
+    from truckroad_sim.vehicle.params import VehicleParams
+
+    wb = VehicleParams.from_dict(drive.meta["vehicle"]).geometry.wheelbase
+    return float(drive.x[0]) - wb + (t - float(drive.t[0])) * float(drive.speed[0])
 
 
 def run_road_stage(scenario, out: Path, seed: int) -> dict:
