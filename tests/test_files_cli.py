@@ -217,3 +217,17 @@ def test_error_kinds_map_to_statuses() -> None:
     assert code == 2 and text == "truckroad: error: x.toml: No such file or directory"
     code, text = _describe(MemoryError())
     assert code == 1 and "TRUCKROAD_MAX_MEMORY_GB" in text
+
+
+def test_road_generate_checks_its_outputs_first(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv(MEMORY_ENV, "8")  # whatever the machine has
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    argv = ["road", "generate", "--class", "C", "--length", "2e7"]
+    # The output is refused before the (too large) road would be generated.
+    assert main([*argv, "-o", str(afile / "r.npz")]) == 2
+    assert f"{afile} is a file" in _err(capsys)[1]
+    assert main([*argv, "-o", str(tmp_path / "r.txt")]) == 2
+    assert "unknown road file type '.txt'" in _err(capsys)[1]
+    assert main([*argv, "-o", str(tmp_path / "r.npz")]) == 2
+    assert "2e+07 m road at dx = 0.05 m (400000000 samples) needs about 40 GB" in _err(capsys)[1]

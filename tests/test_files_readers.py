@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import tomllib
 import tracemalloc
 import zipfile
@@ -134,7 +135,7 @@ def test_npz_larger_than_the_memory_limit_is_refused(files, tmp_path, monkeypatc
 
 
 def test_road_size_guard_refuses_before_allocating(monkeypatch) -> None:
-    monkeypatch.delenv(MEMORY_ENV, raising=False)
+    monkeypatch.setenv(MEMORY_ENV, "8")  # not the machine's default: the test allocates nothing
     spec = RoadSpec.iso("C", 2e7)
     tracemalloc.start()
     with pytest.raises(ResourceLimitError) as exc:
@@ -317,3 +318,34 @@ def test_read_npz_reads_only_what_is_asked(files, tmp_path) -> None:
     p = _write(tmp_path, "drive.npz", files["drive.npz"])
     got = read_npz(p, ("t",), ("level", "nope"))
     assert sorted(got) == ["level", "t"]
+
+
+def test_csv_x_column_must_match_the_header_grid(files, tmp_path) -> None:
+    lines = files["road.csv"].decode().splitlines(keepends=True)
+    x, rest = lines[5].split(",", 1)
+    lines[5] = f"{float(x) + 0.01!r},{rest}"
+    p = _write(tmp_path, "road.csv", "".join(lines).encode())
+    with pytest.raises(FileFormatError, match=r"column x_m is not the header's grid.*0\.01"):
+        load_profile(p)
+
+
+def test_crg_u_inc_must_match_its_header(files, tmp_path) -> None:
+    import pyopencrg
+
+    p = _write(tmp_path, "road.crg", files["road.crg"])
+    crg = pyopencrg.read(str(p))
+    pyopencrg.CrgRoad(
+        np.asarray(crg.z), u_inc=0.5, v=[-0.91, 0.91], comments=list(crg.comments)
+    ).save(str(tmp_path / "edited.crg"), fmt="KRBI")
+    with pytest.raises(FileFormatError, match=r"edited\.crg: the file's u_inc 0\.5 m differs"):
+        load_profile(tmp_path / "edited.crg")
+
+
+def test_default_memory_limit_is_half_the_machine(monkeypatch) -> None:
+    from truckroad_sim.limits import max_memory_bytes
+
+    monkeypatch.delenv(MEMORY_ENV, raising=False)
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert max_memory_bytes() == total // 2
+    monkeypatch.setenv(MEMORY_ENV, "2.5")
+    assert max_memory_bytes() == 2_500_000_000

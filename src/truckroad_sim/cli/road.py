@@ -104,9 +104,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
+    from truckroad_sim.io import ensure_output_dir
     from truckroad_sim.road import RoadSpec, generate
     from truckroad_sim.scenario import load_scenario
 
+    for out in args.output:  # before generating: a bad -o fails at once
+        if out.suffix.lower() not in (".npz", ".csv", ".crg"):
+            raise ValueError(
+                f"-o {out}: unknown road file type {out.suffix!r}; use .npz, .csv or .crg"
+            )
+        ensure_output_dir(out.parent)
     if args.scenario:
         sc = load_scenario(args.scenario)
         spec, seed = sc.road, sc.seed if args.seed is None else args.seed

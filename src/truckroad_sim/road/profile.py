@@ -252,6 +252,16 @@ def _read_csv(p: Path) -> tuple[Any, dict[str, NDArray]]:
             f"{p}: a road CSV has 5 columns (x, left, right, event_left, event_right), "
             f"found {data.shape[1]}"
         )
+    if isinstance(header, dict) and isinstance(header.get("dx"), int | float):
+        # The x column must be the grid the header declares (x0 + i dx).
+        x0 = header.get("x0", 0.0) if isinstance(header.get("x0"), int | float) else 0.0
+        grid = x0 + header["dx"] * np.arange(data.shape[0])
+        err = np.max(np.abs(data[:, 0] - grid)) if data.size else 0.0
+        if not err <= 1e-6 * max(1.0, float(np.max(np.abs(grid)))):
+            raise FileFormatError(
+                f"{p}: column x_m is not the header's grid x0 + i dx (dx = {header['dx']!r} m, "
+                f"x0 = {x0!r} m; off by up to {err:.3g} m)"
+            )
     return header, dict(zip(_ARRAYS, data[:, 1:5].T, strict=True))
 
 
@@ -282,6 +292,12 @@ def _read_crg(p: Path, track_width: float | None) -> RoadProfile:
         "event_left": events[0],
         "event_right": events[1],
     }
+    dx = header.get("dx")
+    if isinstance(dx, int | float) and abs(tracks.dx - dx) > 1e-6 * abs(dx):
+        raise FileFormatError(
+            f"{p}: the file's u_inc {tracks.dx!r} m differs from its truckroad_sim header's "
+            f"dx {dx!r} m; the file is inconsistent (edited or damaged)"
+        )
     return _from_header(header, str(p), arrays)
 
 
