@@ -349,3 +349,26 @@ def test_default_memory_limit_is_half_the_machine(monkeypatch) -> None:
     assert max_memory_bytes() == total // 2
     monkeypatch.setenv(MEMORY_ENV, "2.5")
     assert max_memory_bytes() == 2_500_000_000
+
+
+@SETTINGS
+@given(
+    cut=st.floats(0.0, 1.0),
+    flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)), max_size=4),
+)
+def test_estimate_reader_never_tracebacks(files, tmp_path, cut, flips) -> None:
+    data = bytearray(files["drive.npz"])
+    for where, xor in flips:
+        i = min(int(where * len(data)), len(data) - 1)
+        data[i] ^= xor
+    p = _write(tmp_path, "drive.npz", bytes(data[: max(1, int(cut * len(data)))]))
+    msg = _error_of(load_signal, p)
+    assert msg is None or str(p) in msg
+
+
+@SETTINGS
+@given(text=st.text(alphabet="time,speed,level0123456789.-e\n nan", max_size=200))
+def test_estimate_reader_on_random_csv(tmp_path, text) -> None:
+    p = _write(tmp_path, "series.csv", text.encode())
+    msg = _error_of(load_signal, p)
+    assert msg is None or str(p) in msg

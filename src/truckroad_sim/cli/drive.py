@@ -206,6 +206,15 @@ def run_drive_stage(
         )
     if video and not video_duration > 0:
         raise ValueError(f"--video-duration must be positive seconds, got {video_duration:g}")
+    if video:
+        from truckroad_sim.sim.render import gl_available
+
+        ok, why = gl_available()
+        if not ok:
+            raise ValueError(
+                f"--video needs offscreen OpenGL, which fails here ({why}); try "
+                "MUJOCO_GL=osmesa, or drop --video"
+            )
     # Everything that can be refused is refused before the road and the drive exist.
     ensure_output_dir(out)
     params = vehicle_params(scenario)

@@ -66,9 +66,14 @@ def load_signal(
         meta = npz_json(data, "meta", path) if "meta" in data else {}
         data.pop("meta", None)
     elif path.suffix == ".csv":
+        import warnings
+
         try:
-            arr = np.genfromtxt(path, delimiter=",", names=True, encoding="utf-8")
-        except (ValueError, UnicodeDecodeError) as exc:
+            with warnings.catch_warnings():
+                # numpy warns (and then fails on) empty or ragged files: we say why instead
+                warnings.simplefilter("ignore")
+                arr = np.genfromtxt(path, delimiter=",", names=True, encoding="utf-8")
+        except (ValueError, UnicodeDecodeError, IndexError, TypeError) as exc:
             raise FileFormatError(f"{path}: not a CSV table of series: {exc}") from None
         if arr.dtype.names is None:
             raise FileFormatError(f"{path}: no header row of column names (time, speed, level)")
