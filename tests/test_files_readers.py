@@ -372,3 +372,17 @@ def test_estimate_reader_on_random_csv(tmp_path, text) -> None:
     p = _write(tmp_path, "series.csv", text.encode())
     msg = _error_of(load_signal, p)
     assert msg is None or str(p) in msg
+
+
+def test_oversized_text_files_are_refused_unread(files, tmp_path, monkeypatch) -> None:
+    from truckroad_sim.config import MAX_TOML_BYTES
+
+    big = _write(tmp_path, "big.toml", b"#" * (MAX_TOML_BYTES + 1))
+    with pytest.raises(ConfigError, match=r"big\.toml: larger than 10 MB"):
+        load_scenario(big)
+    p = _write(tmp_path, "road.csv", files["road.csv"])
+    monkeypatch.setenv(MEMORY_ENV, "1e-5")
+    with pytest.raises(
+        FileFormatError, match=r"road\.csv: reading it takes about .* limit of 10 kB"
+    ):
+        load_profile(p)

@@ -220,12 +220,22 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+#: Largest TOML file read [bytes]; scenarios and studies are a few kB.
+MAX_TOML_BYTES = 10_000_000
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file, turning syntax errors into :class:`ConfigError` naming the file."""
     p = Path(path)
     try:
         with p.open("rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_TOML_BYTES + 1)
+        if len(data) > MAX_TOML_BYTES:
+            raise ConfigError(
+                f"{p}: larger than {MAX_TOML_BYTES // 1_000_000} MB; a configuration file is a "
+                "few kB (is it the right file?)"
+            )
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:

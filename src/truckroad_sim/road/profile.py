@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from truckroad_sim.arrays import readonly
 from truckroad_sim.config import from_dict, to_dict
 from truckroad_sim.io import FileFormatError, atomic_write_bytes, npz_json, read_npz
+from truckroad_sim.limits import MEMORY_ENV, format_bytes, max_memory_bytes
 from truckroad_sim.road.crg import read_crg_tracks, write_crg
 from truckroad_sim.road.spec import RoadSpec, event_layer
 
@@ -327,6 +328,14 @@ def load_profile(path: str | Path, track_width: float | None = None) -> RoadProf
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such road file")
     suffix = p.suffix.lower()
+    if suffix in (".csv", ".crg"):
+        # Text and CRG parsers hold the file and its arrays at once: about 3x its size.
+        need, limit = 3 * p.stat().st_size, max_memory_bytes()
+        if need > limit:
+            raise FileFormatError(
+                f"{p}: reading it takes about {format_bytes(need)} of memory, more than the "
+                f"limit of {format_bytes(limit)} ({MEMORY_ENV}); refused before reading"
+            )
     if suffix == ".npz":
         arrays = read_npz(p, ("header", *_ARRAYS), what="road profile")
         header = npz_json(arrays, "header", p)
