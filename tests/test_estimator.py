@@ -51,7 +51,22 @@ def test_thesis_modes_are_1_52_and_7_12_hz():
     # thesis 3.1.1 quotes 1.52 and 7.12 Hz (2 decimals): we get 1.5225 and 7.1219 Hz
     np.testing.assert_allclose(f, [1.52, 7.12], atol=0.005)
     p = THESIS.poles()
-    np.testing.assert_allclose(sorted(p.real), [-27.54, -27.54, -5.129, -5.129], atol=0.01)
+    ms, mus, ks, kt, c = THESIS.ms, THESIS.mus, THESIS.ks, THESIS.kt, THESIS.c
+    # Vieta on the characteristic polynomial written out by hand from the equations of
+    # motion (not from the code): its four coefficients fix the four poles
+    e1 = np.sum(p)
+    e2 = sum(p[i] * p[j] for i in range(4) for j in range(i + 1, 4))
+    e3 = sum(p[i] * p[j] * p[k] for i in range(4) for j in range(i + 1, 4) for k in range(j + 1, 4))
+    e4 = np.prod(p)
+    expect = [
+        -c * (ms + mus) / (ms * mus),
+        (ms * ks + ms * kt + mus * ks) / (ms * mus),
+        -c * kt / (ms * mus),
+        ks * kt / (ms * mus),
+    ]
+    for got, want in zip((e1, e2, e3, e4), expect, strict=True):
+        assert got.real == pytest.approx(want, rel=1e-9)
+        assert abs(got.imag) < 1e-9 * abs(want)
 
 
 def test_frequency_response_equals_state_space():

@@ -51,10 +51,20 @@ def test_ten_percent_errors_compared_with_thesis_chapter_6():
     assert low["ks"] == pytest.approx(0.20, abs=0.005)
     assert low["ms"] == pytest.approx(-0.20, abs=0.005)
     assert max(abs(low[k]) for k in ("mus", "c", "kt")) < 0.005
-    # near the body resonance (10 rad/s): Ms and c near 20 % as the thesis says
-    assert body["ms"] == pytest.approx(-0.23, abs=0.01)
-    assert body["c"] == pytest.approx(0.20, abs=0.01)
-    assert abs(body["ks"]) < 0.02 and abs(body["mus"]) < 0.02 and body["kt"] < 0.06
+    # near the body resonance (10 rad/s): the oracle is a central difference of
+    # log |G|^-2 evaluated by linear solves of the state space (no transfer-function
+    # polynomial, no quotient-rule derivative), times the 10 % error
+    w = np.array([10.0 / (2 * np.pi)])
+    for name in PARAMETERS:
+        h = 1e-5
+        gp = np.abs(THESIS.scaled(name, 1 + h).response_state_space(w)) ** -2
+        gm = np.abs(THESIS.scaled(name, 1 - h).response_state_space(w)) ** -2
+        oracle = 0.1 * float(np.log(gp / gm)[0]) / (2 * h)
+        # at() interpolates a 10 % error on a 120-point log grid: 2e-3 absolute
+        assert body[name] == pytest.approx(oracle, abs=2e-3), name
+    # the thesis's statement: Ms and c near 20 % there, the others well below
+    assert 0.15 < -body["ms"] < 0.3 and 0.15 < body["c"] < 0.3
+    assert max(abs(body[k]) for k in ("ks", "mus", "kt")) < 0.1
     # high frequency: G ~ kt / (Mus s^2): Mus and kt stay at 20 %
     assert high["mus"] == pytest.approx(0.20, abs=0.01)
     assert high["kt"] == pytest.approx(-0.20, abs=0.01)

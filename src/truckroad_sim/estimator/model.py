@@ -25,6 +25,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from truckroad_sim.thesis import THESIS_QUARTER_CAR as _T
+
 __all__ = [
     "PARAMETERS",
     "FrequencyResponse",
@@ -63,11 +65,11 @@ class QuarterCar:
         Damping coefficient [N s/m] (31835 N s/m).
     """
 
-    ms: float = 2591.0
-    mus: float = 600.0
-    ks: float = 297.49e3
-    kt: float = 1700.0e3
-    c: float = 31835.0
+    ms: float = _T["ms"]
+    mus: float = _T["mus"]
+    ks: float = _T["ks"]
+    kt: float = _T["kt"]
+    c: float = _T["c"]
 
     def __post_init__(self) -> None:
         for name in PARAMETERS:

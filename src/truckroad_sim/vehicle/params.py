@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from truckroad_sim.constants import GRAVITY
+from truckroad_sim.thesis import THESIS_QUARTER_CAR
 from truckroad_sim.vehicle.bellows import volume_for_rate
 
 __all__ = [
@@ -36,10 +37,6 @@ __all__ = [
     "thesis",
     "unladen",
 ]
-
-
-#: Thesis quarter car, table 3.1 [T]: Ms [kg], Mus [kg], ks [N/m], kt [N/m], c [Ns/m].
-THESIS_QUARTER_CAR = {"ms": 2591.0, "mus": 600.0, "ks": 297.49e3, "kt": 1700e3, "c": 31835.0}
 
 
 @dataclass(frozen=True)
