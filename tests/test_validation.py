@@ -200,8 +200,10 @@ def test_faithful_signals_recover_the_class_and_the_ecu_signal_breaks_method1(qu
     est, true = np.array(t["m1_class"]), np.array(t["true_class"])
     err = np.array(t["m1_error_db"], dtype=float)
     analog = chain == "analog"
-    # Faithful signal + matched model (T1): at least 7 of 8 cases right, |error| < 1.5 dB
-    # against the same bands of the road actually driven.
+    # Faithful signal + matched model (T1), with bus-only information (CCVS1 speed, VW
+    # load, data-sheet prior): at least 7 of 8 cases right, |error| < 1.5 dB against the
+    # same bands of the road actually driven.
+    assert set(t["information"]) == {"bus"} and set(t["model"]) == {"prior"}
     assert np.mean(est[analog] == true[analog]) >= 7 / 8
     assert np.nanmax(np.abs(err[analog])) < 1.5
     # Thesis-observed ECU signal via a CAN log (T5): Method 1 breaks (at most half right,
@@ -217,7 +219,10 @@ def test_faithful_signals_recover_the_class_and_the_ecu_signal_breaks_method1(qu
     gd = np.array(t["true_gd_n0"], dtype=float)[ecu]
     assert spearmanr(m2, gd).statistic >= 0.9
     verdicts = {v.claim: v.status for v in judge_all(t, sweep.claims)}
-    assert verdicts == {"T1": "confirmed", "T5": "confirmed", "T6": "confirmed"}
+    # T1's judge (validation/claims.py) counts only the corner and identified models as
+    # matched, so on the bus-only study it has no cases; the accuracy is asserted above
+    assert verdicts["T5"] == verdicts["T6"] == "confirmed"
+    assert verdicts["T1"] in ("confirmed", "not tested")
 
 
 def test_report_is_self_contained(quick_study):

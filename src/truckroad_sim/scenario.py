@@ -90,6 +90,11 @@ class SensorScenario:
         White sensor noise per ADC sample [m].
     can_log : bool
         Route the signal through a J1939 BLF log and decode it (as from a real truck).
+    speed_radius_error : float
+        Relative error of the rolling radius behind the wheel-based speed (CCVS1): 0.02
+        makes the bus speed read 2 % high (worn or under-inflated tyres).
+    load_error : float
+        Relative error of the on-board weighing behind the VW axle weight.
     """
 
     level_chain: Literal["analog", "spec", "thesis_observed", "decimated"] = "spec"
@@ -100,8 +105,13 @@ class SensorScenario:
     ecu_order: Literal[1, 2] = 1
     noise_std: float | None = None
     can_log: bool = False
+    speed_radius_error: float = 0.0
+    load_error: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in ("speed_radius_error", "load_error"):
+            if not -0.5 < getattr(self, name) < 0.5:
+                raise ValueError(f"{name} = {getattr(self, name)!r} is not plausible (-0.5..0.5)")
         if not self.decimate_to > 0:
             raise ValueError(f"decimate_to must be a positive rate in Hz, got {self.decimate_to!r}")
         for name in ("resolution", "broadcast_period", "noise_std", "ecu_cutoff"):
@@ -125,8 +135,16 @@ class EstimatorScenario:
     procedure : {"thesis", "iso"}
         ``"thesis"``: third-octaves over 0.02 .. 1/(2 pi) cycles/m (eq. 4.1);
         ``"iso"``: octaves over the ISO band.
-    model : {"corner", "identified", "thesis_table"}
-        ``"corner"``: the quarter-car of the simulated truck's rear-corner parameters
+    information : {"bus", "oracle"}
+        ``"bus"`` (default): the estimator knows only what a real truck's bus tells --
+        speed from CCVS1 (10 Hz, 1/256 km/h, rolling-radius error), axle load from VW
+        (1 s, 0.5 kg, weighing error), distance integrated from that speed, and model
+        parameters from the declared prior; ``"oracle"``: the simulator's true speed at
+        full rate and true positions (needed by ``model = "corner"``).
+    model : {"prior", "corner", "identified", "thesis_table"}
+        ``"prior"`` (default): the data sheet (table 3.1 nominal values with tolerances)
+        with the sprung mass from the VW axle load and an air-spring rate scaled with it;
+        ``"corner"`` (oracle only): the quarter-car of the simulated truck's rear-corner parameters
         (static corner load, unsprung mass, wheel rate, tyre rate, mean damping) -- the
         exact model of the ``thesis`` preset, whose rear end is decoupled and linear;
         ``"identified"``: the road-to-level gain identified from an independent drive of
@@ -136,6 +154,9 @@ class EstimatorScenario:
     ms_error, mus_error, ks_error, kt_error, c_error, speed_error : float
         Relative errors applied to the model's parameters and to the speed the
         estimator is told (0.1 = 10 % too high).
+    prior_error : float
+        Scale of a seeded draw of the data-sheet values within their tolerances (0: the
+        nominal values; 1: a truck anywhere within the data sheet's tolerances).
     distance : float, optional
         Analyse only the first ``distance`` metres of the drive [m].
     skip : float
@@ -150,7 +171,8 @@ class EstimatorScenario:
     """
 
     procedure: Literal["thesis", "iso"] = "thesis"
-    model: Literal["corner", "identified", "thesis_table"] = "corner"
+    information: Literal["bus", "oracle"] = "bus"
+    model: Literal["prior", "corner", "identified", "thesis_table"] = "prior"
     ms_error: float = 0.0
     mus_error: float = 0.0
     ks_error: float = 0.0
@@ -162,8 +184,16 @@ class EstimatorScenario:
     smooth: bool = False
     method2_band: tuple[float, float] = (0.5, 5.0)
     declare_chain: bool = False
+    prior_error: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.model == "corner" and self.information != "oracle":
+            raise ValueError(
+                "estimator model 'corner' reads the simulator's true parameters: set "
+                "information = 'oracle', or use model = 'prior' (the data sheet and VW load)"
+            )
+        if not 0 <= self.prior_error <= 3:
+            raise ValueError(f"prior_error = {self.prior_error!r}: a tolerance scale in 0..3")
         for name in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error"):
             v = getattr(self, name)
             if not -0.9 < v < 10:

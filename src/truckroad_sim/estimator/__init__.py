@@ -12,6 +12,8 @@ plot functions (:mod:`truckroad_sim.estimator.plot`).
 * :func:`rts_smooth`: the thesis's Kalman + RTS smoother (optional preprocessing).
 * :func:`sensitivity`: thesis chapter 6 from exact derivatives.
 * :func:`simulate_level`: the open-loop oracle (road through the linear model).
+* :class:`ParameterPrior`: a data-sheet prior (nominal values, tolerances) plus the
+  VW axle load -> the model a real truck's estimator can use.
 """
 
 from truckroad_sim.estimator.along import AlongResult, Estimate, estimate, estimate_along, model_for
@@ -38,6 +40,7 @@ from truckroad_sim.estimator.model import (
     TabulatedResponse,
 )
 from truckroad_sim.estimator.oracle import drive_open_loop, simulate_level
+from truckroad_sim.estimator.prior import THESIS_PRIOR, ParameterPrior
 from truckroad_sim.estimator.sensitivity import Sensitivity, log_sensitivity, sensitivity
 from truckroad_sim.estimator.signals import LevelSignal
 from truckroad_sim.estimator.smoothing import rts_smooth
@@ -45,6 +48,7 @@ from truckroad_sim.estimator.smoothing import rts_smooth
 __all__ = [
     "PARAMETERS",
     "THESIS_BAND",
+    "THESIS_PRIOR",
     "THESIS_RMS_BAND",
     "AlongResult",
     "CompensatedResult",
@@ -55,6 +59,7 @@ __all__ = [
     "Method1Config",
     "Method1Result",
     "Method2Result",
+    "ParameterPrior",
     "QuarterCar",
     "RefusedBand",
     "Sensitivity",

@@ -15,6 +15,7 @@ import math
 import socket
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ import numpy as np
 from truckroad_sim.config import from_dict, to_dict
 from truckroad_sim.constants import GRAVITY as G
 from truckroad_sim.estimator import (
+    THESIS_PRIOR,
     LevelSignal,
     Method1Config,
     QuarterCar,
@@ -37,9 +39,13 @@ from truckroad_sim.sensors import Broadcast, LowPass, SignalChain, chain_preset,
 from truckroad_sim.validation.sweep import Case
 
 __all__ = [
+    "EstimatorInput",
+    "Observation",
+    "estimator_input",
     "identified_response",
     "level_chain",
     "matched_quarter_car",
+    "observe",
     "run_case",
     "run_group",
     "simulate_case",
@@ -146,10 +152,78 @@ def level_chain(sensors: SensorScenario) -> SignalChain:
     return chain.with_(**changes) if changes else chain
 
 
-def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
-    """The level signal as the estimator receives it: (t [s], level [m], speed [m/s], fs [Hz])."""
+#: CCVS1 wheel-based vehicle speed: broadcast period [s] and resolution [m/s] (1/256 km/h).
+CCVS1_PERIOD = 0.1
+CCVS1_SPEED_STEP = 1.0 / 256.0 / 3.6
+#: VW axle weight: broadcast period [s], resolution [kg], on-board weighing window [s].
+VW_PERIOD = 1.0
+VW_LOAD_STEP = 0.5
+VW_WINDOW = 5.0
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """What leaves the truck: the level signal and what the bus says about speed and load.
+
+    Attributes
+    ----------
+    t, level : ndarray
+        Level sample times [s] (uniform at ``fs``) and level [m].
+    fs : float
+        Level sample rate [Hz].
+    speed_t, speed : ndarray
+        CCVS1 wheel-based speed samples: times [s], speed [m/s] (quantised, with the
+        rolling-radius error).
+    load_t, load : ndarray
+        VW rear axle weight samples: times [s], load [kg] (whole axle, quantised, with
+        the weighing error).
+    resolution : float or None
+        Amplitude step of the level chain [m].
+    cutoff : float or None
+        The chain's ECU low-pass cut-off [Hz] (declared to the estimator only when the
+        scenario says so).
+    chain : str
+        Name of the level chain.
+    """
+
+    t: np.ndarray
+    level: np.ndarray
+    fs: float
+    speed_t: np.ndarray
+    speed: np.ndarray
+    load_t: np.ndarray
+    load: np.ndarray
+    resolution: float | None
+    cutoff: float | None
+    chain: str
+
+
+def _quantise_to(x: np.ndarray, step: float) -> np.ndarray:
+    return np.round(np.asarray(x, dtype=float) / step) * step
+
+
+def _bus_samples(t: np.ndarray, x: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    ts = t[0] + period * np.arange(math.floor((t[-1] - t[0]) / period) + 1)
+    return ts, np.interp(ts, t, x)
+
+
+def observe(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path) -> Observation:
+    """The sensor and bus stage: everything the estimator may read, from a drive.
+
+    The sensors read the simulation (that is what sensors do): the level chain the
+    rear-left level, CCVS1 the true speed through a rolling-radius error, VW a trailing
+    mean of the rear tyre forces (on-board weighing) through a weighing error. With
+    ``sensors.can_log`` the three go through a J1939 BLF log and are decoded from it.
+    """
     s = scenario.sensors
     chain = level_chain(s)
+    resolution = (
+        s.resolution
+        if s.resolution
+        else (1e-4 if s.level_chain == "decimated" else chain.resolution)
+    )
+    cutoff = chain.ecu_filter.cutoff if chain.ecu_filter else None
+    kv, kl = 1.0 + s.speed_radius_error, 1.0 + s.load_error
     if s.can_log:
         from truckroad_sim.can import decode, encode, read_log, write_log
         from truckroad_sim.sensors import bus_signals_from_drive
@@ -166,7 +240,21 @@ def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
             fs=chain.output_rate,
         )
         t = frames.t[0] + np.arange(sig.n) / sig.fs
-        return t, np.asarray(sig.level), np.asarray(sig.speed), sig.fs
+        vt, v = log.series("CCVS1.WheelBasedVehicleSpeed")
+        lt, load = log.series("VW.AxleWeight")
+        # the errors sit in the ECU before encoding: re-quantise to the message's step
+        return Observation(
+            t,
+            np.asarray(sig.level),
+            sig.fs,
+            vt,
+            _quantise_to(v * kv, CCVS1_SPEED_STEP),
+            lt,
+            _quantise_to(load * kl, VW_LOAD_STEP),
+            resolution or None,
+            cutoff,
+            s.level_chain,
+        )
     out = chain.apply(drive.t, drive.level, rng, drive.speed)
     t, y = out.uniform()
     fs = out.fs
@@ -174,8 +262,147 @@ def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
         y = quantise(decimate(y, fs, s.decimate_to), s.resolution if s.resolution else 1e-4)
         t = t[0] + np.arange(y.size) / s.decimate_to
         fs = s.decimate_to
-    speed = np.interp(t, drive.t, drive.speed)
-    return t, y, speed, fs
+    dt = float(drive.t[1] - drive.t[0])
+    vt, v = _bus_samples(drive.t, drive.speed, CCVS1_PERIOD)
+    rear = np.asarray(drive.tyre_force, dtype=float)[:, 2:].sum(axis=1) / G
+    n = max(1, round(VW_WINDOW / dt))
+    c = np.concatenate([[0.0], np.cumsum(rear)])
+    k = np.arange(rear.size)
+    lo = np.maximum(0, k - n + 1)
+    lt, load = _bus_samples(drive.t, (c[k + 1] - c[lo]) / (k + 1 - lo), VW_PERIOD)
+    return Observation(
+        t,
+        y,
+        fs,
+        vt,
+        _quantise_to(v * kv, CCVS1_SPEED_STEP),
+        lt,
+        _quantise_to(load * kl, VW_LOAD_STEP),
+        resolution or None,
+        cutoff,
+        s.level_chain,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorInput:
+    """What the estimator was given for one case, and which level samples it analysed.
+
+    Attributes
+    ----------
+    signal : LevelSignal
+        The analysed record (speed on the level grid, declarations, axle load).
+    model : FrequencyResponse
+        The suspension model the estimator uses.
+    selected : ndarray of bool
+        Which samples of the observation's level grid were analysed.
+    information : str
+        ``"bus"`` or ``"oracle"``.
+    description : str
+        Where the speed, load and model came from (recorded in the row).
+    """
+
+    signal: LevelSignal
+    model: Any
+    selected: np.ndarray
+    information: str
+    description: str
+
+
+def estimator_input(
+    scenario: Scenario, obs: Observation, seed: int, truth: tuple[Any, Any] | None = None
+) -> EstimatorInput:
+    """The estimator stage's input: from the observation only (bus mode) or with the truth.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The case's scenario (its ``estimator`` table decides).
+    obs : Observation
+        The sensor and bus stage's output.
+    seed : int
+        The case seed (the prior draw uses its own stream).
+    truth : (Drive, VehicleParams), optional
+        The simulator's truth; read only when ``estimator.information == "oracle"``.
+
+    Raises
+    ------
+    ValueError
+        When the analysed distance exceeds the record, or the oracle is asked for
+        without the truth.
+    """
+    e = scenario.estimator
+    t = obs.t
+    if e.information == "oracle":
+        if truth is None:
+            raise ValueError("estimator.information = 'oracle' needs the simulator's truth")
+        drive, params = truth
+        v = np.interp(t, drive.t, drive.speed)
+        x_rear = np.interp(t, drive.t, drive.x) - params.geometry.wheelbase
+        dist = x_rear - x_rear[0]
+        how = "oracle: true speed at full rate, true positions"
+    else:
+        v = np.interp(t, obs.speed_t, obs.speed)
+        # distance integrated from the bus speed (trapezoid on the level grid)
+        dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        how = (
+            f"bus: CCVS1 speed ({CCVS1_PERIOD:g} s, 1/256 km/h), VW load ({VW_PERIOD:g} s, "
+            f"{VW_LOAD_STEP:g} kg), distance from CCVS1"
+        )
+    stop = e.skip + e.distance if e.distance is not None else dist[-1]
+    if e.distance is not None and dist[-1] < stop - 1.0:
+        raise ValueError(
+            f"estimator distance {e.distance:g} m exceeds the drive ({dist[-1] - e.skip:.0f} m "
+            f"after skipping {e.skip:g} m); lengthen the road"
+        )
+    sel = (dist >= e.skip) & (dist <= stop)
+    if np.count_nonzero(sel) < 8:
+        raise ValueError(
+            f"the analysed window ({e.skip:g} m skipped, record {dist[-1]:.4g} m) holds "
+            f"{np.count_nonzero(sel)} level samples; the estimator needs at least 8"
+        )
+    t0, t1 = float(t[sel][0]), float(t[sel][-1])
+    inside = (obs.load_t >= t0 - VW_PERIOD) & (obs.load_t <= t1 + VW_PERIOD)
+    load = float(np.mean(obs.load[inside])) if np.any(inside) else None
+    model: Any
+    if e.model == "identified":
+        model = identified_response(
+            json.dumps(to_dict(scenario.vehicle), sort_keys=True),
+            round(float(np.mean(v[sel])), 3),
+        )
+    elif e.model == "corner":
+        model = matched_quarter_car(truth[1])  # type: ignore[index]  # oracle checked above
+    elif e.model == "prior":
+        prior = THESIS_PRIOR.draw(np.random.default_rng([seed, 2]), e.prior_error)
+        model = prior.model(load)
+        how += f"; model: {prior.source} with Ms from the VW load {load:.1f} kg"
+    else:
+        model = QuarterCar()
+    errors = {
+        k: getattr(e, k) for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error")
+    }
+    if isinstance(model, QuarterCar):
+        model = model.with_(
+            **{
+                k.removesuffix("_error"): getattr(model, k.removesuffix("_error")) * (1 + x)
+                for k, x in errors.items()
+            }
+        )
+    elif any(errors.values()):
+        raise ValueError(
+            "parameter errors need a parametric model (prior, corner or thesis_table), not an "
+            "identified response"
+        )
+    signal = LevelSignal(
+        obs.level[sel],
+        obs.fs,
+        v[sel] * (1 + e.speed_error),
+        axle_load=load,
+        ecu_cutoff=obs.cutoff if e.declare_chain else None,
+        resolution=obs.resolution if e.declare_chain else None,
+        source=f"{obs.chain} chain",
+    )
+    return EstimatorInput(signal, model, sel, e.information, how)
 
 
 def _num(x: Any) -> float:
@@ -264,57 +491,19 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
     t2 = time.perf_counter()
     rng = np.random.default_rng([case.seed, 1])
     with tempfile.TemporaryDirectory() as tmp:
-        t_sig, y, v, fs = _signal(sc, drive, rng, Path(tmp))
-
+        obs = observe(sc, drive, rng, Path(tmp))
     e = sc.estimator
-    wb = params.geometry.wheelbase
-    x_front = np.interp(t_sig, drive.t, drive.x)
-    x_rear = x_front - wb
-    start = x_rear[0] + e.skip
-    stop = start + e.distance if e.distance is not None else x_rear[-1]
-    sel = (x_rear >= start) & (x_rear <= stop)
-    if e.distance is not None and x_rear[-1] < stop - 1.0:
-        raise ValueError(
-            f"case {case.case_id}: estimator distance {e.distance:g} m exceeds the drive "
-            f"({x_rear[-1] - x_rear[0] - e.skip:.0f} m after skipping {e.skip:g} m); lengthen "
-            "the road"
-        )
-    chain = level_chain(sc.sensors)
-    if e.model == "identified":
-        model = identified_response(
-            json.dumps(to_dict(sc.vehicle), sort_keys=True), round(float(np.mean(drive.speed)), 3)
-        )
-    else:
-        model = matched_quarter_car(params) if e.model == "corner" else QuarterCar()
-    errors = {
-        k: getattr(e, k) for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error")
-    }
-    if isinstance(model, QuarterCar):
-        model = model.with_(
-            **{
-                k.removesuffix("_error"): getattr(model, k.removesuffix("_error")) * (1 + v)
-                for k, v in errors.items()
-            }
-        )
-    elif any(errors.values()):
-        raise ValueError(
-            f"case {case.case_id}: parameter errors need a parametric model (corner or "
-            "thesis_table), not an identified response"
-        )
-    resolution = (
-        sc.sensors.resolution
-        if sc.sensors.resolution
-        else (1e-4 if sc.sensors.level_chain == "decimated" else chain.resolution)
-    )
-    declared_cutoff = chain.ecu_filter.cutoff if chain.ecu_filter else None
-    signal = LevelSignal(
-        y[sel],
-        fs,
-        v[sel] * (1 + e.speed_error),
-        ecu_cutoff=declared_cutoff if e.declare_chain else None,
-        resolution=(resolution or None) if e.declare_chain else None,
-        source=f"{sc.sensors.level_chain} chain",
-    )
+    try:
+        inp = estimator_input(sc, obs, case.seed, (drive, params))
+    except ValueError as exc:
+        raise ValueError(f"case {case.case_id}: {exc}") from None
+    signal, model = inp.signal, inp.model
+    fs = obs.fs
+    resolution = obs.resolution
+    declared_cutoff = obs.cutoff
+    # the analysed window on the road: truth, for the truth columns only
+    x_rear = np.interp(obs.t[inp.selected], drive.t, drive.x) - params.geometry.wheelbase
+    start, stop = float(x_rear[0]), float(x_rear[-1])
     cfg = Method1Config.iso() if e.procedure == "iso" else Method1Config.thesis()
     est = estimate(signal, model, cfg, smooth=e.smooth, band=e.method2_band)
     try:
@@ -367,10 +556,21 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "distance": float(stop - start),
         "procedure": e.procedure,
         "model": e.model,
+        "information": inp.information,
+        "information_detail": inp.description,
+        "bus_axle_load": _num(signal.axle_load),
         "model_errors": json.dumps(
             {
                 k: getattr(e, k)
-                for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error")
+                for k in (
+                    "ms_error",
+                    "mus_error",
+                    "ks_error",
+                    "kt_error",
+                    "c_error",
+                    "speed_error",
+                    "prior_error",
+                )
                 if getattr(e, k)
             }
         ),
