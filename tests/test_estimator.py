@@ -241,8 +241,12 @@ def test_too_few_welch_lines_is_refused():
 def test_varying_speed_is_flagged():
     _road, sig = drive_open_loop("C", 1000.0, 20.0, 50.0, seed=6)
     v = np.linspace(15.0, 25.0, sig.n)
+    # the time domain assumes constant speed: refused, with the reason
+    r = method1(sig.level, 50.0, v, THESIS, Method1Config(domain="time"))
+    assert not r.valid and any("speed varies by 50%" in e for e in r.errors)
+    # the default switches to the distance domain and says so
     r = method1(sig.level, 50.0, v, THESIS)
-    assert any("speed varies" in w for w in r.warnings)
+    assert any("distance-domain Method 1: speed 15-25 m/s" in w for w in r.warnings)
 
 
 # ---------------------------------------------------------------- Method 2

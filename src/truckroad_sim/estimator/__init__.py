@@ -32,6 +32,7 @@ from truckroad_sim.estimator.method2 import (
     Method2Result,
     method2,
     method2_compensated,
+    method2_compensated_varying,
 )
 from truckroad_sim.estimator.model import (
     PARAMETERS,
@@ -72,6 +73,7 @@ __all__ = [
     "method1_signal",
     "method2",
     "method2_compensated",
+    "method2_compensated_varying",
     "model_for",
     "rts_smooth",
     "sensitivity",

@@ -20,6 +20,12 @@ And flags on the whole estimate: fewer than ``min_fit_bands`` usable bands (no
 class), a free-fit waviness outside ``waviness_range`` (no road is that steep: an
 undeclared low-pass such as the ELC's, thesis 5.2, shows up this way), a record
 shorter than ``min_distance`` (thesis 4.6 advises 500 m), speed not constant.
+
+Varying speed (accelerations, stops): with ``domain="auto"`` (default) a record whose
+speed varies by more than ``max_speed_variation`` is estimated in the distance
+domain: the level resampled on distance integrated from the speed, each Welch segment
+inverted with the gain averaged over the speeds it was driven at. The time domain
+refuses such a record.
 """
 
 from __future__ import annotations
@@ -110,7 +116,13 @@ class Method1Config:
     waviness_range : tuple of float
         Plausible free-fit waviness; outside it the estimate is flagged (roads: 1.7-3.3).
     max_speed_variation : float
-        Flag when ``(max - min) / mean`` of the speed exceeds this.
+        Above this ``(max - min) / mean`` of the speed, ``domain="auto"`` estimates in
+        the distance domain, and the time domain refuses (flags) the estimate.
+    domain : {"auto", "time", "distance"}
+        ``"time"``: Welch in time at the mean speed (the thesis's method, constant
+        speed); ``"distance"``: the level resampled on distance integrated from the
+        speed, each Welch segment inverted with its own speeds (accelerations, stops);
+        ``"auto"``: distance when the speed varies by more than ``max_speed_variation``.
     min_speed : float
         Refuse below this mean speed [m/s].
     on_invalid : {"flag", "raise"}
@@ -133,6 +145,7 @@ class Method1Config:
     min_distance: float = 500.0
     waviness_range: tuple[float, float] = (1.0, 3.5)
     max_speed_variation: float = 0.1
+    domain: Literal["auto", "time", "distance"] = "auto"
     min_speed: float = 1.0
     on_invalid: Literal["flag", "raise"] = "flag"
 
@@ -145,6 +158,8 @@ class Method1Config:
             raise ValueError(f"fit_bands {self.fit_bands!r}: use 'third' or 'octave'")
         if not 0 < self.nyquist_fraction <= 1:
             raise ValueError(f"nyquist_fraction must be in (0, 1], got {self.nyquist_fraction!r}")
+        if self.domain not in ("auto", "time", "distance"):
+            raise ValueError(f"domain {self.domain!r}: use 'auto', 'time' or 'distance'")
         if self.on_invalid not in ("flag", "raise"):
             raise ValueError(f"on_invalid {self.on_invalid!r}: use 'flag' or 'raise'")
         if self.segment_length is not None and not self.segment_length > 0:
@@ -402,15 +417,26 @@ def method1_signal(
     warnings: list[str] = []
     errors: list[str] = []
     spread = (float(np.max(signal.speed)) - float(np.min(signal.speed))) / v
-    if spread > cfg.max_speed_variation:
-        warnings.append(
-            f"speed varies by {spread:.0%} of its mean {v:.3g} m/s (max - min); Method 1 assumes "
-            "constant speed: estimate shorter sections (estimate_along)"
-        )
+    domain = cfg.domain
+    if domain == "auto":
+        domain = "distance" if spread > cfg.max_speed_variation else "time"
     if distance < cfg.min_distance:
         warnings.append(
             f"record is {distance:.0f} m long, shorter than {cfg.min_distance:g} m (thesis 4.6: "
             "shorter sections give estimates that follow local road conditions)"
+        )
+    if domain == "distance":
+        n, psd, code, f, pyy, g, seg, v_max, note = _distance_domain(signal, model, cfg)
+        v = float(f[1] / n[1])
+        warnings += note
+        return _finish(
+            n, psd, code, f, pyy, g, v, v_max, fs, seg, distance, cfg, signal, warnings, errors
+        )
+    if spread > cfg.max_speed_variation:
+        errors.append(
+            f"speed varies by {spread:.0%} of its mean {v:.3g} m/s (max - min), more than "
+            f"{cfg.max_speed_variation:.0%}: the time-domain Method 1 assumes constant speed "
+            "(use domain='distance' or 'auto')"
         )
 
     dx = v / fs
@@ -464,7 +490,28 @@ def method1_signal(
     with np.errstate(divide="ignore", invalid="ignore"):
         psd = np.where(ok, v * pyy / np.where(ok, g, 1.0) ** 2, np.nan)
 
-    ctx = _Context(v, fs, seg, distance, cfg, signal)
+    return _finish(n, psd, code, f, pyy, g, v, v, fs, seg, distance, cfg, signal, warnings, errors)
+
+
+def _finish(
+    n: NDArray[np.float64],
+    psd: NDArray[np.float64],
+    code: NDArray[np.int_],
+    f: NDArray[np.float64],
+    pyy: NDArray[np.float64],
+    g: NDArray[np.float64],
+    v: float,
+    v_max: float,
+    fs: float,
+    seg: float,
+    distance: float,
+    cfg: Method1Config,
+    signal: LevelSignal,
+    warnings: list[str],
+    errors: list[str],
+) -> Method1Result:
+    """Bands, fits, RMS class and flags from the per-line road PSD (either domain)."""
+    ctx = _Context(v_max, fs, seg, distance, cfg, signal)
     lo_all = min(ISO_BAND[0], cfg.fit_range[0], cfg.rms_band[0])
     hi_all = max(ISO_BAND[1], cfg.fit_range[1], cfg.rms_band[1])
     octave, oct_reasons = _bands(n, psd, code, frequency_bands(1, lo_all, hi_all), ctx)
@@ -566,6 +613,139 @@ def method1_signal(
 
 
 # ------------------------------------------------------------------ helpers
+
+
+def _distance_domain(
+    signal: LevelSignal, model: FrequencyResponse, cfg: Method1Config
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.int_],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    float,
+    float,
+    list[str],
+]:
+    """Per-line road PSD of a varying-speed record, in the distance domain.
+
+    The level is resampled on distance integrated from the speed (standstill samples
+    dropped), at the spacing ``v_ref / fs`` of the moving mean speed. Welch segments
+    in distance give the level's spatial PSD ``P_k(n)`` [m^2 / (cycles/m)]; over a
+    segment the suspension filtered each stretch at its own speed, so its gain is
+    the window-weighted mean ``|G|^2_k(n) = sum w^2 |G(v(x) n)|^2 / sum w^2``. The road
+    PSD is ``sum_k P_k / sum_k |G|^2_k`` over the segments where the line is usable
+    (at constant speed exactly the time-domain estimate). A line is usable when it is
+    in at least half the segments; the per-segment guards use the segment's fastest
+    speed for the Nyquist and ECU limits.
+    """
+    fs = signal.fs
+    v = np.asarray(signal.speed, dtype=float)
+    t = signal.time
+    d = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) / fs)])
+    keep = np.concatenate([[True], np.diff(d) > 0])
+    moving = keep & (v >= cfg.min_speed)
+    if np.count_nonzero(moving) < 8:
+        raise EstimationError(
+            f"only {np.count_nonzero(moving)} samples above {cfg.min_speed:g} m/s: no road to "
+            "estimate"
+        )
+    v_ref = float(np.mean(v[moving]))
+    dx = v_ref / fs
+    grid = np.arange(0.0, d[keep][-1], dx)
+    yx = np.interp(grid, d[keep], signal.level[keep])
+    vx = np.interp(np.interp(grid, d[keep], t[keep]), t, v)
+    length = float(grid[-1]) if grid.size else 0.0
+    if cfg.segment_length is None:
+        seg = default_segment_length(length, dx, cfg.n_lo)
+        nper = min(2 * (grid.size // 4), 2 * (round(seg / dx) // 2))
+    else:
+        nper = 2 * (round(cfg.segment_length / dx) // 2)
+    if nper < 8 or nper > grid.size:
+        raise EstimationError(
+            f"Welch segment of {nper} samples ({nper * dx:.0f} m) does not fit the record of "
+            f"{length:.0f} m"
+        )
+    step = max(1, nper - round(cfg.overlap * nper))
+    win = scipy.signal.get_window(cfg.window, nper)
+    u = float(np.sum(win**2))
+    n = np.fft.rfftfreq(nper, dx)
+    scale = np.full(n.size, 2.0)
+    scale[0] = 1.0
+    if nper % 2 == 0:
+        scale[-1] = 1.0
+    f_peak = np.geomspace(1e-2, fs / 2, 4000)
+    with np.errstate(invalid="ignore"):
+        gp = np.abs(model.response(f_peak))
+    peak2 = float(np.nanmax(gp)) ** 2 if np.any(np.isfinite(gp)) else 0.0
+    sub = max(1, nper // 64)
+    w2 = win[::sub] ** 2
+    p_sum = np.zeros(n.size)
+    g_sum = np.zeros(n.size)
+    used = np.zeros(n.size)
+    votes = np.zeros((n.size, 7))
+    segs = 0
+    spreads = []
+    for i0 in range(0, grid.size - nper + 1, step):
+        vs = vx[i0 : i0 + nper]
+        if float(np.mean(vs)) < cfg.min_speed:
+            continue
+        segs += 1
+        spreads.append((float(np.max(vs)) - float(np.min(vs))) / float(np.mean(vs)))
+        y = (
+            scipy.signal.detrend(yx[i0 : i0 + nper], type=cfg.detrend)
+            if cfg.detrend
+            else yx[i0 : i0 + nper]
+        )
+        p = scale * np.abs(np.fft.rfft(y * win)) ** 2 * dx / u
+        with np.errstate(invalid="ignore"):
+            gg = np.abs(model.response(vs[::sub, None] * n[None, :])) ** 2
+        g2 = np.sum(w2[:, None] * gg, axis=0) / np.sum(w2)
+        code = np.zeros(n.size, dtype=int)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel_db = 10.0 * np.log10(g2 / peak2) if peak2 > 0 else np.full(n.size, -np.inf)
+        code[~(rel_db >= cfg.min_gain_db)] = _GAIN
+        if signal.resolution is not None:
+            noise = float(np.mean(vs)) * signal.resolution**2 / (6.0 * fs)
+            code[p < noise * 10.0 ** (cfg.snr_db / 10.0)] = _NOISE
+        code[~np.isfinite(g2)] = _UNKNOWN
+        code[n == 0] = _DC
+        vmax = float(np.max(vs))
+        code[
+            (n * vmax > cfg.nyquist_fraction * fs / 2.0) | (n > cfg.nyquist_fraction / (2 * dx))
+        ] = _NYQUIST
+        if signal.ecu_cutoff is not None:
+            code[n * vmax > signal.ecu_cutoff] = _ECU
+        ok = code == 0
+        p_sum += np.where(ok, p, 0.0)
+        g_sum += np.where(ok, g2, 0.0)
+        used += ok
+        votes[np.arange(n.size), code] += 1
+    if segs == 0:
+        raise EstimationError(f"no Welch segment moves faster than {cfg.min_speed:g} m/s")
+    usable = used >= 0.5 * segs
+    code = np.zeros(n.size, dtype=int)
+    for i in np.flatnonzero(~usable):
+        bad = [c for c in _PRIORITY if votes[i, c] > 0]
+        code[i] = bad[0] if bad else _GAIN
+    with np.errstate(divide="ignore", invalid="ignore"):
+        psd = np.where(usable, p_sum / g_sum, np.nan)
+        pbar = np.where(used > 0, p_sum / np.maximum(used, 1), np.nan)
+        gbar = np.sqrt(np.where(used > 0, g_sum / np.maximum(used, 1), np.nan))
+    note = [
+        f"distance-domain Method 1: speed {float(np.min(v)):.3g}-{float(np.max(v)):.3g} m/s, "
+        f"level resampled on distance at {dx:.3g} m, {segs} Welch segments of "
+        f"{nper * dx:.0f} m, gain averaged over each segment's speeds"
+    ]
+    if spreads and max(spreads) > 0.5:
+        note.append(
+            f"speed varies by up to {max(spreads):.0%} within one Welch segment: the "
+            "segment-mean gain is a first-order correction there"
+        )
+    v_max = float(np.max(vx))
+    return n, psd, code, n * v_ref, pbar / v_ref, gbar, nper * dx, v_max, note
+
 
 _DC, _GAIN, _NYQUIST, _ECU, _NOISE, _UNKNOWN = 1, 2, 3, 4, 5, 6
 

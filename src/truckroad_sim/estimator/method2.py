@@ -17,6 +17,7 @@ speed and load, and for a w = 2 road it maps to an equivalent Gd(n0) and class.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -28,7 +29,13 @@ from truckroad_sim.estimator.method1 import THESIS_BAND, EstimationError
 from truckroad_sim.estimator.model import FrequencyResponse, QuarterCar
 from truckroad_sim.road import N0, class_from_gd
 
-__all__ = ["CompensatedResult", "Method2Result", "method2", "method2_compensated"]
+__all__ = [
+    "CompensatedResult",
+    "Method2Result",
+    "method2",
+    "method2_compensated",
+    "method2_compensated_varying",
+]
 
 
 @dataclass(frozen=True)
@@ -289,6 +296,99 @@ def method2_compensated(
         v,
         float(fs),
         realisable,
+        tuple(warnings),
+    )
+
+
+def method2_compensated_varying(
+    level: ArrayLike,
+    fs: float,
+    speed: ArrayLike,
+    model: FrequencyResponse | None = None,
+    band_n: tuple[float, float] = THESIS_BAND,
+    order: int = 4,
+    *,
+    block: float = 400.0,
+    min_speed: float = 2.0,
+    ecu_cutoff: float | None = None,
+    nyquist_fraction: float = 0.8,
+) -> CompensatedResult:
+    """Compensated Method 2 on a drive whose speed varies (accelerations, stops).
+
+    The record is cut into blocks of ``block`` metres of distance integrated from the
+    speed; each block with a mean speed of at least ``min_speed`` is filtered with
+    :func:`method2_compensated` (zero-phase form, ``realisable=False``) at its own mean
+    speed, and the equivalent Gd(n0) is the distance-weighted mean of the blocks' (the
+    road RMS likewise, in the mean square). A constant-speed record gives the same
+    road band as one :func:`method2_compensated` call, up to block-edge effects.
+
+    Parameters
+    ----------
+    level, fs, model, band_n, order, ecu_cutoff, nyquist_fraction
+        As in :func:`method2_compensated`.
+    speed : array_like
+        Speed per sample [m/s].
+    block : float
+        Block length [m] (default 400 m: eight periods of the thesis band's lowest
+        spatial frequency 0.02 cycles/m).
+    min_speed : float
+        Blocks slower than this [m/s] are left out (standstill carries no road).
+
+    Raises
+    ------
+    EstimationError
+        When no block can be estimated (the message gives the first block's reason).
+    """
+    y = np.asarray(level, dtype=float)
+    v = np.broadcast_to(np.asarray(speed, dtype=float), y.shape)
+    d = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) / fs)])
+    edges = np.searchsorted(d, np.arange(0.0, d[-1] + block, block))
+    gds, rms2, weights, reasons = [], [], [], []
+    for i0, i1 in itertools.pairwise(edges):
+        if i1 - i0 < 16 or float(np.mean(v[i0:i1])) < min_speed:
+            continue
+        try:
+            r = method2_compensated(
+                y[i0:i1],
+                fs,
+                v[i0:i1],
+                model,
+                band_n,
+                order,
+                realisable=False,
+                ecu_cutoff=ecu_cutoff,
+                nyquist_fraction=nyquist_fraction,
+            )
+        except EstimationError as exc:
+            reasons.append(str(exc))
+            continue
+        w = float(d[i1 - 1] - d[i0])
+        gds.append(r.gd_n0)
+        rms2.append(r.rms**2)
+        weights.append(w)
+    if not weights:
+        raise EstimationError(
+            "no block of the drive could be compensated"
+            + (f": {reasons[0]}" if reasons else f" (all slower than {min_speed:g} m/s)")
+        )
+    w = np.asarray(weights)
+    gd = float(np.sum(w * np.asarray(gds)) / np.sum(w))
+    vm = float(np.mean(v[v >= min_speed])) if np.any(v >= min_speed) else float(np.mean(v))
+    warnings = [
+        f"speed-varying drive: {len(weights)} blocks of {block:g} m, each compensated at its "
+        "own mean speed"
+    ]
+    if reasons:
+        warnings.append(f"{len(reasons)} blocks left out: {reasons[0]}")
+    return CompensatedResult(
+        math.sqrt(float(np.sum(w * np.asarray(rms2)) / np.sum(w))),
+        (float(band_n[0]), float(band_n[1])),
+        (vm * band_n[0], vm * band_n[1]),
+        gd,
+        class_from_gd(gd).name,
+        vm,
+        float(fs),
+        False,
         tuple(warnings),
     )
 

@@ -29,7 +29,7 @@ __all__ = ["drive_open_loop", "simulate_level"]
 
 def simulate_level(
     road: RoadProfile | ArrayLike,
-    speed: float,
+    speed: float | tuple[ArrayLike, ArrayLike],
     fs: float,
     model: QuarterCar | None = None,
     *,
@@ -37,14 +37,15 @@ def simulate_level(
     track: Literal["left", "right"] = "left",
     antialias: bool = True,
 ) -> LevelSignal:
-    """Drive a road at constant speed through the quarter-car; sample the deflection.
+    """Drive a road through the quarter-car at a constant speed or a speed profile.
 
     Parameters
     ----------
     road : RoadProfile or array_like
         The road, or heights [m] at spacing ``dx``.
-    speed : float
-        Constant speed [m/s].
+    speed : float or (array_like, array_like)
+        Constant speed [m/s], or a piecewise-linear profile ``(times [s], speeds [m/s])``
+        (accelerations, stops); the drive ends where the road or the profile ends.
     fs : float
         Output sample rate [Hz].
     model : QuarterCar, optional
@@ -59,7 +60,7 @@ def simulate_level(
     Returns
     -------
     LevelSignal
-        Deflection ``y = x_us - x_s`` [m] at ``fs``, constant ``speed``.
+        Deflection ``y = x_us - x_s`` [m] at ``fs``, with the speed per sample.
     """
     model = model or QuarterCar()
     if isinstance(road, RoadProfile):
@@ -68,13 +69,35 @@ def simulate_level(
         if dx is None:
             raise ValueError("simulate_level(array) needs dx, the road spacing in metres")
         z = np.asarray(road, dtype=float)
-    if not speed > 0:
-        raise ValueError(f"speed must be positive m/s, got {speed!r}")
-    q = max(1, math.ceil(speed / dx / fs))
+    length = (z.size - 1) * dx
+    if isinstance(speed, tuple):
+        tk, vk = (np.asarray(a, dtype=float) for a in speed)
+        if tk.ndim != 1 or tk.shape != vk.shape or tk.size < 2 or np.any(np.diff(tk) <= 0):
+            raise ValueError("a speed profile is (times [s], speeds [m/s]), increasing times")
+        if np.any(vk < 0) or not np.max(vk) > 0:
+            raise ValueError("profile speeds must be >= 0 m/s and not all zero")
+        v_top = float(np.max(vk))
+    else:
+        if not speed > 0:
+            raise ValueError(f"speed must be positive m/s, got {speed!r}")
+        v_top = float(speed)
+    q = max(1, math.ceil(v_top / dx / fs))
     fs_int = q * fs
-    duration = (z.size - 1) * dx / speed
-    t = np.arange(math.floor(duration * fs_int / q) * q) / fs_int
-    u = np.interp(speed * t, dx * np.arange(z.size), z) - z[0]
+    if isinstance(speed, tuple):
+        t_fine = np.arange(math.floor(tk[-1] * fs_int) + 1) / fs_int
+        v_fine = np.interp(t_fine, tk, vk)
+        # distance of a piecewise-linear speed: the trapezoid rule is exact on the knots
+        # grid and second-order between them
+        x = np.concatenate([[0.0], np.cumsum(0.5 * (v_fine[1:] + v_fine[:-1]) / fs_int)])
+        inside = x <= length
+        n_out = (np.count_nonzero(inside) // q) * q
+        t, x, v_out = t_fine[:n_out], x[:n_out], v_fine[:n_out]
+    else:
+        duration = length / speed
+        t = np.arange(math.floor(duration * fs_int / q) * q) / fs_int
+        x = speed * t
+        v_out = None
+    u = np.interp(x, dx * np.arange(z.size), z) - z[0]
     A, B, C, D = model.state_space()
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), 1.0 / fs_int, method="foh")
     # cont2discrete's FOH has a direct feed-through; (Ad, Bd, Cd, Dd) is exact for
@@ -89,7 +112,8 @@ def simulate_level(
             sos[0, :3] /= np.abs(scipy.signal.sosfreqz(sos, worN=[0.0])[1][0])
             y = scipy.signal.sosfiltfilt(sos, y)
         y = y[::q]
-    return LevelSignal(y, fs, float(speed), axle_load=2.0 * model.ms, source="open-loop oracle")
+    v_sig = float(speed) if v_out is None else v_out[::q]
+    return LevelSignal(y, fs, v_sig, axle_load=2.0 * model.ms, source="open-loop oracle")
 
 
 def drive_open_loop(

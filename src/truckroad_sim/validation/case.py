@@ -30,6 +30,7 @@ from truckroad_sim.estimator import (
     QuarterCar,
     estimate,
     method2_compensated,
+    method2_compensated_varying,
 )
 from truckroad_sim.provenance import versions
 from truckroad_sim.road import classify, generate
@@ -507,7 +508,11 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
     cfg = Method1Config.iso() if e.procedure == "iso" else Method1Config.thesis()
     est = estimate(signal, model, cfg, smooth=e.smooth, band=e.method2_band)
     try:
-        comp = method2_compensated(signal.level, fs, signal.speed, model, cfg.fit_range)
+        vs = np.asarray(signal.speed)
+        if (np.max(vs) - np.min(vs)) / signal.mean_speed > cfg.max_speed_variation:
+            comp = method2_compensated_varying(signal.level, fs, vs, model, cfg.fit_range)
+        else:
+            comp = method2_compensated(signal.level, fs, vs, model, cfg.fit_range)
         m2c_gd, m2c_class = comp.gd_n0, comp.iso_class
     except ValueError:
         m2c_gd, m2c_class = math.nan, ""
