@@ -140,6 +140,11 @@ def test_open_loop_oracle_recovers_class_and_level(iso_class, speed, fs, seed):
     road, sig = drive_open_loop(iso_class, 1000.0, speed, fs, seed)
     r = method1_signal(sig, THESIS)
     truth = classify(road)  # ground truth: ISO octaves over 2^-6.5..2^1.5
+    if iso_class in ("D", "E"):
+        # a real tyre would leave the road here (the model predicts > 0.5 % of the time),
+        # so the guard refuses; the linear oracle itself stays linear
+        assert any("off the ground" in e for e in r.errors)
+        r = method1_signal(sig, THESIS, Method1Config(max_lift_off=None))
     assert r.valid, r.errors
     assert r.iso_class == truth.iso_class == iso_class
     # Estimator error proper (same road, same bands): measured |error| <= 0.06 dB over

@@ -38,6 +38,12 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from truckroad_sim.estimator.guards import (
+    lift_off_share,
+    nonlinearity,
+    quantisation_step,
+    rolloff,
+)
 from truckroad_sim.estimator.model import FrequencyResponse, QuarterCar
 from truckroad_sim.estimator.signals import LevelSignal
 from truckroad_sim.road import (
@@ -125,6 +131,25 @@ class Method1Config:
         ``"auto"``: distance when the speed varies by more than ``max_speed_variation``.
     min_speed : float
         Refuse below this mean speed [m/s].
+    max_rolloff_db : float or None
+        Refuse when the estimated road PSD's shape is best explained by a first-order
+        low-pass that would bias the w = 2 fit by more than this [dB]
+        (:func:`~truckroad_sim.estimator.guards.rolloff`; an undeclared ECU filter or
+        rate limit). None disables.
+    detect_quantisation : bool
+        When no resolution is declared, find a quantisation step in the signal's values
+        and guard against its noise floor as if declared.
+    max_kurtosis : float or None
+        Refuse when the level's excess kurtosis exceeds this (non-linear regime).
+    travel : (float, float) or None
+        Data-sheet travel [m] to the bump stop and to the rebound stop; refuse when the
+        level comes within 10 % of either.
+    max_lift_off : float or None
+        Refuse when the quarter-car predicts the tyre off the ground more than this share
+        of the time on the estimated road (the linear model no longer holds).
+    max_segment_speed_variation : float
+        Distance domain: refuse when the speed within one Welch segment varies by more
+        than this ``(max - min) / mean``.
     on_invalid : {"flag", "raise"}
         What to do with an untrustworthy estimate: flag it (``valid = False``,
         reasons in ``errors``) or raise :class:`EstimationError`.
@@ -147,6 +172,12 @@ class Method1Config:
     max_speed_variation: float = 0.1
     domain: Literal["auto", "time", "distance"] = "auto"
     min_speed: float = 1.0
+    max_rolloff_db: float | None = 1.6
+    detect_quantisation: bool = True
+    max_kurtosis: float | None = 1.0
+    travel: tuple[float, float] | None = None
+    max_lift_off: float | None = 0.005
+    max_segment_speed_variation: float = 2.0
     on_invalid: Literal["flag", "raise"] = "flag"
 
     def __post_init__(self) -> None:
@@ -416,6 +447,23 @@ def method1_signal(
     distance = signal.length
     warnings: list[str] = []
     errors: list[str] = []
+    if signal.resolution is None and cfg.detect_quantisation:
+        q = quantisation_step(signal.level)
+        if q is not None:
+            signal = LevelSignal(
+                signal.level,
+                signal.fs,
+                signal.speed,
+                signal.axle_load,
+                signal.ecu_cutoff,
+                q,
+                signal.source,
+                dict(signal.meta),
+            )
+            warnings.append(
+                f"the level is quantised in steps of {q * 1e3:.3g} mm (not declared): bands "
+                "near its noise floor are refused as if it were"
+            )
     spread = (float(np.max(signal.speed)) - float(np.min(signal.speed))) / v
     domain = cfg.domain
     if domain == "auto":
@@ -430,7 +478,22 @@ def method1_signal(
         v = float(f[1] / n[1])
         warnings += note
         return _finish(
-            n, psd, code, f, pyy, g, v, v_max, fs, seg, distance, cfg, signal, warnings, errors
+            n,
+            psd,
+            code,
+            f,
+            pyy,
+            g,
+            v,
+            v_max,
+            fs,
+            seg,
+            distance,
+            cfg,
+            signal,
+            model,
+            warnings,
+            errors,
         )
     if spread > cfg.max_speed_variation:
         errors.append(
@@ -490,7 +553,9 @@ def method1_signal(
     with np.errstate(divide="ignore", invalid="ignore"):
         psd = np.where(ok, v * pyy / np.where(ok, g, 1.0) ** 2, np.nan)
 
-    return _finish(n, psd, code, f, pyy, g, v, v, fs, seg, distance, cfg, signal, warnings, errors)
+    return _finish(
+        n, psd, code, f, pyy, g, v, v, fs, seg, distance, cfg, signal, model, warnings, errors
+    )
 
 
 def _finish(
@@ -507,6 +572,7 @@ def _finish(
     distance: float,
     cfg: Method1Config,
     signal: LevelSignal,
+    model: FrequencyResponse,
     warnings: list[str],
     errors: list[str],
 ) -> Method1Result:
@@ -556,6 +622,33 @@ def _finish(
                 f"band, outside the plausible {cfg.waviness_range[0]:g}-{cfg.waviness_range[1]:g} "
                 "(roads: 1.7-3.3); the level signal is probably filtered (an undeclared ECU "
                 "low-pass?) or the model does not match the vehicle"
+            )
+
+    # --- guards from the signal itself
+    if fit is not None and cfg.max_rolloff_db is not None:
+        ro = rolloff(third, v, cfg.fit_range)
+        if ro.fit_bias_db < -cfg.max_rolloff_db:
+            errors.append(
+                f"the estimated road PSD rolls off against the ISO 8608 shape the class fit "
+                f"assumes: a first-order low-pass at {ro.cutoff:.2g} Hz explains it best "
+                f"({ro.bands} bands from {cfg.fit_range[0]:.3g} cycles/m up), which would put "
+                f"the fit {ro.fit_bias_db:.1f} dB low (limit {cfg.max_rolloff_db:g} dB): an "
+                "undeclared ECU low-pass or rate limit? Declare the chain's cut-off"
+            )
+    if cfg.max_kurtosis is not None or cfg.travel is not None:
+        errors += nonlinearity(
+            signal.level,
+            fs,
+            max_kurtosis=math.inf if cfg.max_kurtosis is None else cfg.max_kurtosis,
+            travel=cfg.travel,
+        )
+    if fit is not None and cfg.max_lift_off is not None and isinstance(model, QuarterCar):
+        share = lift_off_share(model, fit.gd_n0, v)
+        if share > cfg.max_lift_off:
+            errors.append(
+                f"on the estimated road the model's tyre is off the ground {share:.1%} of the "
+                f"time (limit {cfg.max_lift_off:.1%}): the truck is outside the linear regime "
+                "the inverse model needs (lift-off)"
             )
 
     # --- RMS classification (thesis 3.1.4)
@@ -738,6 +831,12 @@ def _distance_domain(
         f"level resampled on distance at {dx:.3g} m, {segs} Welch segments of "
         f"{nper * dx:.0f} m, gain averaged over each segment's speeds"
     ]
+    if spreads and max(spreads) > cfg.max_segment_speed_variation:
+        raise EstimationError(
+            f"speed varies by {max(spreads):.0%} within one Welch segment (limit "
+            f"{cfg.max_segment_speed_variation:.0%}): too much speed variation for the "
+            "segment-mean gain; estimate shorter sections"
+        )
     if spreads and max(spreads) > 0.5:
         note.append(
             f"speed varies by up to {max(spreads):.0%} within one Welch segment: the "

@@ -58,6 +58,9 @@ class ParameterPrior:
         when no axle load is known.
     air_spring : bool
         Scale ``ks`` with the sprung mass (air springs); False keeps ``ks`` fixed.
+    travel : (float, float)
+        Travel [m] from the design height to the bump stop and to the rebound stop (the
+        estimator's non-linearity guard refuses records that come near either).
     tolerance : mapping of str to float
         Relative half-width of the data sheet per parameter (``"mus", "ks", "kt", "c"``).
     source : str
@@ -70,6 +73,7 @@ class ParameterPrior:
     c: float
     ms_ref: float
     air_spring: bool = True
+    travel: tuple[float, float] = (0.075, 0.100)
     tolerance: Mapping[str, float] = field(
         default_factory=lambda: _tolerances({"mus": 0.1, "ks": 0.1, "kt": 0.1, "c": 0.2})
     )
@@ -128,12 +132,14 @@ class ParameterPrior:
             c=changes.get("c", self.c),
             ms_ref=self.ms_ref,
             air_spring=self.air_spring,
+            travel=self.travel,
             tolerance=self.tolerance,
             source=f"{self.source}, drawn within {scale:g} x tolerance",
         )
 
 
-#: Table 3.1 (Lundström 2009) as the data sheet: ks quoted at Ms = 2591 kg per side.
+#: Table 3.1 (Lundström 2009) as the data sheet: ks quoted at Ms = 2591 kg per side; the
+#: travel to the stops is an engineering estimate (75 mm bump, 100 mm rebound).
 THESIS_PRIOR = ParameterPrior(
     mus=THESIS_QUARTER_CAR["mus"],
     ks=THESIS_QUARTER_CAR["ks"],

@@ -505,7 +505,9 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
     # the analysed window on the road: truth, for the truth columns only
     x_rear = np.interp(obs.t[inp.selected], drive.t, drive.x) - params.geometry.wheelbase
     start, stop = float(x_rear[0]), float(x_rear[-1])
-    cfg = Method1Config.iso() if e.procedure == "iso" else Method1Config.thesis()
+    # the data sheet's travel to the stops feeds the non-linearity guard
+    travel = THESIS_PRIOR.travel
+    cfg = (Method1Config.iso if e.procedure == "iso" else Method1Config.thesis)(travel=travel)
     est = estimate(signal, model, cfg, smooth=e.smooth, band=e.method2_band)
     try:
         vs = np.asarray(signal.speed)
