@@ -157,6 +157,8 @@ def test_prior_draws_stay_within_the_tolerances():
         THESIS_PRIOR.model(1000.0)
 
 
-def test_corner_model_without_oracle_is_refused():
-    with pytest.raises(ValueError, match="information = 'oracle'"):
-        EstimatorScenario(model="corner")
+def test_corner_model_says_it_reads_the_truth(drive_and_obs):
+    case, _params, _drive, obs = drive_and_obs
+    sc = dataclasses.replace(case.scenario, estimator=EstimatorScenario(model="corner"))
+    with pytest.raises(ValueError, match="needs the simulator's truth"):
+        estimator_input(sc, obs, case.seed, None)

@@ -6,8 +6,8 @@ from truckroad_sim.constants import GRAVITY
 from truckroad_sim.estimator import QuarterCar
 from truckroad_sim.thesis import THESIS_QUARTER_CAR, THESIS_TABLE_3_1
 from truckroad_sim.vehicle import params as vparams
-from truckroad_sim.vehicle.model import derive
 from truckroad_sim.vehicle.params import preset
+from truckroad_sim.vehicle.statics import derive
 
 
 def test_table_has_units_and_is_the_estimator_default():

@@ -50,14 +50,26 @@ class VehicleScenario:
         Vehicle parameter preset.
     charge_scale : float
         Initial bellows charge relative to the static charge for the load (1 = levelled).
+    damper_rear_rebound, damper_rear_compression : float, optional
+        Rear damping rates [N s/m] replacing the preset's.
+    dynamic_index : float, optional
+        Pitch dynamic index replacing the preset's (1 decouples the axles; the
+        ``thesis`` preset has 1).
+    roll : bool, optional
+        Switch the roll axis and the anti-roll bars on or off (the ``thesis`` preset has
+        them off).
     """
 
     preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
     charge_scale: float = 1.0
     damper_rear_rebound: float | None = None
     damper_rear_compression: float | None = None
+    dynamic_index: float | None = None
+    roll: bool | None = None
 
     def __post_init__(self) -> None:
+        if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
+            raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
             raise ValueError(f"charge_scale {self.charge_scale!r} is outside 0.3..2.0")
         for name in ("damper_rear_rebound", "damper_rear_compression"):
@@ -140,11 +152,12 @@ class EstimatorScenario:
         speed from CCVS1 (10 Hz, 1/256 km/h, rolling-radius error), axle load from VW
         (1 s, 0.5 kg, weighing error), distance integrated from that speed, and model
         parameters from the declared prior; ``"oracle"``: the simulator's true speed at
-        full rate and true positions (needed by ``model = "corner"``).
+        full rate and true positions.
     model : {"prior", "corner", "identified", "thesis_table"}
         ``"prior"`` (default): the data sheet (table 3.1 nominal values with tolerances)
         with the sprung mass from the VW axle load and an air-spring rate scaled with it;
-        ``"corner"`` (oracle only): the quarter-car of the simulated truck's rear-corner parameters
+        ``"corner"`` (reads the simulator's truth; rows say so in ``reads_truth``): the
+        quarter-car of the simulated truck's rear-corner parameters
         (static corner load, unsprung mass, wheel rate, tyre rate, mean damping) -- the
         exact model of the ``thesis`` preset, whose rear end is decoupled and linear;
         ``"identified"``: the road-to-level gain identified from an independent drive of
@@ -187,11 +200,6 @@ class EstimatorScenario:
     prior_error: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.model == "corner" and self.information != "oracle":
-            raise ValueError(
-                "estimator model 'corner' reads the simulator's true parameters: set "
-                "information = 'oracle', or use model = 'prior' (the data sheet and VW load)"
-            )
         if not 0 <= self.prior_error <= 3:
             raise ValueError(f"prior_error = {self.prior_error!r}: a tolerance scale in 0..3")
         for name in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error"):

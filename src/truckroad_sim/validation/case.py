@@ -9,6 +9,7 @@ pool and on a Dask cluster.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -37,6 +38,7 @@ from truckroad_sim.road import classify, generate
 from truckroad_sim.road.iso8608 import class_from_gd
 from truckroad_sim.scenario import Scenario, SensorScenario
 from truckroad_sim.sensors import Broadcast, LowPass, SignalChain, chain_preset, decimate, quantise
+from truckroad_sim.validation.metrics import class_metrics
 from truckroad_sim.validation.sweep import Case
 
 __all__ = [
@@ -71,6 +73,10 @@ def vehicle_params(scenario: Scenario):
                 knee_slope_ratio=d.knee_slope_ratio,
             )
         )
+    if v.dynamic_index is not None:
+        p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=v.dynamic_index))
+    if v.roll is not None:
+        p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
     return p
 
 
@@ -81,7 +87,7 @@ def matched_quarter_car(params) -> QuarterCar:
     bellows at design height, the tyre rate, and the mean of rebound and compression
     damping (the linear damper of the same energy per symmetric cycle).
     """
-    from truckroad_sim.vehicle.model import derive
+    from truckroad_sim.vehicle.statics import derive
 
     dv = derive(params)
     d = params.damper_rear
@@ -372,7 +378,10 @@ def estimator_input(
             round(float(np.mean(v[sel])), 3),
         )
     elif e.model == "corner":
-        model = matched_quarter_car(truth[1])  # type: ignore[index]  # oracle checked above
+        if truth is None:
+            raise ValueError("estimator.model = 'corner' needs the simulator's truth")
+        model = matched_quarter_car(truth[1])
+        how += "; model: the simulator's true rear corner (reads the truth)"
     elif e.model == "prior":
         prior = THESIS_PRIOR.draw(np.random.default_rng([seed, 2]), e.prior_error)
         model = prior.model(load)
@@ -564,6 +573,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "procedure": e.procedure,
         "model": e.model,
         "information": inp.information,
+        "reads_truth": inp.information == "oracle" or e.model == "corner",
         "information_detail": inp.description,
         "bus_axle_load": _num(signal.axle_load),
         "model_errors": json.dumps(
@@ -601,6 +611,11 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "m2_rms": float(est.method2.rms),
         "m2c_gd_n0": _num(m2c_gd),
         "m2c_class": m2c_class,
+        "m2c_error_db": (
+            10 * math.log10(m2c_gd / truth_band.gd_n0)
+            if np.isfinite(m2c_gd) and m2c_gd > 0
+            else math.nan
+        ),
         "max_bumpstop_force": float(np.max(drive.bumpstop_force[:, 2:])),
         "lift_off_share": float(np.mean(drive.lift_off[:, 2:])),
         "sim_seconds": float(drive.t[-1] - drive.t[0]),
@@ -614,6 +629,16 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "versions": json.dumps(versions(), sort_keys=True),
         "scenario_json": json.dumps(to_dict(sc), sort_keys=True),
     }
+    # The error against the requested class's mean Gd(n0) (the target spectrum) includes
+    # the driven road's own deviation from its class, which the distance claim T3 is about.
+    targets = {s.spectrum.gd_n0 for s in sc.road.segments}
+    row["class_gd_n0"] = targets.pop() if len(targets) == 1 else math.nan
+    row["m1_error_class_db"] = (
+        10 * math.log10(m1_gd / row["class_gd_n0"])
+        if np.isfinite(m1_gd) and m1_gd > 0 and np.isfinite(row["class_gd_n0"])
+        else math.nan
+    )
+    row.update(class_metrics(row))
     return row
 
 
