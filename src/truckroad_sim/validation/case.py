@@ -43,7 +43,9 @@ from truckroad_sim.validation.sweep import Case
 
 __all__ = [
     "EstimatorInput",
+    "Identification",
     "Observation",
+    "calibration_conditions",
     "estimator_input",
     "identified_response",
     "level_chain",
@@ -100,45 +102,122 @@ def matched_quarter_car(params) -> QuarterCar:
     )
 
 
-@functools.lru_cache(maxsize=16)
-def identified_response(vehicle_json: str, speed: float, length: float = 5000.0):
-    """Road-to-level gain of a truck identified from an independent drive (cached).
+#: Calibration classes of the identified response, and its speed factors (never the test's).
+IDENTIFY_CLASSES: tuple[str, ...] = ("B", "C", "D")
+IDENTIFY_SPEED_FACTORS: tuple[float, ...] = (0.75, 1.25)
+#: The calibration coherence for each test coherence: always a different one.
+IDENTIFY_COHERENCE = {"bormann": "exponential", "exponential": "bormann", "identical": "bormann"}
 
-    The truck drives a 5 km class C road of its own seed (8608) at ``speed``;
-    ``|G(f)| = sqrt(S_yy / S_uu)`` from Welch PSDs of the rear-left level and the road
-    under the rear-left wheel, smoothed over 1/12 octave. That is the gain Method 1
-    needs, with whatever pitch and roll coupling, damper asymmetry and track coherence
-    the truck and the road have, and no road of the case itself.
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """A road-to-level gain identified from calibration drives, with its spread.
+
+    Attributes
+    ----------
+    response : TabulatedResponse
+        The gain averaged (in dB) over the calibration conditions.
+    conditions : tuple of (str, float, str)
+        The calibration drives: (class, speed [m/s], coherence model).
+    f : ndarray
+        Frequencies [Hz] of the table.
+    gain_db : ndarray, shape (conditions, f)
+        Each condition's gain [dB] (NaN where its road had no content).
+    spread_db : ndarray
+        Standard deviation of the gain across conditions [dB] per frequency (NaN where
+        fewer than two conditions have content).
+    """
+
+    response: Any
+    conditions: tuple[tuple[str, float, str], ...]
+    f: np.ndarray
+    gain_db: np.ndarray
+    spread_db: np.ndarray
+
+    def band_spread_db(self, f_lo: float, f_hi: float) -> float:
+        """Mean spread across calibration conditions over ``f_lo .. f_hi`` [Hz] [dB]."""
+        sel = (self.f >= f_lo) & (self.f <= f_hi) & np.isfinite(self.spread_db)
+        return float(np.mean(self.spread_db[sel])) if np.any(sel) else math.nan
+
+
+def calibration_conditions(
+    test_classes: tuple[str, ...], test_speed: float, test_coherence: str
+) -> tuple[tuple[str, ...], tuple[float, ...], str]:
+    """Calibration conditions disjoint from the test's: other classes (of B, C, D; all
+    three when the test uses none of them), other speeds (0.75 and 1.25 times the
+    test's) and another left/right coherence model."""
+    classes = tuple(c for c in IDENTIFY_CLASSES if c not in test_classes) or IDENTIFY_CLASSES
+    speeds = tuple(round(k * test_speed, 3) for k in IDENTIFY_SPEED_FACTORS)
+    return classes, speeds, IDENTIFY_COHERENCE.get(test_coherence, "bormann")
+
+
+@functools.lru_cache(maxsize=16)
+def identified_response(
+    vehicle_json: str,
+    speeds: tuple[float, ...],
+    classes: tuple[str, ...] = ("C",),
+    coherence: str = "bormann",
+    length: float = 3000.0,
+    seed: int = 8608,
+) -> Identification:
+    """Road-to-level gain of a truck identified from independent calibration drives (cached).
+
+    The truck drives ``length`` metres of each class in ``classes`` at each speed in
+    ``speeds``, on roads of their own seeds (``seed`` + condition index) with the given
+    left/right ``coherence`` model. Per drive ``|G(f)| = sqrt(S_yy / S_uu)`` from Welch
+    PSDs of the rear-left level and the road under the rear-left wheel, smoothed over
+    1/12 octave, where the road has content (its band at that speed). The table is the
+    mean in dB over the drives that cover each frequency; the spread across them says
+    how much the gain depends on the calibration condition (pitch through the
+    wheelbase delay depends on the speed, roll on the coherence).
     """
     from scipy import signal
 
-    from truckroad_sim.road import RoadSpec
+    from truckroad_sim.estimator import TabulatedResponse
+    from truckroad_sim.road import Coherence, RoadSpec
     from truckroad_sim.scenario import VehicleScenario
     from truckroad_sim.sim import simulate
 
     vs = from_dict(VehicleScenario, json.loads(vehicle_json))
     params = vehicle_params(Scenario("identify", RoadSpec.iso("C", 100.0), vehicle=vs))
-    road = generate(RoadSpec.iso("C", length), 8608)
-    drive = simulate(road, speed, params, case="identification")
-    fs = 1.0 / drive.dt
-    nper = round(20.0 * fs)
-    f, suu = signal.welch(drive.road[:, 2], fs=fs, nperseg=nper)
-    _, syy = signal.welch(drive.level, fs=fs, nperseg=nper)
-    spec = road.spec
-    # only where the identification road has content (its band, at this speed)
-    keep = (f > 2 * spec.n_min * speed) & (f < 0.5 * spec.n_max * speed) & (f < 0.4 * fs)
-    f, ratio = f[keep], syy[keep] / suu[keep]
-    # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
-    logf = np.log2(f)
-    smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
-    from truckroad_sim.estimator import TabulatedResponse
-
-    return TabulatedResponse(
-        f,
-        np.sqrt(smooth),
-        np.zeros(f.size),
-        source=f"identified: {vs.preset} at {speed:g} m/s, 5 km class C",
+    grid = np.geomspace(0.1, 50.0, 240)
+    gains, conditions = [], []
+    for i, (cls, v) in enumerate((c, v) for c in classes for v in speeds):
+        spec = RoadSpec.iso(cls, length, coherence=Coherence(model=coherence))
+        road = generate(spec, seed + i)
+        drive = simulate(road, v, params, case="identification")
+        fs = 1.0 / drive.dt
+        nper = round(20.0 * fs)
+        f, suu = signal.welch(drive.road[:, 2], fs=fs, nperseg=nper)
+        _, syy = signal.welch(drive.level, fs=fs, nperseg=nper)
+        keep = (f > 2 * spec.n_min * v) & (f < 0.5 * spec.n_max * v) & (f < 0.4 * fs)
+        f, ratio = f[keep], syy[keep] / suu[keep]
+        # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
+        logf = np.log2(f)
+        smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
+        g_db = 10 * np.log10(smooth)
+        inside = (grid >= f[0]) & (grid <= f[-1])
+        gains.append(np.where(inside, np.interp(np.log(grid), np.log(f), g_db), np.nan))
+        conditions.append((cls, float(v), coherence))
+    gain_db = np.array(gains)
+    have = np.isfinite(gain_db)
+    covered = have.any(axis=0)
+    with np.errstate(invalid="ignore"):
+        mean_db = np.nanmean(np.where(have[:, covered], gain_db[:, covered], np.nan), axis=0)
+    spread = np.full(grid.size, np.nan)
+    two = have.sum(axis=0) >= 2
+    spread[two] = np.nanstd(gain_db[:, two], axis=0, ddof=1)
+    table = TabulatedResponse(
+        grid[covered],
+        10 ** (mean_db / 20),
+        np.zeros(int(covered.sum())),
+        source=(
+            f"identified: {vs.preset}, {len(conditions)} calibration drives of {length:g} m "
+            f"(classes {','.join(classes)}, {', '.join(f'{v:g}' for v in speeds)} m/s, "
+            f"{coherence} coherence)"
+        ),
     )
+    return Identification(table, tuple(conditions), grid, gain_db, spread)
 
 
 def level_chain(sensors: SensorScenario) -> SignalChain:
@@ -314,6 +393,7 @@ class EstimatorInput:
     selected: np.ndarray
     information: str
     description: str
+    model_spread_db: float = math.nan
 
 
 def estimator_input(
@@ -372,11 +452,21 @@ def estimator_input(
     inside = (obs.load_t >= t0 - VW_PERIOD) & (obs.load_t <= t1 + VW_PERIOD)
     load = float(np.mean(obs.load[inside])) if np.any(inside) else None
     model: Any
+    spread = math.nan
     if e.model == "identified":
-        model = identified_response(
-            json.dumps(to_dict(scenario.vehicle), sort_keys=True),
-            round(float(np.mean(v[sel])), 3),
+        # calibrated on other classes, speeds and coherence than this case's (no leakage)
+        classes, speeds, coh = calibration_conditions(
+            tuple(sorted({seg.iso_class or "" for seg in scenario.road.segments})),
+            round(float(np.mean(v[sel])), 1),
+            scenario.road.coherence.model,
         )
+        ident = identified_response(
+            json.dumps(to_dict(scenario.vehicle), sort_keys=True), speeds, classes, coh
+        )
+        model = ident.response
+        vm = float(np.mean(v[sel]))
+        spread = ident.band_spread_db(0.02 * vm, 0.16 * vm)
+        how += f"; model: {ident.response.source}, spread {spread:.2f} dB over the fit band"
     elif e.model == "corner":
         if truth is None:
             raise ValueError("estimator.model = 'corner' needs the simulator's truth")
@@ -412,7 +502,7 @@ def estimator_input(
         resolution=obs.resolution if e.declare_chain else None,
         source=f"{obs.chain} chain",
     )
-    return EstimatorInput(signal, model, sel, e.information, how)
+    return EstimatorInput(signal, model, sel, e.information, how, spread)
 
 
 def _num(x: Any) -> float:
@@ -574,6 +664,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "model": e.model,
         "information": inp.information,
         "reads_truth": inp.information == "oracle" or e.model == "corner",
+        "model_spread_db": inp.model_spread_db,
         "information_detail": inp.description,
         "bus_axle_load": _num(signal.axle_load),
         "model_errors": json.dumps(
