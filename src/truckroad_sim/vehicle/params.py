@@ -15,7 +15,10 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from truckroad_sim.constants import GRAVITY
+from truckroad_sim.vehicle.air import AirSupply
 from truckroad_sim.vehicle.bellows import volume_for_rate
+from truckroad_sim.vehicle.longitudinal import Longitudinal
+from truckroad_sim.vehicle.tyre import TyreFootprint
 
 __all__ = [
     "GRAVITY",
@@ -225,6 +228,10 @@ class VehicleParams:
     ecu: Ecu = field(default_factory=Ecu)
     #: Replace the bellows by a linear spring of the design-height rate (linear oracle).
     linear_bellows: bool = False
+    #: Realism switches of issue 11 (all off by default: today's model, the thesis oracle).
+    tyre_footprint: TyreFootprint = field(default_factory=TyreFootprint)
+    air: AirSupply = field(default_factory=AirSupply)
+    longitudinal: Longitudinal = field(default_factory=Longitudinal)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON-serialisable), for provenance."""

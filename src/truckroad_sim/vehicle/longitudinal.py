@@ -1,0 +1,213 @@
+"""Longitudinal load transfer: drive and brake forces of a speed profile pitch the truck.
+
+The ride model has no longitudinal degree of freedom (the road moves under the wheels),
+so the longitudinal tyre forces enter through what they do to the vertical dynamics. In
+the accelerating frame every body carries the inertial force ``-m a`` at its centre of
+mass; the tyre forces at the road balance it. Taking moments about the road, the whole
+vehicle gets the pitch moment ``-a (m_s h_s + m_uf r_f + m_ur r_r)`` (positive nose-down),
+which the tyres react by the load transfer ``dF_front = -dF_rear = -m a h / L``
+(e.g. Gillespie, Fundamentals of Vehicle Dynamics, 1992, ch. 2).
+
+The sprung mass's part ``-m_s a h_s`` reaches the axles partly through the springs (which
+deflect: the chassis pitches) and partly through the suspension links, whose geometry
+gives the anti-dive (braking) and anti-squat (driving) fractions ``e``: the links carry
+``e`` of the sprung load transfer without deflecting the springs (Gillespie, ch. 7). So:
+
+- the chassis pitch hinge (through the sprung centre of mass) gets the moment
+  ``M_s = -(1 - e) m_s a h_s`` [N m];
+- the front axle gets ``-F`` and the rear axle ``+F`` (vertical, up positive) with
+  ``F = -a (e m_s h_s + m_uf r_f + m_ur r_r) / L`` [N] (the link share and the unsprung
+  masses' own transfer).
+
+The chassis, springs and tyres then carry the quasi-static transfer exactly
+(``tests/test_longitudinal.py`` checks pitch angle and axle loads against the hand
+calculation). The forces enter MuJoCo as three motor actuators (chassis pitch, front and
+rear axle heave) added to the compiled model only when the switch is on, so the default
+model and its actuator list are unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ACTUATORS",
+    "Longitudinal",
+    "add_actuators",
+    "braking_mask",
+    "longitudinal_ctrl",
+    "profile_acceleration",
+    "quasi_static_pitch",
+]
+
+#: Names of the added motor actuators and their joints, in ctrl order.
+ACTUATORS = (
+    ("longitudinal_pitch_chassis", "pitch_chassis"),
+    ("longitudinal_heave_front", "heave_front"),
+    ("longitudinal_heave_rear", "heave_rear"),
+)
+
+
+@dataclass(frozen=True)
+class Longitudinal:
+    """Switch and parameters of the longitudinal load transfer and the ECU hold.
+
+    Parameters
+    ----------
+    enabled : bool
+        Apply the load transfer of the speed profile's acceleration (default off: today's
+        behaviour, constant-speed oracle unchanged).
+    cog_height : float
+        Height of the sprung centre of mass above the road [m] [E] (tractor chassis with
+        cab and engine about 1.0-1.2 m; a kingpin load acts at the fifth wheel, ~1.2 m).
+    anti_dive : float
+        Fraction of the sprung load transfer under braking carried by the links [-] [E].
+    anti_squat : float
+        Same while accelerating (rear drive axle) [-] [E].
+    hold_while_braking : bool
+        The level controller makes no valve decision while ``|a|`` exceeds
+        ``hold_acceleration`` (as ECAS/ELC controllers hold during braking, so the
+        pitching does not trigger levelling), nor for ``hold_after`` after it.
+    hold_acceleration : float
+        Threshold on ``|a|`` [m/s^2] [E].
+    hold_after : float
+        Extra hold time after the manoeuvre [s] [E].
+    """
+
+    enabled: bool = False
+    cog_height: float = 1.1
+    anti_dive: float = 0.0
+    anti_squat: float = 0.0
+    hold_while_braking: bool = True
+    hold_acceleration: float = 1.0
+    hold_after: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("anti_dive", "anti_squat"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"Longitudinal.{name} = {v!r} must be in [0, 1]")
+        for name in ("cog_height", "hold_acceleration"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"Longitudinal.{name} = {v!r} must be a positive number")
+        if self.hold_after < 0:
+            raise ValueError(f"Longitudinal.hold_after = {self.hold_after!r} must be >= 0")
+
+
+def add_actuators(spec: Any) -> None:
+    """Add the three load-transfer motors (ctrl = joint force [N] or moment [N m])."""
+    import mujoco  # only the model builder needs it; the parameters stay importable without
+
+    for name, joint in ACTUATORS:
+        a = spec.add_actuator(name=name, target=joint)
+        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        a.biastype = mujoco.mjtBias.mjBIAS_NONE
+        g = np.zeros(10)
+        g[0] = 1.0
+        a.gainprm = g
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def profile_acceleration(v_row: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """Longitudinal acceleration [m/s^2] on the step grid from the speeds ``v_row`` [m/s]."""
+    v = np.asarray(v_row, dtype=float)
+    if v.size < 2:
+        return np.zeros_like(v)
+    return np.gradient(v, dt)
+
+
+def longitudinal_ctrl(
+    accel: ArrayLike,
+    lon: Longitudinal,
+    sprung_mass: float,
+    unsprung: tuple[float, float],
+    radii: tuple[float, float],
+    wheelbase: float,
+) -> NDArray[np.float64]:
+    """ctrl of the three motors (pitch moment [N m], front and rear axle force [N]).
+
+    Parameters
+    ----------
+    accel : array_like, shape (n,)
+        Longitudinal acceleration [m/s^2] (negative braking).
+    lon : Longitudinal
+    sprung_mass : float
+        Sprung mass including any kingpin load [kg].
+    unsprung : (float, float)
+        Front and rear unsprung masses [kg].
+    radii : (float, float)
+        Front and rear tyre radii (unsprung CoM heights) [m].
+    wheelbase : float
+        [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+    """
+    a = np.asarray(accel, dtype=float)
+    e = np.where(a < 0.0, lon.anti_dive, lon.anti_squat)
+    ms_h = sprung_mass * lon.cog_height
+    mu_r = unsprung[0] * radii[0] + unsprung[1] * radii[1]
+    out = np.empty((a.size, 3))
+    out[:, 0] = -(1.0 - e) * ms_h * a
+    f = -a * (e * ms_h + mu_r) / wheelbase
+    out[:, 1] = -f
+    out[:, 2] = f
+    return out
+
+
+def braking_mask(accel: ArrayLike, lon: Longitudinal, dt: float) -> NDArray[np.bool_]:
+    """True where the ECU holds: ``|a| > hold_acceleration``, extended by ``hold_after``."""
+    a = np.abs(np.asarray(accel, dtype=float))
+    hot = a > lon.hold_acceleration
+    if not lon.hold_while_braking or not hot.any():
+        return np.zeros(a.shape, dtype=bool)
+    ext = round(lon.hold_after / dt)
+    if ext == 0:
+        return hot
+    # Extend each hold by `ext` samples: the last hot index at or before i is within ext.
+    idx = np.where(hot, np.arange(a.size), -1)
+    last = np.maximum.accumulate(idx)
+    return (last >= 0) & (np.arange(a.size) - last <= ext)
+
+
+@dataclass(frozen=True)
+class PitchEstimate:
+    """Quasi-static braking/driving response (hand calculation)."""
+
+    load_transfer: float  # [N] added to the front axle (both tyres)
+    spring_transfer: float  # [N] of it through the front springs
+    pitch: float  # [rad] chassis pitch, positive nose-down
+
+
+def quasi_static_pitch(
+    accel: float,
+    lon: Longitudinal,
+    sprung_mass: float,
+    unsprung: tuple[float, float],
+    radii: tuple[float, float],
+    wheelbase: float,
+    wheel_rates: tuple[float, float],
+    tyre_rates: tuple[float, float],
+) -> PitchEstimate:
+    """Hand calculation: ``dF = -m a h / L``, pitch from the spring and tyre deflections.
+
+    ``wheel_rates`` and ``tyre_rates`` are per side [N/m] (front, rear). The front end
+    drops by ``dS / (2 k_f) + dF / (2 kt_f)``, the rear rises by
+    ``dS / (2 k_r) + dF / (2 kt_r)``; the pitch is their sum over the wheelbase.
+    """
+    e = lon.anti_dive if accel < 0 else lon.anti_squat
+    m_h = sprung_mass * lon.cog_height + unsprung[0] * radii[0] + unsprung[1] * radii[1]
+    df = -accel * m_h / wheelbase
+    ds = -(1.0 - e) * accel * sprung_mass * lon.cog_height / wheelbase
+    drop_f = ds / (2 * wheel_rates[0]) + df / (2 * tyre_rates[0])
+    rise_r = ds / (2 * wheel_rates[1]) + df / (2 * tyre_rates[1])
+    return PitchEstimate(df, ds, (drop_f + rise_r) / wheelbase)
