@@ -24,9 +24,17 @@ import numpy as np
 
 from truckroad_sim.provenance import provenance
 from truckroad_sim.sim.drive import Drive
+from truckroad_sim.vehicle.air import AirSystem
 from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
+from truckroad_sim.vehicle.longitudinal import (
+    ACTUATORS,
+    braking_mask,
+    longitudinal_ctrl,
+    profile_acceleration,
+)
 from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel, build_model
 from truckroad_sim.vehicle.params import VehicleParams
+from truckroad_sim.vehicle.tyre import WheelRoad
 
 __all__ = [
     "RoadLike",
@@ -267,17 +275,42 @@ class _Run:
                 f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, wheelbase {wb} m)"
             )
 
+        # Realism switches of issue 11: tyre footprint/damping (road input), air supply
+        # (valve flow), longitudinal load transfer and ECU hold (see vehicle/*).
+        self.wheel_road = _wheel_road(road, p)
+        air = None
+        if p.air.enabled:
+            air = AirSystem(p.air, p.bellows.p_atm, p.bellows.volume, 2, p.ecu.period)
+        lon = p.longitudinal
+        self.lon_cols: np.ndarray | None = None
+        self.hold: np.ndarray | None = None
+        if lon.enabled:
+            accel = profile_acceleration(kin.v_row, dt)
+            self.lon_cols = np.array(
+                [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a, _ in ACTUATORS]
+            )
+            self.lon_force = longitudinal_ctrl(
+                accel,
+                lon,
+                dv.sprung_mass,
+                (p.masses.unsprung_front, p.masses.unsprung_rear),
+                (p.geometry.tyre_radius_front, p.geometry.tyre_radius_rear),
+                wb,
+            )
+            self.hold = braking_mask(accel, lon, dt)
+
         # ECU samples and their targets are known in advance (time and speed only).
         self.ctl = ctl = LevelController(
-            p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt
+            p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt, air=air
         )
         self.samples = ctl.samples_in(0, n)
         v_s = kin.v_row[self.samples]
         self.tgt_s = level_targets(level, p.ecu, self.samples * dt, v_s)
         self.moving_s = v_s > p.ecu.standstill_speed
+        self.hold_s = None if self.hold is None else self.hold[self.samples]
 
         self.state0 = static_state_on_road(
-            tm, road_heights(road, np.array([kin.x_row[0]]), wb)[0], charge_scale
+            tm, self._heights(np.array([kin.x_row[0]]))[0], charge_scale
         )
         # The filter starts at the initial level (as after the ECU's start-up).
         ctl.y = _level_of_state(tm, self.state0)
@@ -357,6 +390,12 @@ class _Run:
     def done(self) -> bool:
         return self.k >= self.n
 
+    def _heights(self, x_front: np.ndarray) -> np.ndarray:
+        """Road (or effective road, with a tyre footprint) under the four wheels [m]."""
+        if self.wheel_road is None:
+            return road_heights(self.road, x_front, self.wb)
+        return self.wheel_road.heights(x_front, self.wb)
+
     def prepare(self) -> int:
         """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
         k = self.k
@@ -364,8 +403,15 @@ class _Run:
         ns = stop - k
         tm = self.tm
         # Kept: the Drive's `road` is these heights (not RK4), copied without a gather.
-        self.road_chunk = road_heights(self.road, self.kin.x_ctrl[k:stop], self.wb)
-        self.ctrl[:ns, tm.tyre_ctrl] = self.road_chunk
+        self.road_chunk = self._heights(self.kin.x_ctrl[k:stop])
+        if self.wheel_road is None:
+            self.ctrl[:ns, tm.tyre_ctrl] = self.road_chunk
+        else:
+            self.ctrl[:ns, tm.tyre_ctrl] = self.wheel_road.ctrl(
+                self.road_chunk, self.kin.x_ctrl[k:stop], self.kin.v_row[k:stop], self.wb
+            )
+        if self.lon_cols is not None:
+            self.ctrl[:ns, self.lon_cols] = self.lon_force[k:stop]
         self.vrate = vrate = self.ctl.valve_rate(k, stop)
         if self.valve_dirty or vrate.any():
             self.ctrl[:ns, tm.valve_ctrl] = vrate[:, None]
@@ -430,6 +476,8 @@ class _Run:
                 self.moving_s[s_ptr:s_end],
                 self.tgt_s[s_ptr:s_end],
                 stop,
+                pressure=None if ctl.air is None else self._bellows_pressure(sd[steps - k]),
+                hold=None if self.hold_s is None else self.hold_s[s_ptr:s_end],
             )
             n_used = yv.size
         else:
@@ -437,6 +485,19 @@ class _Run:
         self._record(sd, valid, n_used, yv)
         self.k = valid
         return valid - k
+
+    def _bellows_pressure(self, rows: np.ndarray) -> np.ndarray:
+        """Mean gauge pressure [Pa] of the two bellows in sensordata ``rows``."""
+        b = self.tm.params.bellows
+        f = rows[:, self.cols["bellows_force"]]
+        e = rows[:, self.cols["bellows_extension"]]
+        return (f / (b.area + b.area_slope * e)).mean(axis=1)
+
+    def _air_report(self) -> dict[str, float]:
+        """Air consumed by the drive (``vehicle.air.AirSystem.report``) at its end."""
+        air = self.ctl.air
+        air.advance(max(air.t, self.n * self.dt))
+        return air.report()
 
     def _record(self, sd: np.ndarray, valid: int, n_used: int, yv: np.ndarray) -> None:
         """Record rows [k, valid) of the chunk."""
@@ -456,7 +517,7 @@ class _Run:
         if has:
             sdr = sd[rows]
             if self.midpoint:
-                out["road"][r] = road_heights(self.road, self.kin.x_row[rec[r]], self.wb)
+                out["road"][r] = self._heights(self.kin.x_row[rec[r]])
             else:
                 out["road"][r] = self.road_chunk[rows]
             if not self.direct:
@@ -559,6 +620,7 @@ class _Run:
                     "road": {"x0": road.x0, "dx": road.dx, "n": len(road.left)},
                 },
                 "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in self.ctl.pulses],
+                **({"air": self._air_report()} if self.ctl.air is not None else {}),
                 "provenance": provenance(),
             }
         )
@@ -570,6 +632,23 @@ class _Run:
             meta=meta,
             **out,
         )
+
+
+def _wheel_road(road: RoadLike, p: VehicleParams) -> WheelRoad | None:
+    """Effective road of the four wheels, or None for point contact without tyre damping."""
+    if not p.tyre_footprint.enabled and p.tyre_front.damping == 0 and p.tyre_rear.damping == 0:
+        return None
+    g = p.geometry
+    return WheelRoad(
+        road.x0,
+        road.dx,
+        road.left,
+        road.right,
+        (g.tyre_radius_front, g.tyre_radius_rear),
+        p.tyre_footprint,
+        (p.tyre_front.stiffness, p.tyre_rear.stiffness),
+        (p.tyre_front.damping, p.tyre_rear.damping),
+    )
 
 
 def _warning_names(counts: np.ndarray) -> str | None:

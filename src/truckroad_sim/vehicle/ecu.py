@@ -12,18 +12,27 @@ The result equals a closed loop sampled every ``Ecu.period`` exactly.
 Decision rule at sample j (not while a previous pulse and its hold-off are running):
 ``e = level_filtered - target``; if ``|e| > deadband``, open the valve (raise if
 ``e < 0``) for ``min(|e| / level_rate, max_pulse)`` seconds after the dead time, then
-hold off for ``hold_factor * tau`` so the slow filter catches up.
+hold off for ``hold_factor * tau`` so the slow filter catches up. Samples flagged ``hold``
+(braking or accelerating hard, ``vehicle.longitudinal``) make no decision, as real ECUs hold
+the level while braking.
+
+With an :class:`~truckroad_sim.vehicle.air.AirSystem` the pulse's charge rate is not the
+nominal one but follows the orifice flow from the reservoir (raise) or to the atmosphere
+(lower) at the bellows pressure of the deciding sample, per ECU period; the pulse length is
+still the ECU's nominal-rate estimate (the controller does not know the pressures), so a
+laden truck needs more pulses to reach its level.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.signal import lfilter
 
+from truckroad_sim.vehicle.air import AirSystem
 from truckroad_sim.vehicle.params import Ecu, Valve
 
 __all__ = ["LevelCommand", "LevelController", "Pulse", "level_targets", "resolve_level"]
@@ -102,12 +111,16 @@ def level_targets(
 
 @dataclass(frozen=True)
 class Pulse:
-    """One valve opening: charge rate ``rate`` [1/s] on physics steps [start, stop)."""
+    """One valve opening: charge rate ``rate`` [1/s] on physics steps [start, stop).
+
+    ``rates`` (air supply on): the charge rate per step of the pulse; ``rate`` is its mean.
+    """
 
     start: int
     stop: int
     rate: float
     decided_at: int
+    rates: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 class LevelController:
@@ -125,6 +138,8 @@ class LevelController:
         Physics timestep [s].
     level0 : float
         Initial filter state [m].
+    air : AirSystem, optional
+        Pressure-dependent valve flow (``AirSupply.enabled``); None: nominal rates.
     """
 
     def __init__(
@@ -134,6 +149,7 @@ class LevelController:
         charge_rates: tuple[float, float],
         dt: float,
         level0: float = 0.0,
+        air: AirSystem | None = None,
     ) -> None:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = max(1, round(ecu.period / dt))
@@ -142,6 +158,7 @@ class LevelController:
         self.y = float(level0)
         self.busy_until = 0  # no decision at samples with step < busy_until
         self.pulses: list[Pulse] = []
+        self.air = air
 
     def samples_in(self, start: int, stop: int) -> np.ndarray:
         """Sample steps s with ``start <= s < stop``, s > 0 (a sample reads the state at step s)."""
@@ -169,6 +186,8 @@ class LevelController:
         moving: np.ndarray,
         target: np.ndarray,
         horizon: int,
+        pressure: np.ndarray | None = None,
+        hold: np.ndarray | None = None,
     ) -> tuple[int, Pulse | None, np.ndarray]:
         """Advance over the samples ``steps`` up to the first pulse that starts before ``horizon``.
 
@@ -184,6 +203,10 @@ class LevelController:
             Target level [m] at those samples.
         horizon : int
             End step of the physics already simulated with the current plan.
+        pressure : numpy.ndarray, optional
+            Bellows gauge pressure [Pa] at those samples (needed with an air system).
+        hold : numpy.ndarray of bool, optional
+            Samples at which the controller holds (no decision), e.g. while braking.
 
         Returns
         -------
@@ -204,6 +227,8 @@ class LevelController:
         j0 = 0
         while True:
             free = (steps[j0:] >= self.busy_until) & (np.abs(err[j0:]) > db[j0:])
+            if hold is not None:
+                free &= ~hold[j0:]
             hits = np.flatnonzero(free)
             if hits.size == 0:
                 self.y = float(y[-1])
@@ -216,9 +241,14 @@ class LevelController:
             n_on = max(1, round(duration / self.dt))
             # A pulse cannot act on the step whose state decided it (at least 1 step).
             start = int(steps[j]) + max(1, self.dead)
-            pulse = Pulse(
-                start, start + n_on, self.rate_raise if raising else self.rate_lower, int(steps[j])
-            )
+            if self.air is None:
+                rate, rates = self.rate_raise if raising else self.rate_lower, None
+            else:
+                if pressure is None:
+                    raise ValueError("LevelController.scan: an air system needs the pressures")
+                rates = self.air.pulse(start * self.dt, n_on, self.dt, raising, float(pressure[j]))
+                rate = float(rates.mean())
+            pulse = Pulse(start, start + n_on, rate, int(steps[j]), rates)
             tau = self.ecu.tau_drive if moving[j] else self.ecu.tau_standstill
             self.busy_until = pulse.stop + round(self.ecu.hold_factor * tau / self.dt)
             self.pulses.append(pulse)
@@ -238,5 +268,8 @@ class LevelController:
         for p in self.pulses:
             a, b = max(p.start, start), min(p.stop, stop)
             if a < b:
-                out[a - start : b - start] = p.rate
+                if p.rates is None:
+                    out[a - start : b - start] = p.rate
+                else:
+                    out[a - start : b - start] = p.rates[a - p.start : b - p.start]
         return out

@@ -29,6 +29,7 @@ model and its actuator list are unchanged.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -197,17 +198,22 @@ def quasi_static_pitch(
     wheelbase: float,
     wheel_rates: tuple[float, float],
     tyre_rates: tuple[float, float],
+    rear_rise: Callable[[float], float] | None = None,
 ) -> PitchEstimate:
     """Hand calculation: ``dF = -m a h / L``, pitch from the spring and tyre deflections.
 
     ``wheel_rates`` and ``tyre_rates`` are per side [N/m] (front, rear). The front end
     drops by ``dS / (2 k_f) + dF / (2 kt_f)``, the rear rises by
     ``dS / (2 k_r) + dF / (2 kt_r)``; the pitch is their sum over the wheelbase.
+    ``rear_rise``, if given, maps the rear spring unloading per side [N] to the rear
+    suspension extension [m] (e.g. the exact polytropic bellows law, which is markedly
+    softer in rebound than its design-height rate).
     """
     e = lon.anti_dive if accel < 0 else lon.anti_squat
     m_h = sprung_mass * lon.cog_height + unsprung[0] * radii[0] + unsprung[1] * radii[1]
     df = -accel * m_h / wheelbase
     ds = -(1.0 - e) * accel * sprung_mass * lon.cog_height / wheelbase
     drop_f = ds / (2 * wheel_rates[0]) + df / (2 * tyre_rates[0])
-    rise_r = ds / (2 * wheel_rates[1]) + df / (2 * tyre_rates[1])
+    spring_r = ds / (2 * wheel_rates[1]) if rear_rise is None else rear_rise(ds / 2)
+    rise_r = spring_r + df / (2 * tyre_rates[1])
     return PitchEstimate(df, ds, (drop_f + rise_r) / wheelbase)

@@ -473,6 +473,11 @@ def build_model(
     p = preset(vehicle) if isinstance(vehicle, str) else vehicle
     spec = load_spec(path)
     dv = apply_params(spec, p)
+    if p.longitudinal.enabled:
+        # load-transfer motors appended after the MJCF's actuators (vehicle.longitudinal)
+        from truckroad_sim.vehicle.longitudinal import add_actuators
+
+        add_actuators(spec)
     if timestep is not None:
         spec.option.timestep = float(timestep)
     if integrator is not None:

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "HEAVY_TRUCK_TYRE_DAMPING",
     "TyreFootprint",
+    "WheelRoad",
     "cam_contour",
     "effective_profile",
     "rigid_wheel_depth",
@@ -206,3 +207,78 @@ def tyre_ctrl(
     if not np.any(ratio):
         return road
     return road + ratio * road_rate
+
+
+class WheelRoad:
+    """Road input of the four wheels of a drive: effective heights and the tyre ctrl.
+
+    Built once per drive: each wheel track is filtered by :func:`effective_profile` with
+    its tyre's radius (front and rear differ), so the per-step work stays one
+    interpolation per wheel.
+
+    Parameters
+    ----------
+    x0, dx : float
+        Profile grid start and spacing [m].
+    left, right : numpy.ndarray
+        Road heights [m] of the two wheel tracks.
+    radii : (float, float)
+        Front and rear tyre radii [m].
+    footprint : TyreFootprint
+    stiffness, damping : (float, float)
+        Front and rear tyre rate [N/m] and damping [Ns/m] (per side).
+    """
+
+    def __init__(
+        self,
+        x0: float,
+        dx: float,
+        left: ArrayLike,
+        right: ArrayLike,
+        radii: tuple[float, float],
+        footprint: TyreFootprint,
+        stiffness: tuple[float, float],
+        damping: tuple[float, float],
+    ) -> None:
+        left = np.asarray(left, dtype=float)
+        right = np.asarray(right, dtype=float)
+        self.x0, self.dx = float(x0), float(dx)
+        self.xs = self.x0 + self.dx * np.arange(left.size)
+        tracks = []
+        for radius in radii:
+            for h in (left, right):
+                tracks.append(effective_profile(h, dx, radius, footprint))
+        # FL, FR, RL, RR
+        self.tracks = tracks
+        self.ratio = np.array([damping[0] / stiffness[0]] * 2 + [damping[1] / stiffness[1]] * 2)
+        self.damped = bool(np.any(self.ratio))
+        self.slopes = [np.diff(t) / self.dx for t in tracks] if self.damped else []
+
+    def heights(self, x_front: ArrayLike, wheelbase: float) -> NDArray[np.float64]:
+        """Effective road height [m] under FL, FR, RL, RR, shape (n, 4)."""
+        x_front = np.asarray(x_front, dtype=float)
+        xr = x_front - wheelbase
+        return np.stack(
+            [
+                np.interp(x, self.xs, t)
+                for x, t in zip((x_front, x_front, xr, xr), self.tracks, strict=True)
+            ],
+            axis=-1,
+        )
+
+    def ctrl(
+        self, road: NDArray[np.float64], x_front: ArrayLike, speed: ArrayLike, wheelbase: float
+    ) -> NDArray[np.float64]:
+        """Tyre actuator ctrl for the heights ``road`` (n, 4) (adds the damping term)."""
+        if not self.damped:
+            return road
+        x_front = np.asarray(x_front, dtype=float)
+        v = np.asarray(speed, dtype=float)
+        xr = x_front - wheelbase
+        n = self.xs.size
+        rate = np.empty_like(road)
+        for i, (x, sl) in enumerate(zip((x_front, x_front, xr, xr), self.slopes, strict=True)):
+            # slope of the interpolated segment holding x: the exact d/dx of `heights`
+            seg = np.clip(np.floor((x - self.x0) / self.dx).astype(int), 0, n - 2)
+            rate[:, i] = sl[seg] * v
+        return tyre_ctrl(road, rate, 1.0, self.ratio)
