@@ -66,17 +66,45 @@ def test_thesis_pothole_edges_are_enveloped():
     assert tandem.lift_off[:, RL].mean() <= point.lift_off[:, RL].mean()
 
 
-def test_tyre_damping_damps_the_wheel_hop():
-    road = _Hole(0.15, 0.05)
+class _Bump:
+    """Flat road with a 40 mm, 1 m cosine bump in the left track at 20 m."""
+
+    def __init__(self, n: int = 6001, dx: float = 0.01) -> None:
+        self.x0, self.dx = 0.0, dx
+        x = np.arange(n) * dx
+        u = np.clip((x - 20.0) / 1.0, 0.0, 1.0)
+        self.left = 0.04 * 0.5 * (1.0 - np.cos(2.0 * np.pi * u))
+        self.right = np.zeros(n)
+
+
+def test_tyre_damping_acts_on_the_deflection_rate():
+    # F = kt (r - x + d0) + ct (r_dot - x_dot): the damping term follows the tyre's
+    # deflection rate (road rate minus wheel rate), not the wheel's absolute velocity.
     c = HEAVY_TRUCK_TYRE_DAMPING
     damped_tyres = {
         "tyre_front": Tyre(stiffness=900e3, damping=c["front"]),
         "tyre_rear": Tyre(stiffness=1700e3, damping=c["rear"]),
     }
-    plain, _ = _drive(road, "unladen", "tandem")
-    damped, _ = _drive(road, "unladen", "tandem", **damped_tyres)
+    plain, _ = _drive(_Bump(), "unladen", "tandem")
+    d, p = _drive(_Bump(), "unladen", "tandem", **damped_tyres)
     # static state unchanged (damping carries no static force)
-    assert damped.tyre_force[0] == pytest.approx(plain.tyre_force[0], rel=1e-9)
-    # ring-down after the rear wheel has left the hole (t > 0.9 s): wheel hop decays faster
-    tail = (plain.t > 0.9) & (plain.t < 2.5)
-    assert np.std(damped.wheel[tail, RL]) < 0.7 * np.std(plain.wheel[tail, RL])
+    assert d.tyre_force[0] == pytest.approx(plain.tyre_force[0], rel=1e-9)
+    kt, ct = p.tyre_rear.stiffness, p.tyre_rear.damping
+    dt = d.t[1] - d.t[0]
+    spring = kt * (d.road[:, RL] - d.wheel[:, RL]) + d.tyre_force[0, RL]
+    rel_rate = np.gradient(d.road[:, RL] - d.wheel[:, RL], dt)
+    # rows in contact (the wheel lifts off briefly behind the bump) and their neighbours
+    on = d.tyre_force[:, RL] > 0
+    on = on & np.roll(on, 1) & np.roll(on, -1)
+    on[[0, -1]] = False
+    damping = (d.tyre_force[:, RL] - spring)[on]
+    expected = (ct * rel_rate)[on]
+    assert np.abs(expected).max() > 1e3  # the term matters on this bump (N)
+    # least-squares fit of the residual force on the deflection rate (central differences
+    # of the 1 ms records, half a step off the segment slopes the ctrl uses) identifies ct
+    fit = np.polyfit(rel_rate[on], damping, 1)
+    assert fit[0] == pytest.approx(ct, rel=0.05)
+    assert np.std(damping - expected) < 0.05 * np.std(expected)
+    # and the wheel-hop ring-down after the bump is not larger than without it
+    tail = (d.t > 1.2) & (d.t < 2.5)
+    assert np.std(d.wheel[tail, RL]) < np.std(plain.wheel[tail, RL])
