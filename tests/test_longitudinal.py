@@ -175,3 +175,34 @@ def test_switch_off_changes_nothing():
     assert build_model(on).model.nu == build_model(base).model.nu + 3
     np.testing.assert_array_equal(a.extension, b.extension)
     np.testing.assert_array_equal(a.tyre_force, b.tyre_force)
+
+
+def test_every_switch_defaults_off():
+    # The thesis FRF oracle (tests/test_vehicle.py) runs on these defaults.
+    for p in (preset("thesis"), preset("unladen"), preset("laden_40t")):
+        assert not p.longitudinal.enabled
+        assert not p.air.enabled
+        assert not p.tyre_footprint.enabled
+        assert p.tyre_front.damping == 0.0 and p.tyre_rear.damping == 0.0
+
+
+def test_batch_equals_sequential_with_the_switches_on():
+    from truckroad_sim.sim import Case, simulate_batch
+    from truckroad_sim.vehicle.air import AirSupply
+    from truckroad_sim.vehicle.tyre import TyreFootprint
+
+    p = preset("unladen").with_(
+        longitudinal=Longitudinal(enabled=True),
+        air=AirSupply(enabled=True),
+        tyre_footprint=TyreFootprint(model="tandem"),
+    )
+    road = _Road(20001, 0.01, seed=4)
+    kw = {"duration": 3.0, "charge_scale": 0.9}
+    cases = [Case(road, _braking(15.0, 0.5, 2.0), p, **kw), Case(road, 10.0, "unladen", **kw)]
+    batch = simulate_batch(cases, nthread=2)
+    seq = [simulate(road, c.speed, c.vehicle, **kw) for c in cases]
+    for s, b in zip(seq, batch, strict=True):
+        np.testing.assert_array_equal(s.extension, b.extension)
+        np.testing.assert_array_equal(s.charge, b.charge)
+    assert batch[0].meta["air"] == seq[0].meta["air"]
+    assert seq[0].meta["air"]["air_supplied_kg"] > 0

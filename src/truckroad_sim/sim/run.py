@@ -462,8 +462,9 @@ class DriveRun:
         The sensor evaluates ``kt (road - x + d0) - ct v`` with the ctrl (road at
         t + dt / 2) but the state at t; re-evaluate it with the road at t so that the force
         and the lift-off flags describe one instant. Exact for undamped tyres (all
-        presets); with tyre damping, exact while the tyre is loaded and without the damping
-        term where the sensor reported lift-off.
+        presets); with tyre damping (whose ctrl carries the road-rate term, ``vehicle.tyre``),
+        exact while the tyre is loaded and without the damping term where the sensor
+        reported lift-off.
         """
         p, dv = self.tm.params, self.tm.derived
         kt = np.array([p.tyre_front.stiffness] * 2 + [p.tyre_rear.stiffness] * 2)
@@ -473,7 +474,12 @@ class DriveRun:
         if np.any(ct != 0.0):
             f_s = out["tyre_force"][r]
             road_ctrl = self.ctrl[rows][:, self.tm.tyre_ctrl]
-            f_row = np.where(f_s > 0.0, f_s + kt * (out["road"][r] - road_ctrl), f_row)
+            row_ctrl = out["road"][r]
+            if self.wheel_road is not None:
+                # the ctrl at the record instant carries the relative-damping term too
+                x, v = self.kin.x_row[self.rec[r]], self.kin.v_row[self.rec[r]]
+                row_ctrl = self.wheel_road.ctrl(row_ctrl, x, v, self.wb)
+            f_row = np.where(f_s > 0.0, f_s + kt * (row_ctrl - road_ctrl), f_row)
         out["tyre_force"][r] = np.clip(f_row, 0.0, BIG_FORCE)
 
     def finish(self) -> Drive:
