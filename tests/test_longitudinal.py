@@ -47,13 +47,14 @@ def _pitch(drive, wb: float) -> np.ndarray:
 
 def test_generalised_forces_sum_to_the_load_transfer():
     lon = Longitudinal(enabled=True, anti_dive=0.3)
-    f = longitudinal_ctrl(np.array([DECEL]), lon, 10000.0, (650.0, 1200.0), (0.54, 0.51), 3.7)
+    f = longitudinal_ctrl(np.array([DECEL]), lon, 10000.0, 1.1, (650.0, 1200.0), (0.54, 0.51), 3.7)
     m_h = 10000.0 * 1.1 + 650.0 * 0.54 + 1200.0 * 0.51
     # springs: pitch moment / L; links + unsprung: axle forces; together m a h / L
     assert f[0, 0] / 3.7 - f[0, 1] == pytest.approx(-DECEL * m_h / 3.7, rel=1e-12)
     assert f[0, 1] == -f[0, 2]  # no net vertical force
     assert f[0, 0] > 0  # nose-down moment while braking
-    assert longitudinal_ctrl(np.array([0.0]), lon, 1e4, (1, 1), (1, 1), 1).tolist() == [[0, 0, 0]]
+    zero = longitudinal_ctrl(np.array([0.0]), lon, 1e4, 1.0, (1, 1), (1, 1), 1)
+    assert zero.tolist() == [[0, 0, 0]]
 
 
 def test_braking_mask_extends_the_hold():
@@ -107,6 +108,7 @@ def test_braking_pitch_and_load_transfer_match_the_hand_calculation(name, anti_d
         DECEL,
         lon,
         dv.sprung_mass,
+        lon.height(dv.cog_height),
         (p.masses.unsprung_front, p.masses.unsprung_rear),
         (p.geometry.tyre_radius_front, p.geometry.tyre_radius_rear),
         wb,
@@ -121,8 +123,8 @@ def test_braking_pitch_and_load_transfer_match_the_hand_calculation(name, anti_d
     # the leftover pitch oscillation: about 1 %)
     assert d_theta > 0
     assert d_theta == pytest.approx(hand.pitch, rel=0.02)
-    # sizes stay physical: a few tenths of a degree at 0.3 g
-    assert 0.1 < np.degrees(d_theta) < 1.0
+    # sizes stay physical: a few tenths of a degree to about one degree at 0.3 g
+    assert 0.1 < np.degrees(d_theta) < 2.0
     # the ECU held the level: no valve pulse decided while braking
     assert not [pl for pl in d.meta["valve_pulses"] if 1.0 <= pl[0] <= 6.0]
     # transfer share in the total: the front gains m |a| h / L of the m g total

@@ -186,6 +186,7 @@ class DriveRun:
                 accel,
                 lon,
                 dv.sprung_mass,
+                lon.height(dv.cog_height),
                 (p.masses.unsprung_front, p.masses.unsprung_rear),
                 (p.geometry.tyre_radius_front, p.geometry.tyre_radius_rear),
                 wb,

@@ -63,9 +63,10 @@ class Longitudinal:
     enabled : bool
         Apply the load transfer of the speed profile's acceleration (default off: today's
         behaviour, constant-speed oracle unchanged).
-    cog_height : float
-        Height of the sprung centre of mass above the road [m] [E] (tractor chassis with
-        cab and engine about 1.0-1.2 m; a kingpin load acts at the fifth wheel, ~1.2 m).
+    cog_height : float, optional
+        Height of the sprung centre of mass above the road [m]; None (default): the
+        model's own, ``Derived.cog_height`` (tractor and kingpin payload, see
+        ``Masses``), so there is one source of truth for it.
     anti_dive : float
         Fraction of the sprung load transfer under braking carried by the links [-] [E].
     anti_squat : float
@@ -81,7 +82,7 @@ class Longitudinal:
     """
 
     enabled: bool = False
-    cog_height: float = 1.1
+    cog_height: float | None = None
     anti_dive: float = 0.0
     anti_squat: float = 0.0
     hold_while_braking: bool = True
@@ -95,10 +96,16 @@ class Longitudinal:
                 raise ValueError(f"Longitudinal.{name} = {v!r} must be in [0, 1]")
         for name in ("cog_height", "hold_acceleration"):
             v = getattr(self, name)
+            if v is None and name == "cog_height":
+                continue
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"Longitudinal.{name} = {v!r} must be a positive number")
         if self.hold_after < 0:
             raise ValueError(f"Longitudinal.hold_after = {self.hold_after!r} must be >= 0")
+
+    def height(self, model_cog_height: float) -> float:
+        """Sprung CoG height used [m]: ``cog_height`` or else the model's."""
+        return model_cog_height if self.cog_height is None else self.cog_height
 
 
 def add_actuators(spec: Any) -> None:
@@ -129,6 +136,7 @@ def longitudinal_ctrl(
     accel: ArrayLike,
     lon: Longitudinal,
     sprung_mass: float,
+    cog_height: float,
     unsprung: tuple[float, float],
     radii: tuple[float, float],
     wheelbase: float,
@@ -142,6 +150,8 @@ def longitudinal_ctrl(
     lon : Longitudinal
     sprung_mass : float
         Sprung mass including any kingpin load [kg].
+    cog_height : float
+        Sprung CoG height above the road [m] (``lon.height(derived.cog_height)``).
     unsprung : (float, float)
         Front and rear unsprung masses [kg].
     radii : (float, float)
@@ -155,7 +165,7 @@ def longitudinal_ctrl(
     """
     a = np.asarray(accel, dtype=float)
     e = np.where(a < 0.0, lon.anti_dive, lon.anti_squat)
-    ms_h = sprung_mass * lon.cog_height
+    ms_h = sprung_mass * cog_height
     mu_r = unsprung[0] * radii[0] + unsprung[1] * radii[1]
     out = np.empty((a.size, 3))
     out[:, 0] = -(1.0 - e) * ms_h * a
@@ -193,6 +203,7 @@ def quasi_static_pitch(
     accel: float,
     lon: Longitudinal,
     sprung_mass: float,
+    cog_height: float,
     unsprung: tuple[float, float],
     radii: tuple[float, float],
     wheelbase: float,
@@ -210,9 +221,9 @@ def quasi_static_pitch(
     softer in rebound than its design-height rate).
     """
     e = lon.anti_dive if accel < 0 else lon.anti_squat
-    m_h = sprung_mass * lon.cog_height + unsprung[0] * radii[0] + unsprung[1] * radii[1]
+    m_h = sprung_mass * cog_height + unsprung[0] * radii[0] + unsprung[1] * radii[1]
     df = -accel * m_h / wheelbase
-    ds = -(1.0 - e) * accel * sprung_mass * lon.cog_height / wheelbase
+    ds = -(1.0 - e) * accel * sprung_mass * cog_height / wheelbase
     drop_f = ds / (2 * wheel_rates[0]) + df / (2 * tyre_rates[0])
     spring_r = ds / (2 * wheel_rates[1]) if rear_rise is None else rear_rise(ds / 2)
     rise_r = spring_r + df / (2 * tyre_rates[1])
