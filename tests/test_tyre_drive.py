@@ -108,3 +108,17 @@ def test_tyre_damping_acts_on_the_deflection_rate():
     # and the wheel-hop ring-down after the bump is not larger than without it
     tail = (d.t > 1.2) & (d.t < 2.5)
     assert np.std(d.wheel[tail, RL]) < np.std(plain.wheel[tail, RL])
+
+
+def test_short_cleat_is_enveloped():
+    # 20 mm x 20 mm cleat (a joint or a stone) at 36 km/h: the point contact is kicked up
+    # by the full 20 mm in 2 ms; the tandem sees a ramp of at most 0.7 x 20 mm spread
+    # over ~0.45 m, and the tyre-force peak drops accordingly.
+    road = _Hole(0.02, 0.02)
+    road.left = -road.left  # a cleat: the same plateau upwards
+    point, _ = _drive(road, "unladen", "point")
+    tandem, _ = _drive(road, "unladen", "tandem")
+    assert point.road[:, RL].max() == pytest.approx(0.02)
+    assert 0.0 < tandem.road[:, RL].max() < 0.7 * 0.02
+    f0 = point.tyre_force[0, RL]
+    assert (tandem.tyre_force[:, RL] - f0).max() < 0.5 * (point.tyre_force[:, RL] - f0).max()
