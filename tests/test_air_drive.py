@@ -3,6 +3,8 @@ slower than unladen, air and compressor energy reported per drive."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -21,7 +23,9 @@ class _Flat:
 
 def _standstill(name: str, air: bool, duration: float, **kw):
     supply = AirSupply(enabled=air, initial_pressure=10.6e5)
-    p = preset(name).with_(air=supply)
+    p = preset(name)
+    # a long hold-off after each pulse: the first pulse's effect settles undisturbed
+    p = p.with_(air=supply, ecu=replace(p.ecu, hold_factor=12.0))
     return simulate(_Flat(), 0.0, p, duration=duration, charge_scale=0.9, **kw), p
 
 
@@ -54,14 +58,16 @@ def test_air_mass_is_conserved_through_valve_and_reservoir():
 
 
 def _rise_rate(d) -> float:
+    # Level gained by the first pulse once settled (2.5 s after it; the overdamped
+    # unladen rear lags the charge by c / k ~ 0.4 s), over the pulse length.
     start, stop = d.meta["valve_pulses"][0][:2]
-    i = (d.t > start + 0.3) & (d.t < stop)
-    return float(np.polyfit(d.t[i], d.level[i], 1)[0])
+    i0, i1 = np.searchsorted(d.t, [start, stop + 2.5])
+    return float((d.level[i1] - d.level[i0]) / (stop - start))
 
 
 def test_laden_raises_slower_than_unladen():
     rates = {
-        (name, air): _rise_rate(_standstill(name, air, 1.3)[0])
+        (name, air): _rise_rate(_standstill(name, air, 4.5)[0])
         for name in ("unladen", "laden_40t")
         for air in (False, True)
     }
