@@ -126,3 +126,20 @@ def test_tyre_ctrl_makes_damping_relative():
     assert tyre_ctrl(np.array([r]), np.array([rd]), kt, 0.0) is not None
     # about 5 % of critical wheel-hop damping (rear: 1.7 MN/m, 600 kg per side)
     assert ct / (2 * np.sqrt(kt * 600.0)) == pytest.approx(0.05, abs=0.005)
+
+
+def test_switches_round_trip_through_the_parameter_dict():
+    from truckroad_sim.vehicle import VehicleParams, preset
+    from truckroad_sim.vehicle.air import AirSupply
+    from truckroad_sim.vehicle.longitudinal import Longitudinal
+
+    p = preset("laden_40t").with_(
+        tyre_footprint=TyreFootprint(model="tandem", contact_length=0.25),
+        air=AirSupply(enabled=True, initial_pressure=9e5),
+        longitudinal=Longitudinal(enabled=True, anti_dive=0.2),
+    )
+    assert VehicleParams.from_dict(p.to_dict()) == p
+    bad = p.to_dict()
+    bad["tyre_footprint"]["radius"] = 0.5
+    with pytest.raises(Exception, match="radius"):
+        VehicleParams.from_dict(bad)
