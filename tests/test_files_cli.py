@@ -20,9 +20,8 @@ from truckroad_sim.road import RoadSpec, generate
 from truckroad_sim.sim import Drive
 from truckroad_sim.sim.render import gl_available
 
-#: Options of other helpers' CLI files known to lack help; skipped here, listed in the
-#: report to the integrator (the test fails on any other option without help).
-OTHERS_WITHOUT_HELP = {(("can", "replay"), "log")}
+#: Options known to lack help, skipped (none left: every option of every command has it).
+OTHERS_WITHOUT_HELP: set[tuple[tuple[str, ...], str]] = set()
 
 
 def _options(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
