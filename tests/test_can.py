@@ -461,6 +461,8 @@ def test_csv_logs_have_no_channels_and_still_count_skipped_kinds(tmp_path):
     # frames of the ECU's id here; the other source, 11-bit, remote and error are left out
     assert log.meta["channel"] is None
     assert log["ASC3.RelativeLevelRearAxleLeft"].t.size == 15
+    with pytest.raises(ValueError, match="records no channels"):
+        decode(read_log(tmp_path / "mixed.csv"), channel=1)
     assert log.excluded == {
         "error frames": 1,
         "remote frames": 1,

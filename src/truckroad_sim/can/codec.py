@@ -293,6 +293,11 @@ def decode(
         known |= ids == cid
     keep = np.ones(len(frames), dtype=bool)
     chosen: int | None = None
+    if frames.channel is None and isinstance(channel, int):
+        raise ValueError(
+            f"channel {channel} asked for, but the log records no channels (CSV has none); "
+            "decode it without a channel"
+        )
     if frames.channel is not None and channel is not None:
         ch = frames.channel.astype(np.int64) + 1  # as the log numbers it
         if channel == "auto":
