@@ -20,10 +20,11 @@
 -->
 <mujoco model="truck_4x2">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <!-- Default integrator and step: chosen by the accuracy-per-CPU-second study
-       (truckroad_sim.sim.convergence; curve and numbers in models/README.md).
+  <!-- RK4 at 2 ms: the cheapest mode that keeps the rear-left level PSD within 1 % of
+       the converged reference (RK4 0.25 ms) on every preset, ISO 8608 class D at 25 m/s
+       (accuracy-per-CPU-second study: truckroad_sim.sim.convergence, models/convergence.csv, models/README.md).
        Contacts and constraints are not used at all. -->
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.80665">
+  <option timestep="0.002" integrator="RK4" gravity="0 0 -9.80665">
     <flag contact="disable" constraint="disable"/>
   </option>
 

@@ -58,9 +58,10 @@ def test_same_inputs_bit_identical_and_chunking_invariant(unladen) -> None:
     assert a.meta["valve_pulses"], "the test needs valve activity"
     assert a.equals(b)
     assert a.equals(c)
-    assert a.t.size == 16000
+    dt = unladen.model.opt.timestep  # the model's default step
+    assert a.t.size == round(16.0 / dt)
     assert a.t[0] == 0.0
-    assert a.t[1] == pytest.approx(1e-3)
+    assert a.t[1] == pytest.approx(dt)
 
 
 def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
@@ -181,44 +182,4 @@ def test_record_every_decimates(unladen) -> None:
     np.testing.assert_array_equal(dec.t, full.t[::2])
 
 
-def test_default_mode_error_on_rough_road_with_lift_off() -> None:
-    """Default implicitfast 1 ms vs the reference mode RK4 2 ms on 125 m of ISO D at 25 m/s,
-    laden (wheels lift off several % of the time): worst-corner RMS deflection error < 3 %
-    (measured 1.5 %). The reference itself is within 0.5 % of RK4 at 1 ms."""
-    from truckroad_sim.road import RoadSpec, generate
-    from truckroad_sim.sim.convergence import convergence_errors
-
-    road = generate(RoadSpec.iso("D", 200.0), 3)
-    errs, ref = convergence_errors(
-        road,
-        25.0,
-        "laden_40t",
-        5.0,
-        modes=[("implicitfast", 0.001), ("RK4", 0.001)],
-        reference=("RK4", 0.002),
-    )
-    assert ref.lift_off.any(axis=1).mean() > 0.01, "the test needs lift-off"
-    default, rk4_fine = errs
-    assert default.rms_error < 0.03
-    assert default.rms_error_tyre < 0.04
-    assert rk4_fine.rms_error < 0.005
-
-
-@pytest.mark.slow
-def test_convergence_study() -> None:
-    """The study of models/README.md: 20 s of ISO D at 25 m/s, unladen (lift-off ~60 % of
-    the time) and laden_40t (~6 %), against RK4 at 0.25 ms."""
-    from truckroad_sim.road import RoadSpec, generate
-    from truckroad_sim.sim.convergence import convergence_errors
-
-    road = generate(RoadSpec.iso("D", 600.0), 1)
-    for vehicle, bound_default in (("unladen", 0.06), ("laden_40t", 0.025)):
-        errs, ref = convergence_errors(road, 25.0, vehicle, 20.0)
-        by = {(e.integrator, e.timestep): e.rms_error for e in errs}
-        assert ref.lift_off.any(axis=1).mean() > 0.03
-        assert by[("implicitfast", 0.001)] < bound_default
-        # implicitfast is first order: halving dt halves the error.
-        ratio = by[("implicitfast", 0.002)] / by[("implicitfast", 0.001)]
-        assert 1.6 < ratio < 2.4
-        assert by[("RK4", 0.002)] < 0.006
-        assert by[("RK4", 0.002)] < by[("implicitfast", 0.0005)] / 4
+# The integrator convergence tests live in tests/test_truck_convergence.py.

@@ -264,7 +264,7 @@ class TruckCore:
         on = (steps >= self.p_start[ids][:, None]) & (steps < self.p_stop[ids][:, None])
         vrate = np.where(on, self.p_rate[ids][:, None], 0.0)
         ctrl[:, :, self.valve_ctrl] = vrate[:, :, None]
-        warn0 = self.batch.warning[ids, :, 0].sum(axis=1)
+        warn0 = self.batch.warning[ids, :, 1].sum(axis=1)  # [lastinfo, number]
         sd = self.sd[:n] if n < self.n else self.sd
         self.batch.rollout(
             nsub,
@@ -274,7 +274,7 @@ class TruckCore:
             ids=None if n == self.n else ids,
             out={"sensordata": sd},
         )
-        warned = self.batch.warning[ids, :, 0].sum(axis=1) > warn0
+        warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
         ext = sd[:, :, self.c_ext]
         bad = warned | ~np.isfinite(sd).all(axis=(1, 2)) | (np.abs(ext).max(axis=(1, 2)) > 1.0)
         self.diverged[ids] |= bad

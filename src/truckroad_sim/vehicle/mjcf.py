@@ -25,12 +25,31 @@ from truckroad_sim.resources import models_dir
 from truckroad_sim.vehicle.params import GRAVITY, Damper, VehicleParams, preset
 from truckroad_sim.vehicle.statics import BIG_FORCE, Derived, bellows_fit, derive
 
-__all__ = ["CORNERS", "SHIPPED_PRESET", "SIDES", "damper_pieces", "main", "truck_xml"]
+__all__ = [
+    "CORNERS",
+    "DEFAULT_INTEGRATOR",
+    "DEFAULT_TIMESTEP",
+    "INTEGRATOR_STEPS",
+    "SHIPPED_PRESET",
+    "SIDES",
+    "damper_pieces",
+    "main",
+    "truck_xml",
+]
 
 CORNERS = ("front_left", "front_right", "rear_left", "rear_right")
 SIDES = ("left", "right")
 #: Preset whose numbers the shipped ``models/truck_4x2.xml`` holds.
 SHIPPED_PRESET = "unladen"
+#: Default integrator and step of the MJCF: the cheapest mode of the accuracy-per-CPU-
+#: second study (``truckroad_sim.sim.convergence``, ``models/convergence.csv``) that keeps
+#: the rear-left level PSD within 1 % of the converged reference on every preset; a test
+#: checks that the committed study still chooses it.
+DEFAULT_INTEGRATOR = "RK4"
+DEFAULT_TIMESTEP = 0.002
+#: Step used when a caller names an integrator but no step: the historical 1 ms for the
+#: first-order integrators (bit-identical to earlier releases), the default step for RK4.
+INTEGRATOR_STEPS = {"implicitfast": 0.001, "implicit": 0.001, "Euler": 0.001, "RK4": 0.002}
 #: Reference point of the chassis body in x from the rear axle, as a fraction of the
 #: wheelbase (visual geoms are placed relative to it; physics uses the CoM joints).
 CHASSIS_REF_X = 0.5
@@ -240,11 +259,16 @@ def truck_xml(vehicle: VehicleParams | str = SHIPPED_PRESET) -> str:
     w.open('<mujoco model="truck_4x2">')
     w('<compiler angle="radian" inertiafromgeom="false" autolimits="true"/>')
     w.comment(
-        "Default integrator and step: chosen by the accuracy-per-CPU-second study\n"
-        "(truckroad_sim.sim.convergence; curve and numbers in models/README.md).\n"
+        f"{DEFAULT_INTEGRATOR} at {DEFAULT_TIMESTEP * 1e3:g} ms: the cheapest mode that keeps the "
+        "rear-left level PSD within 1 % of\nthe converged reference (RK4 0.25 ms) on every "
+        "preset, ISO 8608 class D at 25 m/s\n(accuracy-per-CPU-second study: "
+        "truckroad_sim.sim.convergence, models/convergence.csv, models/README.md).\n"
         "Contacts and constraints are not used at all."
     )
-    w.open(f'<option timestep="0.001" integrator="implicitfast" gravity="0 0 {_n(-GRAVITY)}">')
+    w.open(
+        f'<option timestep="{_n(DEFAULT_TIMESTEP)}" integrator="{DEFAULT_INTEGRATOR}" '
+        f'gravity="0 0 {_n(-GRAVITY)}">'
+    )
     w('<flag contact="disable" constraint="disable"/>')
     w.close("</option>")
     w("")

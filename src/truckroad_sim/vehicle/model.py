@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from truckroad_sim.vehicle.mjcf import CORNERS, SIDES, truck_xml
+from truckroad_sim.vehicle.mjcf import CORNERS, INTEGRATOR_STEPS, SIDES, truck_xml
 from truckroad_sim.vehicle.params import VehicleParams, preset
 from truckroad_sim.vehicle.statics import BIG_FORCE, Derived, bellows_fit, derive
 
@@ -140,9 +140,11 @@ def build_model(
     vehicle : VehicleParams or str
         Parameters or a preset name (see ``truckroad_sim.vehicle.PRESETS``).
     timestep : float, optional
-        Physics timestep [s] (default: the MJCF's).
+        Physics timestep [s]. Default: the MJCF's (2 ms) without ``integrator``; with
+        one, its step in ``vehicle.mjcf.INTEGRATOR_STEPS`` (1 ms for the first-order
+        integrators, 2 ms for RK4).
     integrator : str, optional
-        ``implicitfast``, ``RK4``, ``Euler`` or ``implicit`` (default: the MJCF's).
+        ``RK4`` (the MJCF's default), ``implicitfast``, ``Euler`` or ``implicit``.
     path : str, optional
         A scene MJCF including ``truck_4x2.xml`` (e.g. ``scene_road.xml``), see
         :func:`load_spec`.
@@ -154,6 +156,14 @@ def build_model(
     p = preset(vehicle) if isinstance(vehicle, str) else vehicle
     spec = load_spec(p, path)
     dv = derive(p)
+    if integrator is not None:
+        steps = {k.lower(): v for k, v in INTEGRATOR_STEPS.items()}
+        if integrator.lower() not in steps:
+            raise ValueError(
+                f"unknown integrator {integrator!r}; use one of {', '.join(INTEGRATOR_STEPS)}"
+            )
+        if timestep is None:
+            timestep = steps[integrator.lower()]
     if timestep is not None:
         spec.option.timestep = float(timestep)
     if integrator is not None:
