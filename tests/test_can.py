@@ -1,9 +1,11 @@
 """J1939 CAN: ids, DBC packing, encode/write/read/decode round trips, timing, N/A, replay."""
 
+import re
 import subprocess
 import sys
 import textwrap
 import types
+import warnings
 
 import numpy as np
 import pytest
@@ -47,7 +49,11 @@ def fake_drive(seconds=30.0, fs=1000.0):
         valve=valve,
         bumpstop_force=bump,
         tyre_force=np.full((n, 4), 12500.0),
-        meta={"case": "fake"},
+        # the geometry of the vehicle presets: bellows 1.25 m apart, sensor at y = 0.43 m
+        meta={
+            "case": "fake",
+            "vehicle": {"geometry": {"bellows_spacing_rear": 1.25, "sensor_y": 0.43}},
+        },
     )
 
 
@@ -214,7 +220,8 @@ def test_plain_python_can_and_cantools_decode_our_log(encoded, tmp_path):
 
 
 def test_replay_on_a_virtual_bus_preserves_timestamps(encoded):
-    can = pytest.importorskip("can")
+    import can  # python-can is a required dependency
+
     _, _, frames = encoded
     part = frames.select(frames.t < frames.t[0] + 2.0)
     with (
@@ -324,7 +331,7 @@ def test_fast_blf_writer_equals_python_can_per_message_writer(encoded, tmp_path)
         assert x.is_extended_id and y.is_extended_id
 
 
-def test_fast_asc_writer_writes_what_python_can_writes(encoded, tmp_path):
+def test_asc_writer_writes_what_python_can_writes_with_padded_milliseconds(encoded, tmp_path):
     import can
 
     from truckroad_sim.can.frames import DEFAULT_START
@@ -336,5 +343,450 @@ def test_fast_asc_writer_writes_what_python_can_writes(encoded, tmp_path):
             w.on_message_received(m)
     a = fast.read_text().splitlines()
     b = (tmp_path / "slow.asc").read_text().splitlines()
-    assert a[1:] == b[1:]  # line 0 is the wall-clock date of writing
-    assert len(a) == len(frames) + 6  # header (3), trigger block, start event, footer
+    assert len(a) == len(b) == len(frames) + 6  # header (3), trigger block, start, footer
+    assert a[1:3] == b[1:3] and a[4] == b[4] and a[-1] == b[-1]
+    # the first frame is 13.3 ms after the start: python-can writes ".13", we write ".013"
+    t_abs = DEFAULT_START + frames.t[0]
+    ms = int(round(t_abs % 1 * 1e3, 6))
+    assert 10 <= ms < 100
+    assert a[3].endswith(f":00.{ms:03d} 2009") and b[3].endswith(f":00.{ms} 2009")
+    assert a[0] == "date " + a[3].removeprefix("Begin Triggerblock ")  # not the wall clock
+    # data lines: the same frames in the same layout; times relative to the whole
+    # millisecond of the date (ours) or to the first frame (python-can's)
+    offset = t_abs - np.floor(t_abs * 1e3) / 1e3
+    for x, y in zip(a[5:-1], b[5:-1], strict=True):
+        tx, rest_x = x.split(None, 1)
+        ty, rest_y = y.split(None, 1)
+        assert rest_x == rest_y
+        assert abs(float(tx) - float(ty) - offset) <= 1.01e-6
+
+
+def test_asc_first_frame_absolute_time_reads_back(tmp_path):
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START, parse_asc_date
+
+    t = np.array([0.027, 0.127, 0.5])  # 27 ms after the start: python-can writes ".27"
+    frames = Frames(t, np.full(3, 0x18FE592F, np.uint32), np.full((3, 8), 0x11, np.uint8))
+    path = write_log(frames, tmp_path / "d.asc")
+    first = next(iter(can.ASCReader(str(path), relative_timestamp=False)))
+    assert first.timestamp == pytest.approx(DEFAULT_START + 0.027, abs=1e-6)  # not 0.27 s
+    back = read_log(path)
+    assert back.start_epoch == pytest.approx(DEFAULT_START + 0.027, abs=1e-6)
+    np.testing.assert_allclose(back.t, t - t[0], atol=1e-6)
+    # a log from python-can's own writer: its ".27" is read as 27 ms, not 270 ms
+    with can.ASCWriter(str(tmp_path / "pc.asc")) as w:
+        for m in Frames(frames.t + DEFAULT_START, frames.can_id, frames.data).to_messages():
+            w.on_message_received(m)
+    assert "00:00:00.27 2009" in (tmp_path / "pc.asc").read_text()
+    assert read_log(tmp_path / "pc.asc").start_epoch == pytest.approx(
+        DEFAULT_START + 0.027, abs=1e-6
+    )
+    assert parse_asc_date("Mon Jun 01 12:00:00.270 AM 2009") == pytest.approx(
+        parse_asc_date("Mon Jun 01 00:00:00.270 2009")
+    )
+    with pytest.raises(ValueError, match="not an ASC date"):
+        parse_asc_date("yesterday")
+
+
+# --- reading what is there, and saying what is not (issue 13) -----------------------
+
+
+def _messages(tmp_path, suffix):
+    """A log with suspension frames plus everything decode must leave out."""
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START
+
+    def asc3(mm):
+        return bytes(pack("ASC3", {"RelativeLevelRearAxleLeft": np.array([mm])}, 1)[0][0])
+
+    def m(t, cid, data, ch=0, **kw):
+        return can.Message(
+            timestamp=DEFAULT_START + t,
+            arbitration_id=cid,
+            data=data,
+            channel=ch,
+            **({"is_extended_id": True} | kw),
+        )
+
+    msgs = [m(0.1 * k, 0x18FE592F, asc3(10.0)) for k in range(10)]  # the ECU, channel 1
+    msgs += [m(0.1 * k + 0.01, 0x18FE5930, asc3(99.0)) for k in range(4)]  # another source
+    msgs += [m(0.1 * k + 0.02, 0x18FE592F, asc3(55.0), ch=1) for k in range(3)]  # channel 2
+    msgs += [m(0.1 * k + 0.03, 0x18FE592F, asc3(77.0), is_fd=True) for k in range(2)]
+    msgs += [m(0.1 * k + 0.04, 0x123, b"\x01" * 8, is_extended_id=False) for k in range(2)]
+    msgs.append(m(0.55, 0x18FE592F, b"", is_remote_frame=True, dlc=8))
+    msgs.append(m(0.56, 0, b"", is_error_frame=True))
+    msgs.sort(key=lambda x: x.timestamp)
+    path = tmp_path / f"mixed{suffix}"
+    with can.Logger(str(path)) as logger:
+        for x in msgs:
+            logger.on_message_received(x)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_frames_are_filtered_by_type_channel_and_source_with_counts(tmp_path, suffix, capsys):
+    from truckroad_sim.cli.main import main
+
+    path = _messages(tmp_path, suffix)
+    log = decode(read_log(path))
+    rl = log["ASC3.RelativeLevelRearAxleLeft"]
+    np.testing.assert_array_equal(rl.value, np.full(10, 10.0))  # the ECU's frames only
+    assert log.meta["channel"] == 1
+    assert log.excluded == {
+        "error frames": 1,
+        "remote frames": 1,
+        "CAN FD frames": 2,
+        "11-bit frames": 2,
+        "channel 2": 3,
+        "ASC3 from source 0x30": 4,
+    }
+    everything = decode(read_log(path), channel=None, any_source=True)
+    assert everything["ASC3.RelativeLevelRearAxleLeft"].t.size == 17
+    only2 = decode(read_log(path), channel=2)
+    np.testing.assert_array_equal(only2["ASC3.RelativeLevelRearAxleLeft"].value, [55.0] * 3)
+    with pytest.raises(ValueError, match="no frames on channel 3"):
+        decode(read_log(path), channel=3)
+    assert main(["can", "decode", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "left out: 4 ASC3 from source 0x30 frames" in out
+    assert "left out: 2 CAN FD frames" in out and "left out: 3 channel 2 frames" in out
+    assert "17 frames read, 10 decoded on channel 1" in out
+
+
+def test_csv_logs_have_no_channels_and_still_count_skipped_kinds(tmp_path):
+    log = decode(read_log(_messages(tmp_path, ".csv")))
+    # python-can's CSV has no channel or FD column: channel-2 and FD frames are data
+    # frames of the ECU's id here; the other source, 11-bit, remote and error are left out
+    assert log.meta["channel"] is None
+    assert log["ASC3.RelativeLevelRearAxleLeft"].t.size == 15
+    assert log.excluded == {
+        "error frames": 1,
+        "remote frames": 1,
+        "11-bit frames": 2,
+        "ASC3 from source 0x30": 4,
+    }
+
+
+def test_truncated_blf_is_counted_and_reported(encoded, tmp_path, capsys):
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.cli.main import main
+
+    _, _, frames = encoded
+    path = write_log(frames, tmp_path / "d.blf")
+    blob = path.read_bytes()
+    cut = tmp_path / "cut.blf"
+    cut.write_bytes(blob[: int(0.6 * len(blob))])
+    with pytest.warns(CanLogWarning, match=r"truncated BLF: \d+ of \d+ bytes") as rec:
+        back = read_log(cut)
+    n = int(re.search(r"bytes, (\d+) of the (\d+) objects", str(rec[0].message)).group(1))
+    total = int(re.search(r"of the (\d+) objects", str(rec[0].message)).group(1))
+    assert total == len(frames) and 0 < n == len(back) < len(frames)
+    np.testing.assert_array_equal(back.data, frames.data[:n])  # what is there is right
+    log = decode(back)
+    assert any("truncated BLF" in w for w in log.warnings)
+    assert "warning: " in log.summary()
+    assert main(["can", "decode", str(cut)]) == 0
+    err = capsys.readouterr().err
+    assert f"{n} of the {total} objects" in err
+    assert main(["can", "decode", str(cut), "--strict"]) == 1
+    # the whole file reads without a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        assert len(read_log(path)) == len(frames)
+
+
+def test_truncated_asc_and_damaged_csv_keep_the_frames_before(encoded, tmp_path):
+    from truckroad_sim.can import CanLogWarning
+
+    _, _, frames = encoded
+    for suffix in (".asc", ".csv"):
+        text = write_log(frames, tmp_path / f"d{suffix}").read_text()
+        cut = tmp_path / f"cut{suffix}"
+        lines = text.splitlines(keepends=True)
+        damaged = [*lines[:400], "12.5 this is no frame\n" if suffix == ".csv" else ""]
+        cut.write_text("".join(damaged))
+        with pytest.warns(CanLogWarning, match="truncated ASC|damaged after") as rec:
+            back = read_log(cut)
+        assert str(cut) in str(rec[0].message)
+        n = len(back)
+        assert 300 < n < 400
+        np.testing.assert_array_equal(back.data, frames.data[:n])
+
+
+def test_sidecar_records_the_log_hash_and_a_mismatch_is_flagged(encoded, tmp_path):
+    import hashlib
+
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.can.truth import export_log
+
+    _, bus, frames = encoded
+    log, _ = export_log(frames, tmp_path / "d.blf", bus, None, extra={"seed": 42})
+    header, _ = read_ground_truth(log)
+    assert header["log_sha256"] == hashlib.sha256(log.read_bytes()).hexdigest()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        read_log(log)  # the pair matches: no warning
+    # another run written into the same path without its sidecar
+    write_log(frames.select(frames.t < 10.0), log)
+    with pytest.warns(CanLogWarning, match="written for a different d.blf"):
+        back = read_log(log)
+    assert any("different" in w for w in decode(back).warnings)
+
+
+_KILL_AT = """
+import os, signal, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_can import fake_drive
+from truckroad_sim.can import encode
+from truckroad_sim.can.truth import export_log
+from truckroad_sim.sensors import bus_signals_from_drive
+rng = np.random.default_rng({seed})
+bus = bus_signals_from_drive(fake_drive(5.0), rng)
+frames = encode(bus, rng)
+calls = [0]
+real_replace, real_unlink = os.replace, os.unlink
+def step(real):
+    def wrapped(*a, **k):
+        calls[0] += 1
+        if calls[0] == {kill_at}:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(*a, **k)
+    return wrapped
+os.replace = step(real_replace)
+import pathlib
+real_path_unlink = pathlib.Path.unlink
+def path_unlink(self, missing_ok=False):
+    calls[0] += 1
+    if calls[0] == {kill_at}:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real_path_unlink(self, missing_ok=missing_ok)
+pathlib.Path.unlink = path_unlink
+export_log(frames, {path!r}, bus, None, extra={{"seed": {seed}}})
+"""
+
+
+@pytest.mark.parametrize("kill_at", [1, 2, 3, 99])
+def test_a_killed_re_export_never_pairs_a_log_with_another_runs_sidecar(encoded, tmp_path, kill_at):
+    """SIGKILL at each step of re-exporting into the same path: removing the old sidecar
+    (1), renaming the new log into place (2), renaming the new sidecar (3), never (99)."""
+    import os
+    import signal
+
+    from truckroad_sim.can import CanLogWarning
+    from truckroad_sim.can.frames import file_sha256
+    from truckroad_sim.can.truth import export_log, truth_path
+
+    path, side = tmp_path / "d.blf", truth_path(tmp_path / "d.blf")
+    tests = os.path.dirname(__file__)
+    _, bus, frames = encoded
+    export_log(frames, path, bus, extra={"seed": 1})  # the first run, complete
+    first = file_sha256(path)
+    run = _KILL_AT.format(tests=tests, seed=2, kill_at=kill_at, path=str(path))
+    r = subprocess.run([sys.executable, "-c", run], capture_output=True, text=True)
+    assert r.returncode == (0 if kill_at == 99 else -signal.SIGKILL), r.stderr
+    new_log = file_sha256(path) != first
+    assert new_log == (kill_at in (3, 99))
+    if kill_at in (1, 99):  # a pair: the old one or the new one, never mixed
+        header, _ = read_ground_truth(path)
+        assert header["seed"] == (1 if kill_at == 1 else 2)
+        assert header["log_sha256"] == file_sha256(path)
+    else:
+        assert not side.exists()  # killed between the two renames: the log alone
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CanLogWarning)
+        read_log(path)
+    temps = [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert len(temps) == {1: 2, 2: 2, 3: 1, 99: 0}[kill_at]
+    # the next export (another process) removes the killed one's temporaries
+    export_log(frames, path, bus)
+    assert [p for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_stale_temporaries_of_killed_writes_are_removed_live_ones_kept(tmp_path):
+    import os
+
+    from truckroad_sim.can import clean_stale_temps
+
+    path = tmp_path / "d.asc"
+    code = (
+        "import os, signal\n"
+        "from truckroad_sim.can.frames import atomic_log_path\n"
+        f"with atomic_log_path({str(path)!r}) as tmp:\n"
+        "    tmp.write_text('half a log')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True)
+    assert r.returncode < 0
+    stale = [p for p in tmp_path.iterdir() if p.name.startswith(".d.asc.")]
+    assert len(stale) == 1 and not path.exists()
+    live = tmp_path / f".d.asc.{os.getpid()}.abc123.tmp.asc"  # a write in progress here
+    live.write_text("")
+    other = tmp_path / ".d.asc.1.x.tmp.asc.keep"  # not one of ours: no match
+    other.write_text("")
+    frames = Frames(np.zeros(1), np.array([0x18FE592F], np.uint32), np.zeros((1, 8), np.uint8))
+    write_log(frames, path)
+    assert not stale[0].exists() and live.exists() and other.exists() and path.is_file()
+    assert clean_stale_temps(path) == []
+
+
+# --- schedules as the DBC declares them ----------------------------------------------
+
+
+def _answers_follow_requests(frames, name):
+    """Times of ``name``'s frames and of the RQST frames asking for it."""
+    db = load_database()
+    msg = db.get_message_by_name(name)
+    rq = frames.can_id == db.get_message_by_name("RQST").frame_id
+    asked = unpack("RQST", frames.data[rq])["RequestedPGN"] == pgn_of(msg.frame_id)
+    return frames.t[frames.can_id == msg.frame_id], frames.t[rq][asked]
+
+
+@pytest.mark.parametrize("chain", ["spec", "thesis_observed"])
+def test_cycle_times_are_as_the_dbc_declares(chain):
+    from truckroad_sim.can import RESPONSE_TIME, declared_schedule
+
+    rng = np.random.default_rng(8)
+    bus = bus_signals_from_drive(fake_drive(20.0), rng, chain, chain, jitter=0.0)
+    frames = encode(bus, rng)
+    db = load_database()
+    for name, b in bus.broadcast.items():
+        cycle, requestable = declared_schedule(name)
+        t, asked = _answers_follow_requests(frames, name)
+        if b.on_request:
+            assert requestable, name
+            # every answer follows its request by the response time (+ bus queueing)
+            assert t.size == asked.size > 0
+            assert np.all((t - asked >= RESPONSE_TIME - 1e-12) & (t - asked < 0.004)), name
+            np.testing.assert_allclose(np.diff(asked), b.period, atol=4 * FRAME_TIME)
+        else:
+            assert asked.size == 0, name  # broadcast: nobody asks
+            np.testing.assert_allclose(np.diff(t), cycle, atol=4 * FRAME_TIME, err_msg=name)
+    # VW is on request only; ASC3 every 100 ms, or polled at 20 Hz under thesis_observed
+    assert declared_schedule("VW") == (None, True)
+    assert declared_schedule("ASC3") == (0.1, True)
+    assert bus.broadcast["VW"].on_request
+    assert bus.broadcast["ASC3"].on_request == (chain == "thesis_observed")
+    assert db.get_message_by_name("RQST").frame_id == j1939_id(6, 0xEA00, 0xFA, 0x2F)
+
+
+def test_undeclared_rates_are_refused():
+    import dataclasses
+
+    rng = np.random.default_rng(1)
+    bus = bus_signals_from_drive(fake_drive(3.0), rng)
+    fast = dataclasses.replace(bus, broadcast=bus.broadcast | {"ASC3": Broadcast(0.05)})
+    with pytest.raises(ValueError, match=r"ASC3 is broadcast every 50 ms but the DBC declares"):
+        encode(fast, rng)
+    assert len(encode(fast, rng, declared_rates=False)) > 0  # a hypothetical ECU, on purpose
+    cyclic_vw = dataclasses.replace(bus, broadcast=bus.broadcast | {"VW": Broadcast(1.0)})
+    with pytest.raises(ValueError, match=r"VW .* on request only"):
+        encode(cyclic_vw, rng)
+    asked = dataclasses.replace(
+        bus, broadcast=bus.broadcast | {"CCVS1": Broadcast(0.1, on_request=True)}
+    )
+    with pytest.raises(ValueError, match=r"CCVS1 is polled .* not declare it requestable"):
+        encode(asked, rng)
+
+
+def test_jitter_is_an_option_on_every_message_and_bit_reproducible():
+    drive = fake_drive(30.0)
+    db = load_database()
+
+    def stamps(jitter, seed=4):
+        rng = np.random.default_rng(seed)
+        bus = bus_signals_from_drive(drive, rng, "thesis_observed", "spec", jitter=jitter)
+        return bus, encode(bus, rng)
+
+    bus, frames = stamps(0.0015)
+    for name, b in bus.broadcast.items():
+        assert b.jitter == 0.0015, name
+        t = frames.t[frames.can_id == db.get_message_by_name(name).frame_id]
+        d = np.diff(t) - b.period
+        # uniform +/- 1.5 ms on each stamp: differences spread with std 1.5 ms / sqrt(1.5)
+        assert np.max(np.abs(d)) <= 2 * 0.0015 + 4 * FRAME_TIME, name
+        if t.size > 100:
+            assert 0.6e-3 < np.std(d) < 1.6e-3, name
+    _, again = stamps(0.0015)
+    np.testing.assert_array_equal(frames.t, again.t)  # same seed: the same bits
+    np.testing.assert_array_equal(frames.data, again.data)
+    _, other = stamps(0.0015, seed=5)
+    assert not np.array_equal(frames.t[:50], other.t[:50])
+    bus0, exact = stamps({"ASC3": 0.004})
+    assert bus0.broadcast["ASC3"].jitter == 0.004 and bus0.broadcast["ASC4"].jitter == 0.0
+    t4 = exact.t[exact.can_id == db.get_message_by_name("ASC4").frame_id]
+    np.testing.assert_allclose(np.diff(t4), 0.1, atol=4 * FRAME_TIME)
+    with pytest.raises(ValueError, match="unknown message"):
+        stamps({"ASC9": 0.001})
+    with pytest.raises(ValueError, match="ASC3: jitter"):
+        stamps(0.03)  # not below half of the 50 ms poll period
+
+
+def test_asc3_rear_right_is_the_mirror_of_the_rear_left_sensor():
+    from truckroad_sim.sensors.bus import mirrored_sensor_level
+
+    drive = fake_drive(5.0)
+    e_l, e_r = drive.extension[:, 2], drive.extension[:, 3]
+    # d(y) linear between the bellows at y = +/- 0.625 m; sensors at y = +/- 0.43 m
+    expected = e_r + (e_l - e_r) * (0.625 - 0.43) / 1.25
+    np.testing.assert_allclose(mirrored_sensor_level(drive), expected, rtol=0, atol=1e-15)
+    drive.meta = {"case": "no vehicle"}
+    with pytest.raises(ValueError, match=r"meta\['vehicle'\]\['geometry'\]"):
+        bus_signals_from_drive(drive, np.random.default_rng(0))
+
+
+# --- damaged logs never give a traceback ---------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_logs(tmp_path_factory):
+    rng = np.random.default_rng(11)
+    bus = bus_signals_from_drive(fake_drive(3.0), rng, "thesis_observed", "spec")
+    frames = encode(bus, rng)
+    folder = tmp_path_factory.mktemp("logs")
+    return {s: write_log(frames, folder / f"d{s}").read_bytes() for s in (".blf", ".asc", ".csv")}
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".csv"])
+def test_truncated_or_corrupted_logs_never_give_a_traceback(small_logs, tmp_path, suffix):
+    import contextlib
+    import io
+
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from truckroad_sim.cli.main import main
+
+    blob = small_logs[suffix]
+    path = tmp_path / f"damaged{suffix}"
+
+    @settings(
+        max_examples=40,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.function_scoped_fixture],
+    )
+    @given(
+        cut=st.integers(0, len(blob)),
+        flips=st.lists(st.tuples(st.integers(0, len(blob) - 1), st.integers(0, 255)), max_size=6),
+    )
+    def check(cut, flips):
+        b = bytearray(blob)
+        for at, value in flips:
+            b[at] = value
+        path.write_bytes(bytes(b[:cut]))
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(["can", "decode", str(path)])  # any exception fails the test
+        if code == 2:  # refused: one line naming the file
+            assert str(path) in err.getvalue()
+            assert "Traceback" not in err.getvalue()
+        else:
+            assert code == 0
+            assert "frames read" in out.getvalue()
+            if cut < len(blob) and suffix != ".csv":  # a cut BLF or ASC says so
+                assert "warning:" in err.getvalue() or cut >= len(blob) - 1
+
+    check()
