@@ -191,7 +191,9 @@ def truck_model(payload: str) -> TruckModel:
     """Compiled truck of a payload preset (cached per process; models are read-only)."""
     if payload not in PAYLOADS:
         raise ValueError(f"unknown payload {payload!r}; use one of {', '.join(PAYLOADS)}")
-    return build_model(_params(payload))
+    # Pinned to the environment's historical mode (implicitfast 1 ms): its observation
+    # features and baselines were tuned at 1 kHz; the MJCF default is RK4 2 ms.
+    return build_model(_params(payload), integrator="implicitfast", timestep=0.001)
 
 
 @lru_cache(maxsize=64)
