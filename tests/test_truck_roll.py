@@ -121,3 +121,12 @@ def test_thesis_has_every_roll_realism_switch_off() -> None:
     dv = build_model(p).derived
     assert dv.roll_axis_height == dv.cog_height
     assert dv.roll_inertia == p.masses.roll_inertia
+
+
+@pytest.mark.parametrize("name", ["thesis", "unladen", "laden_40t"])
+def test_roll_and_layout_fields_survive_the_metadata_roundtrip(name: str) -> None:
+    """Drives store the vehicle as JSON metadata; the new switches must come back."""
+    import json
+
+    p = preset(name)
+    assert VehicleParams.from_dict(json.loads(json.dumps(p.to_dict()))) == p
