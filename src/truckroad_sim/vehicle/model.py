@@ -164,6 +164,11 @@ def build_model(
             )
         if timestep is None:
             timestep = steps[integrator.lower()]
+    if p.longitudinal.enabled:
+        # load-transfer motors appended after the MJCF's actuators (vehicle.longitudinal)
+        from truckroad_sim.vehicle.longitudinal import add_actuators
+
+        add_actuators(spec)
     if timestep is not None:
         spec.option.timestep = float(timestep)
     if integrator is not None:

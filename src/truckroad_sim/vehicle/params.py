@@ -15,7 +15,11 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from truckroad_sim.constants import GRAVITY
+from truckroad_sim.thesis import THESIS_QUARTER_CAR
+from truckroad_sim.vehicle.air import AirSupply
 from truckroad_sim.vehicle.bellows import volume_for_rate
+from truckroad_sim.vehicle.longitudinal import Longitudinal
+from truckroad_sim.vehicle.tyre import TyreFootprint
 
 __all__ = [
     "GRAVITY",
@@ -37,10 +41,6 @@ __all__ = [
     "thesis",
     "unladen",
 ]
-
-
-#: Thesis quarter car, table 3.1 [T]: Ms [kg], Mus [kg], ks [N/m], kt [N/m], c [Ns/m].
-THESIS_QUARTER_CAR = {"ms": 2591.0, "mus": 600.0, "ks": 297.49e3, "kt": 1700e3, "c": 31835.0}
 
 
 @dataclass(frozen=True)
@@ -265,6 +265,10 @@ class VehicleParams:
     #: Replace the bellows by a linear spring of the design-height rate (linear oracle).
     linear_bellows: bool = False
     roll: Roll = field(default_factory=Roll)
+    #: Realism switches of issue 11 (all off by default: today's model, the thesis oracle).
+    tyre_footprint: TyreFootprint = field(default_factory=TyreFootprint)
+    air: AirSupply = field(default_factory=AirSupply)
+    longitudinal: Longitudinal = field(default_factory=Longitudinal)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON-serialisable), for provenance."""
