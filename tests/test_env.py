@@ -1,4 +1,4 @@
-"""The Gymnasium ride-height environment (issue 7)."""
+"""The Gymnasium ride-height environments (issues 7 and 10)."""
 
 import json
 import os
@@ -6,17 +6,16 @@ import pickle
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-gym = pytest.importorskip("gymnasium")
-
-from truckroad_sim.env.baselines import batch_info, make_baseline  # noqa: E402
-from truckroad_sim.env.core import truck_model  # noqa: E402
-from truckroad_sim.env.evaluate import run_policy  # noqa: E402
-from truckroad_sim.env.registration import ENV_ID, register_envs  # noqa: E402
-from truckroad_sim.env.ride_height import RideHeightEnv  # noqa: E402
-from truckroad_sim.env.vector import RideHeightVectorEnv  # noqa: E402
+from truckroad_sim.env.baselines import batch_info, make_baseline
+from truckroad_sim.env.core import truck_model
+from truckroad_sim.env.evaluate import run_policy
+from truckroad_sim.env.registration import ENV_ID, ENV_IDS, register_envs
+from truckroad_sim.env.ride_height import RideHeightEnv
+from truckroad_sim.env.vector import RideHeightVectorEnv
 
 SHORT = {"route_length": 400.0}
 
@@ -39,6 +38,182 @@ def test_check_env_passes():
 
     env = RideHeightEnv(**SHORT)
     check_env(env, skip_render_check=True)
+
+
+V1_SHORT = {"version": "v1", "route_length": 300.0}
+V1_VARIANTS = [
+    {"action_type": "discrete"},
+    {"action_type": "continuous"},
+    {"action_type": "discrete", "preview_range": 30.0, "preview_points": 20},
+    {"action_type": "continuous", "preview_range": 30.0, "preview_points": 20},
+]
+
+
+@pytest.mark.parametrize("variant", V1_VARIANTS, ids=["v1-d", "v1-c", "preview-d", "preview-c"])
+def test_v1_variants_pass_check_env(variant):
+    from gymnasium.utils.env_checker import check_env
+
+    env = RideHeightEnv(**V1_SHORT, **variant)
+    check_env(env, skip_render_check=True)
+    assert np.isfinite(env.observation_space.low).all()
+    assert len(env.feature_names) == env.observation_space.shape[0]
+
+
+def test_registered_ids_make_with_max_episode_steps():
+    register_envs()
+    for env_id in ENV_IDS:
+        env = gym.make(env_id, max_episode_steps=5, route_length=300.0)
+        env.reset(seed=0)
+        n = 0
+        while True:
+            *_, term, trunc, _ = env.step(env.action_space.sample())
+            n += 1
+            if term or trunc:
+                break
+        assert n == 5
+        venv = gym.make_vec(
+            env_id,
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            max_episode_steps=4,
+            route_length=300.0,
+        )
+        venv.reset(seed=0)
+        trunc = np.zeros(2, dtype=bool)
+        for _ in range(3):
+            *_, term, trunc, _ = venv.step(venv.action_space.sample())
+            assert not trunc.any()
+        *_, term, trunc, _ = venv.step(venv.action_space.sample())
+        assert trunc.all()
+    assert gym.make("TruckRoad/RideHeightPreview-v1").unwrapped.config.preview_points == 20
+
+
+def test_v1_reward_is_the_sum_of_its_info_terms_and_costs_have_units():
+    from truckroad_sim.env.ride_height import COST_UNITS, DEFAULT_WEIGHTS_V1
+
+    env = RideHeightEnv(**V1_SHORT, preview_range=30.0, preview_points=20)
+    env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(400):
+        _, r, _, trunc, info = env.step(int(rng.integers(0, 4)))
+        terms = [info[f"reward_{k}"] for k in COST_UNITS]
+        assert r == sum(terms)  # the same additions in the same order
+        for key, (cost_key, _unit, _src, _scale) in COST_UNITS.items():
+            # weighted term = -scale * weight * cost, the cost in its unit
+            expect = -100.0 * DEFAULT_WEIGHTS_V1[key] * info[cost_key]
+            assert info[f"reward_{key}"] == pytest.approx(expect, rel=1e-12, abs=1e-15)
+            if info[cost_key] != 0:
+                seen.add(key)
+        if trunc:
+            break
+    # the costs that any 300 m drive with random levels incurs
+    assert {"aero", "comfort", "level_change"} <= seen
+    # the compressor term prices free air: 101325 Pa * 1 l * ln(12.5 bar / 1 atm) / 0.5
+    assert env.core.air_work == pytest.approx(101325e-3 * np.log(12.5e5 / 101325) / 0.5)
+
+
+def test_bad_env_options_give_clear_errors():
+    with pytest.raises(TypeError, match="unknown RideHeight arguments"):
+        RideHeightEnv(speed=3)
+    with pytest.raises(ValueError, match="version"):
+        RideHeightEnv(version="v9")
+    with pytest.raises(ValueError, match=r"weights: unknown terms \['fuel'\]"):
+        RideHeightEnv(version="v1", weights={"fuel": 1.0})
+    with pytest.raises(ValueError, match=r"weights\['bump'\] = -1"):
+        RideHeightEnv(version="v1", weights={"bump": -1})
+    with pytest.raises(ValueError, match="preview_points"):
+        RideHeightEnv(version="v1", preview_points=5)
+    with pytest.raises(ValueError, match="route_set"):
+        RideHeightEnv(version="v1", route_set="test")
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        RideHeightEnv(max_episode_steps=0)
+    env = RideHeightEnv(**V1_SHORT)
+    with pytest.raises(ValueError, match="unknown keys"):
+        env.reset(options={"rout": "smooth"})
+    with pytest.raises(KeyError, match="unknown route 'v1-test-999'"):
+        env.reset(options={"route": "v1-test-999"})
+
+
+def test_step_after_truncation_is_a_clear_error():
+    env = RideHeightEnv(max_episode_steps=3, **SHORT)
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, trunc, _ = env.step(2)
+    assert trunc
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(2)
+    env.reset(seed=0)
+    env.step(2)
+
+
+def test_preview_vector_env_equals_sync_vector_env_through_autoresets():
+    """Seeding and the preview noise through autoresets: the batch vector env equals a
+    SyncVectorEnv of single envs, observation for observation."""
+    kw = {"version": "v1", "route_length": 120.0, "preview_range": 30.0, "preview_points": 8}
+    n = 2
+    venv = RideHeightVectorEnv(n, nthread=1, **kw)
+    senv = gym.vector.SyncVectorEnv([lambda: RideHeightEnv(**kw) for _ in range(n)])
+    o1, _ = venv.reset(seed=11)
+    o2, _ = senv.reset(seed=11)
+    assert o1.tobytes() == o2.tobytes()
+    rng = np.random.default_rng(1)
+    resets = 0
+    for _ in range(160):
+        a = rng.integers(0, 4, n)
+        r1, r2 = venv.step(a), senv.step(a)
+        for x, y in zip(r1[:4], r2[:4], strict=True):
+            assert np.array_equal(x, y)
+        resets += int(r1[3].sum())
+    assert resets >= 2
+    # the preview is noisy: two seeds see different previews of the same road
+    e1, e2 = RideHeightEnv(**kw), RideHeightEnv(**kw)
+    spec = {"route": "v1-validation-000"}
+    a, _ = e1.reset(seed=0, options=spec)
+    b, _ = e2.reset(seed=1, options=spec)
+    pv = slice(-16, -8)
+    assert not np.array_equal(a[pv], b[pv])
+    assert np.abs(a[pv] - b[pv]).max() < 60.0  # mm: noise, not a different road
+
+
+def test_v1_routes_hide_the_answer():
+    """Speed and class are drawn independently: on the frozen training routes the mean
+    speed of rough (C, D) and smooth (A, B) stretches differs by under 10 %, every road
+    type meets every class, and events and stops occur."""
+    from truckroad_sim.env.routes import V1_SETS, realise, route_set
+
+    rough, smooth = [], []
+    kinds, stops = set(), 0
+    for spec in route_set("train")[:60]:
+        r = realise(spec, 3.7, 0.1)
+        x = r.x_ctrl[:-1]
+        v = np.diff(r.x_ctrl) / 0.1
+        cls = np.array([r.class_at(xi) for xi in x])
+        rough.append(v[cls >= 2])
+        smooth.append(v[cls <= 1])
+        kinds |= {e[1] for e in spec.events}
+        stops += len(spec.stops)
+    vr, vs = np.concatenate(rough).mean(), np.concatenate(smooth).mean()
+    assert abs(vr - vs) / vs < 0.10
+    assert kinds == {"pothole", "expansion_joint", "speed_bump", "railway_crossing"}
+    assert stops > 0
+    names = [s.name for k in V1_SETS for s in route_set(k)]
+    seeds = [s.road_seed for k in V1_SETS for s in route_set(k)]
+    assert len(set(names)) == len(names) and len(set(seeds)) == len(seeds)
+
+
+def test_vector_env_without_autoreset_stops_finished_trucks():
+    kw = {"route_length": 150.0}
+    env = RideHeightVectorEnv(2, nthread=1, autoreset=False, **kw)
+    env.reset(seed=0)
+    lens = env.core.n_steps.copy()
+    steps = 0
+    while not env.finished.all():
+        env.step(np.array([2, 2]))
+        steps += 1
+    assert steps == lens.max()
+    # the truck that finished first was stepped exactly its route's steps
+    assert (env.core.step_i == lens).all()
 
 
 @pytest.mark.parametrize(
@@ -172,14 +347,20 @@ def test_divergence_is_truncation_with_flag(monkeypatch, tmp_path):
 
 
 def test_baseline_single_env_interface():
-    env = RideHeightEnv(**SHORT)
-    pol = make_baseline("speed_rule_inhibited", env)
-    obs, info = env.reset(seed=0)
+    """A baseline drives a single env through batch_info: on the fast smooth route the
+    speed rule commands the lowest preset (the speed exceeds 75 km/h from the start)."""
+    env = RideHeightEnv()
+    pol = make_baseline("speed_rule", env)
+    obs, info = env.reset(seed=0, options={"route": "smooth"})
     first = np.ones(1, dtype=bool)
-    for _ in range(20):
+    commands = []
+    for _ in range(30):
         a = pol(obs[None], batch_info(info), first)
+        assert a.shape == (1,) and env.action_space.contains(int(a[0]))
         first[:] = False
         obs, _, _, _, info = env.step(int(a[0]))
+        commands.append(info["level_command"])
+    assert commands[-1] == pytest.approx(env.level_values[0])
 
 
 def test_baseline_sanity_smooth_and_rough():
@@ -211,7 +392,11 @@ def test_rgb_array_render(tmp_path):
     env = dict(os.environ, MUJOCO_GL="egl")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     if out.returncode != 0:
-        pytest.skip(f"EGL rendering unavailable: {out.stderr.strip().splitlines()[-1:]}")
+        # Only a missing EGL/OpenGL context is a reason to skip; any other failure is one.
+        gl = ("egl", "opengl", "gl context", "libgl", "glad")
+        if any(k in out.stderr.lower() for k in gl):
+            pytest.skip(f"EGL rendering unavailable: {out.stderr.strip().splitlines()[-1:]}")
+        pytest.fail(f"rendering failed:\n{out.stderr}")
     assert out.stdout.split()[-1] == "1"
     assert "(120, 160, 3) uint8" in out.stdout
 

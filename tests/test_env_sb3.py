@@ -3,16 +3,31 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("gymnasium")
+# stable-baselines3 is the optional ``rl`` extra; gymnasium is a required dependency.
 sb3 = pytest.importorskip("stable_baselines3")
 
 from truckroad_sim.env.ride_height import RideHeightEnv  # noqa: E402
 
+VARIANTS = [
+    {"route_length": 400.0},
+    {"version": "v1", "route_length": 300.0},
+    {"version": "v1", "route_length": 300.0, "action_type": "continuous"},
+    {"version": "v1", "route_length": 300.0, "preview_range": 30.0, "preview_points": 20},
+    {
+        "version": "v1",
+        "route_length": 300.0,
+        "preview_range": 30.0,
+        "preview_points": 20,
+        "action_type": "continuous",
+    },
+]
 
-def test_sb3_check_env():
+
+@pytest.mark.parametrize("kw", VARIANTS, ids=["v0", "v1-d", "v1-c", "preview-d", "preview-c"])
+def test_sb3_check_env(kw):
     from stable_baselines3.common.env_checker import check_env
 
-    check_env(RideHeightEnv(route_length=400.0), warn=True)
+    check_env(RideHeightEnv(**kw), warn=True)
 
 
 def test_sb3_training_example_smoke():
@@ -59,7 +74,42 @@ def test_sb3_vec_env_over_the_batch_equals_dummy_vec_env():
     assert ended >= 3
 
 
-def test_ppo_learns_on_the_batch_vec_env():
+def test_sb3_vec_env_set_options_and_episode_info():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
+
+    kwargs = {"route_length": 150.0}
+    fast = RideHeightSB3VecEnv(2, seed=3, **kwargs)
+    slow = make_vec_env(RideHeightEnv, n_envs=2, seed=3, env_kwargs=kwargs)
+    for venv in (fast, slow):
+        venv.set_options({"route": "smooth"})
+    np.testing.assert_array_equal(fast.reset(), slow.reset())
+    assert fast.reset_infos[0]["route"] == "smooth" == slow.reset_infos[1]["route"]
+    fast.set_options([{"route": "smooth"}, {"route": "rough"}])
+    fast.reset()
+    assert [i["route"] for i in fast.reset_infos] == ["smooth", "rough"]
+    fast.reset()  # options apply to one reset only
+    assert fast.reset_infos[0]["route"] == "random"
+    fast = RideHeightSB3VecEnv(2, seed=3, **kwargs)
+    fast.reset()
+    slow.seed(3)
+    slow.reset()
+    done = 0
+    for _ in range(200):
+        a = np.array([2, 2])
+        _, _, da, ia = fast.step(a)
+        _, _, _db, ib = slow.step(a)
+        for i in np.flatnonzero(da):
+            done += 1
+            assert ia[i]["episode"]["l"] == ib[i]["episode"]["l"]
+            assert ia[i]["episode"]["r"] == pytest.approx(ib[i]["episode"]["r"], abs=1e-4)
+    assert done >= 2
+
+
+def test_ppo_runs_on_the_batch_vec_env():
+    """Smoke test only: PPO trains on the batch VecEnv (learning is measured by the
+    training script's curves, not here)."""
     from stable_baselines3 import PPO
 
     from truckroad_sim.env.sb3 import RideHeightSB3VecEnv

@@ -20,6 +20,7 @@ import numpy as np
 __all__ = [
     "BASELINES",
     "FixedLevel",
+    "LevelRoughnessRule",
     "Oracle",
     "Policy",
     "RandomLevel",
@@ -166,6 +167,62 @@ class RoughnessInhibitedSpeedRule(SpeedRule):
         return np.where(self.rough, self.normal, act).astype(np.int64)
 
 
+class LevelRoughnessRule(Policy):
+    """Level from the roughness of the level signal, with hysteresis and a dwell.
+
+    The roughness index is ``level_bprms_long`` (RMS of the 0.5-5 Hz band-passed level
+    over the long window [mm]), divided by a load factor ``p / p_ref`` of the mean
+    bellows pressure (the index grows with the load). Bands: below ``smooth`` [mm] and
+    faster than ``min_speed`` [km/h]: the lowest preset; above ``rough``: the highest;
+    between: normal. A band is left only once the index has moved ``hysteresis`` (a
+    fraction of the threshold) past its edge, and a lowering waits ``dwell`` [s] after
+    the last change; raising is immediate.
+    """
+
+    name = "level_roughness_rule"
+
+    def __init__(
+        self,
+        level_values,
+        feature_names,
+        smooth: float = 2.0,
+        rough: float = 6.0,
+        hysteresis: float = 0.2,
+        min_speed: float = 60.0,
+        dwell: float = 5.0,
+        p_ref: float = 4.0,
+    ) -> None:
+        super().__init__(level_values, feature_names)
+        if not 0 < smooth < rough:
+            raise ValueError(f"need 0 < smooth < rough, got {smooth!r}, {rough!r}")
+        self.smooth, self.rough, self.hyst = smooth, rough, hysteresis
+        self.min_speed, self.dwell, self.p_ref = min_speed / 3.6, dwell, p_ref
+        self.band = np.zeros(0, dtype=np.int64)  # -1 low, 0 normal, +1 high
+
+    def __call__(self, obs, info, first):
+        n = obs.shape[0]
+        if self.band.size != n:
+            self.band = np.zeros(n, dtype=np.int64)
+        self.band[first] = 0
+        p = 0.5 * (
+            self.feature(obs, "pressure_left_mean_long")
+            + self.feature(obs, "pressure_right_mean_long")
+        )
+        idx = self.feature(obs, "level_bprms_long") / np.maximum(p / self.p_ref, 0.25)
+        v = self.feature(obs, "speed")
+        b, h = self.band, self.hyst
+        up = idx > self.rough * np.where(b == 1, 1.0 - h, 1.0)
+        low_ok = (idx < self.smooth * np.where(b == -1, 1.0 + h, 1.0)) & (v > self.min_speed)
+        want = np.where(up, 1, np.where(low_ok, -1, 0))
+        since = self.feature(obs, "time_since_change")
+        # lowering waits for the dwell; raising (safety) never does
+        may = (want > b) | (since >= self.dwell) | first
+        self.band = np.where(may, want, b)
+        return np.where(
+            self.band == 1, self.highest, np.where(self.band == -1, self.lowest, self.normal)
+        ).astype(np.int64)
+
+
 class Oracle(Policy):
     """Upper bound: knows the roughest true class from the rear axle to the lookahead.
 
@@ -229,18 +286,26 @@ class RandomLevel(Policy):
 BASELINES: dict[str, Callable[..., Policy]] = {
     "fixed_normal": lambda lv, fn, seed=0: FixedLevel(lv, fn, "normal"),
     "fixed_lowest": lambda lv, fn, seed=0: FixedLevel(lv, fn, "lowest"),
-    "speed_rule": lambda lv, fn, seed=0: SpeedRule(lv, fn),
-    "speed_rule_inhibited": lambda lv, fn, seed=0: RoughnessInhibitedSpeedRule(lv, fn),
-    "oracle": lambda lv, fn, seed=0: Oracle(lv, fn),
+    "fixed_highest": lambda lv, fn, seed=0: FixedLevel(lv, fn, "highest"),
+    "speed_rule": lambda lv, fn, seed=0, **kw: SpeedRule(lv, fn, **kw),
+    "speed_rule_inhibited": lambda lv, fn, seed=0, **kw: RoughnessInhibitedSpeedRule(lv, fn, **kw),
+    "level_roughness_rule": lambda lv, fn, seed=0, **kw: LevelRoughnessRule(lv, fn, **kw),
+    "oracle": lambda lv, fn, seed=0, **kw: Oracle(lv, fn, **kw),
     "random": lambda lv, fn, seed=0: RandomLevel(lv, fn, seed),
 }
 
 
-def make_baseline(name: str, env: Any, seed: int | None = 0) -> Policy:
-    """Baseline ``name`` for ``env`` (single or vector; reads its level presets and features)."""
+def make_baseline(name: str, env: Any, seed: int | None = 0, **params: Any) -> Policy:
+    """Baseline ``name`` for ``env`` (single or vector; reads its level presets and features).
+
+    ``params`` are the baseline's thresholds (e.g. tuned ones, see ``env.tune``).
+    """
     if name not in BASELINES:
         raise KeyError(f"unknown baseline {name!r}; known: {', '.join(BASELINES)}")
     u = getattr(env, "unwrapped", env)
-    pol = BASELINES[name](u.level_values, u.feature_names, seed)
+    try:
+        pol = BASELINES[name](u.level_values, u.feature_names, seed, **params)
+    except TypeError as exc:
+        raise TypeError(f"baseline {name!r}: bad parameters {sorted(params)}: {exc}") from None
     pol.name = name
     return pol

@@ -161,8 +161,9 @@ def wk_sos(fs: float) -> np.ndarray:
 
     Band limiting (0.4 Hz high-pass, 100 Hz low-pass, both Butterworth Q = 1/sqrt 2),
     acceleration-velocity transition (f3 = f4 = 12.5 Hz, Q4 = 0.63) and upward step
-    (f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91), as the standard gives them;
-    bilinear transform (the 100 Hz band edge is prewarped).
+    (f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91), as the standard gives them
+    (gain about 0.5 below 2 Hz, 1 at 4-10 Hz); bilinear transform (the 100 Hz band edge
+    is prewarped).
     """
     w = lambda f: 2 * np.pi * f  # noqa: E731
     w1, w2, w3, w4, w5, w6 = (w(f) for f in (0.4, 100.0, 12.5, 12.5, 2.37, 3.35))
@@ -174,7 +175,7 @@ def wk_sos(fs: float) -> np.ndarray:
     den = np.polymul([1, w1 / q1, w1**2], [1, w2 / q2, w2**2])
     num = np.polymul(num, np.array([1, w3]) * (w4**2 / w3))
     den = np.polymul(den, [1, w4 / q4, w4**2])
-    num = np.polymul(num, np.array([1, w5 / q5, w5**2]) * (w6**2 / w5**2))
+    num = np.polymul(num, [1, w5 / q5, w5**2])
     den = np.polymul(den, [1, w6 / q6, w6**2])
     b, a = scipy.signal.bilinear(num, den, fs)
     return scipy.signal.tf2sos(b, a)
@@ -534,7 +535,8 @@ class TruckCore:
             "aero_energy_saved": np.where(ok, saved, 0.0),
             "bump_hits": np.where(ok, hits, 0),
             "bump_contact_time": contact.sum(axis=1) * dt,
-            "bump_impulse": np.where(ok, rowsum(bump) * dt, 0.0),
+            # the bump-stop tendon's force sensor also carries the rebound stop (< 0)
+            "bump_impulse": np.where(ok, rowsum(np.maximum(bump, 0.0)) * dt, 0.0),
             "rebound_impulse": np.where(ok, rowsum(rebound) * dt, 0.0),
             "lift_off_time": np.where(ok, lift, 0.0),
             "seat_wk_energy": np.where(ok, rowsum(aw**2) * dt, 0.0),

@@ -1,30 +1,63 @@
-"""Evaluate ride-height policies on frozen held-out routes: energy saved vs bump hits.
+"""Evaluate ride-height policies on frozen routes: return with its interval, costs per 100 km.
 
-Each (policy, seed) runs every route once in a :class:`RideHeightVectorEnv` (one
-sub-env per route, all stepped together in C). Reported per 100 km: aero energy saved
-relative to normal level [MJ] and as a share of the drag energy [%], rear bump-stop
-hits, near misses, level changes and air used [NL]; with bootstrap 95 % intervals over
-routes x seeds. The rule baselines are deterministic, so their seeds repeat one result
-(run once, said so in the table); the random policy and learned agents vary.
+Each (policy, seed) drives every route once in a :class:`RideHeightVectorEnv` (one
+sub-env per route, all stepped together in C, ``autoreset=False`` so a finished truck
+costs no more steps). Per run: the return and the totals of every numeric info term.
+:func:`summarise` gives per policy the mean return per route with a bootstrap 95 %
+interval over routes, and the v0 rates per 100 km (aero energy saved [MJ] and as a
+share of the drag energy [%], rear bump-stop hits, near misses, level changes, air [NL])
+or the v1 costs per 100 km in their units. :func:`compare` gives the paired difference
+of two policies' returns on the same routes with its bootstrap interval. The rule
+baselines are deterministic, so their seeds repeat one result (run once); the random
+policy and learned agents may vary.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from truckroad_sim.env.baselines import BASELINES, Policy, make_baseline
-from truckroad_sim.env.routes import FROZEN_ROUTES
+from truckroad_sim.env.routes import FROZEN_ROUTES, RouteSpec, frozen_route, route_set
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
-__all__ = ["TEST_ROUTES", "RunResult", "evaluate", "pareto_plot", "run_policy", "summarise"]
+__all__ = [
+    "TEST_ROUTES",
+    "RunResult",
+    "compare",
+    "evaluate",
+    "format_table",
+    "pareto_plot",
+    "route_names",
+    "run_policy",
+    "summarise",
+]
 
-#: The held-out test routes (never drawn in training: fixed seeds 90000+).
+#: The held-out v0 test routes (never drawn in training: fixed seeds 90000+).
 TEST_ROUTES = tuple(name for name in FROZEN_ROUTES if name.startswith("test-"))
 _DETERMINISTIC = {"fixed_normal", "fixed_lowest", "speed_rule", "speed_rule_inhibited", "oracle"}
+
+
+def route_names(which: str, count: int | None = None) -> tuple[str, ...]:
+    """Names of a frozen route set: ``test`` (v0), ``v1-train``/``v1-validation``/``v1-test``.
+
+    ``count`` keeps the first ``count`` routes of the set.
+    """
+    if which == "test":
+        names = TEST_ROUTES
+    elif which.startswith("v1-") and which[3:] in ("train", "validation", "test"):
+        names = tuple(s.name for s in route_set(which[3:]))
+    else:
+        raise ValueError(f"route set {which!r}: use test (v0), v1-train, v1-validation or v1-test")
+    if count is not None:
+        if count < 1:
+            raise ValueError(f"route count must be >= 1, got {count}")
+        names = names[:count]
+    return names
 
 
 @dataclass(frozen=True)
@@ -36,6 +69,7 @@ class RunResult:
     payload: str
     seed: int
     distance: float  # [m]
+    duration: float  # [s]
     aero_saved: float  # [J]
     drag_energy: float  # [J]
     bump_hits: int
@@ -44,61 +78,105 @@ class RunResult:
     air_used: float  # [NL]
     reward: float
     diverged: bool
+    totals: dict[str, float] = field(default_factory=dict)  # every numeric info term
 
     def per_100km(self, value: float) -> float:
         """``value`` scaled to 100 km of this run's distance."""
         return value * 1e5 / self.distance
 
 
+def _spec(route: str | RouteSpec) -> RouteSpec:
+    return route if isinstance(route, RouteSpec) else frozen_route(route)
+
+
 def run_policy(
     policy: Policy | Callable[..., np.ndarray],
-    routes: Sequence[str],
+    routes: Sequence[str | RouteSpec],
     seed: int = 0,
     *,
     name: str | None = None,
     nthread: int = 0,
+    progress: Callable[[int, int], None] | None = None,
     **env_kwargs: Any,
 ) -> list[RunResult]:
-    """Drive every route of ``routes`` once with ``policy``; totals per route."""
-    env = RideHeightVectorEnv(len(routes), nthread=nthread, **env_kwargs)
-    obs, info = env.reset(seed=seed, options={"routes": list(routes)})
+    """Drive every route of ``routes`` once with ``policy``; totals per route.
+
+    Parameters
+    ----------
+    policy : callable
+        ``policy(obs (n, d), info (dict of (n,) arrays), first (n,) bool) -> actions``.
+    routes : sequence of str or RouteSpec
+        Frozen route names or specs, one sub-env each.
+    seed : int
+        Seed of the vector env's reset (sub-env ``i`` gets ``seed + i``).
+    nthread : int
+        MuJoCo threads (0: all CPUs).
+    progress : callable, optional
+        ``progress(done_steps, total_steps)`` every 50 steps.
+    **env_kwargs
+        :class:`~truckroad_sim.env.RideHeightEnv` arguments.
+    """
+    env = RideHeightVectorEnv(len(routes), nthread=nthread, autoreset=False, **env_kwargs)
+    specs = [_spec(r) for r in routes]
+    obs, info = env.reset(seed=seed, options={"routes": specs})
     n = len(routes)
-    tot = {k: np.zeros(n) for k in ("d", "saved", "drag", "hits", "near", "chg", "air", "rew")}
-    done = np.zeros(n, dtype=bool)
+    total_steps = int(env.core.n_steps.sum())
+    if env.config.max_episode_steps is not None:
+        total_steps = int(np.minimum(env.core.n_steps, env.config.max_episode_steps).sum())
+    sums: dict[str, np.ndarray] = {}
+    steps = np.zeros(n, dtype=np.int64)
+    rew = np.zeros(n)
     div = np.zeros(n, dtype=bool)
     first = np.ones(n, dtype=bool)
-    while not done.all():
+    k = 0
+    while not env.finished.all():
         act = policy(obs, info, first)
         first[:] = False
-        obs, rew, term, trunc, info = env.step(act)
-        live = ~done
-        tot["d"][live] += info["speed"][live] * env.core.cfg.control_period
-        tot["saved"][live] += info["aero_energy_saved"][live]
-        tot["drag"][live] += info["drag_energy"][live]
-        tot["hits"][live] += info["bump_hits"][live]
-        tot["near"][live] += info["near_miss"][live]
-        tot["chg"][live] += info["level_change"][live]
-        tot["air"][live] += info["air_used"][live]
-        tot["rew"][live] += rew[live]
-        div |= live & info["sim_diverged"]
-        done |= term | trunc
+        live = ~env.finished
+        obs, r, _term, _trunc, info = env.step(act)
+        rew[live] += r[live]
+        steps[live] += 1
+        for key, val in info.items():
+            if key.startswith("_") or not isinstance(val, np.ndarray) or val.dtype == object:
+                continue
+            if key in ("x", "speed", "level", "level_command", "min_clearance", "road_class"):
+                continue
+            if key == "class_ahead":
+                continue
+            acc = sums.setdefault(key, np.zeros(n))
+            acc[live] += val[live].astype(float)
+        div |= live & info.get("sim_diverged", np.zeros(n, dtype=bool)).astype(bool)
+        k += 1
+        if progress is not None and k % 50 == 0:
+            progress(int(steps.sum()), total_steps)
+    if progress is not None:
+        progress(int(steps.sum()), total_steps)
+    dist = np.array(
+        [
+            float(env.core.routes[i].x_ctrl[steps[i]] - env.core.routes[i].x_ctrl[0])
+            for i in range(n)
+        ]
+    )
     env.close()
     pname = name or getattr(policy, "name", "policy")
+    z = np.zeros(n)
     return [
         RunResult(
             pname,
-            routes[i],
-            FROZEN_ROUTES[routes[i]].payload if routes[i] in FROZEN_ROUTES else "?",
+            specs[i].name,
+            specs[i].payload,
             seed,
-            float(tot["d"][i]),
-            float(tot["saved"][i]),
-            float(tot["drag"][i]),
-            int(tot["hits"][i]),
-            int(tot["near"][i]),
-            int(tot["chg"][i]),
-            float(tot["air"][i]),
-            float(tot["rew"][i]),
+            float(dist[i]),
+            float(steps[i] * env.core.cfg.control_period),
+            float(sums.get("aero_energy_saved", z)[i]),
+            float(sums.get("drag_energy", z)[i]),
+            int(sums.get("bump_hits", z)[i]),
+            int(sums.get("near_miss", z)[i]),
+            int(sums.get("level_change", z)[i]),
+            float(sums.get("air_used", z)[i]),
+            float(rew[i]),
             bool(div[i]),
+            {k: float(v[i]) for k, v in sums.items() if k != "sim_diverged"},
         )
         for i in range(n)
     ]
@@ -106,23 +184,72 @@ def run_policy(
 
 def evaluate(
     policies: Sequence[str] = tuple(BASELINES),
-    routes: Sequence[str] = TEST_ROUTES,
+    routes: Sequence[str | RouteSpec] = TEST_ROUTES,
     seeds: Sequence[int] = (0, 1, 2),
     *,
     nthread: int = 0,
+    progress: Callable[[str, int, int], None] | None = None,
+    params: dict[str, dict[str, Any]] | None = None,
     **env_kwargs: Any,
 ) -> list[RunResult]:
-    """Run baselines ``policies`` on ``routes`` for ``seeds`` (deterministic ones once)."""
+    """Run baselines ``policies`` on ``routes`` for ``seeds`` (deterministic ones once).
+
+    ``params`` maps a baseline name to keyword arguments of its constructor (tuned
+    thresholds); ``progress(label, done, total)`` reports steps.
+    """
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
     out: list[RunResult] = []
     for pname in policies:
         for s in seeds[:1] if pname in _DETERMINISTIC else seeds:
-            pol = make_baseline(pname, probe, seed=s)
-            out += run_policy(pol, routes, s, name=pname, nthread=nthread, **env_kwargs)
+            pol = make_baseline(pname, probe, seed=s, **(params or {}).get(pname, {}))
+            cb = None if progress is None else (lambda d, t, p=pname: progress(p, d, t))
+            out += run_policy(
+                pol, routes, s, name=pname, nthread=nthread, progress=cb, **env_kwargs
+            )
     return out
 
 
-def _boot(x: np.ndarray, w: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tuple:
+class ProgressPrinter:
+    """``progress(label, done, total)`` printing steps, rate and ETA to a stream."""
+
+    def __init__(self, stream: Any, total_runs: int = 1) -> None:
+        self.stream, self.total_runs = stream, total_runs
+        self.t0 = time.perf_counter()
+        self.label: str | None = None
+        self.run = 0
+        self.last = 0.0
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if label != self.label:
+            self.label, self.run, self.t_run = label, self.run + 1, now
+        if now - self.last < 2.0 and done < total:
+            return
+        self.last = now
+        el = now - self.t_run
+        rate = done / el if el > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else float("nan")
+        print(
+            f"[{self.run}/{self.total_runs}] {label}: {done}/{total} env-steps "
+            f"({rate:.0f}/s), run ETA {eta:.0f} s, elapsed {now - self.t0:.0f} s",
+            file=self.stream,
+            flush=True,
+        )
+
+
+def _boot_mean(
+    x: np.ndarray, rng: np.random.Generator, n: int = 4000
+) -> tuple[float, float, float]:
+    """Mean and percentile-bootstrap 95 % interval of ``x``."""
+    if x.size == 1:
+        return float(x[0]), float(x[0]), float(x[0])
+    idx = rng.integers(0, x.size, (n, x.size))
+    bs = x[idx].mean(axis=1)
+    lo, hi = np.percentile(bs, [2.5, 97.5])
+    return float(x.mean()), float(lo), float(hi)
+
+
+def _boot_rate(x: np.ndarray, w: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tuple:
     """Distance-weighted mean and bootstrap 95 % interval of per-run rates."""
     mean = float((x * w).sum() / w.sum())
     idx = rng.integers(0, x.size, (n, x.size))
@@ -131,14 +258,26 @@ def _boot(x: np.ndarray, w: np.ndarray, rng: np.random.Generator, n: int = 2000)
     return mean, float(lo), float(hi)
 
 
+def _per_route(results: Sequence[RunResult], pname: str) -> dict[str, float]:
+    """Return per route of ``pname``, averaged over its seeds."""
+    by: dict[str, list[float]] = {}
+    for r in results:
+        if r.policy == pname:
+            by.setdefault(r.route, []).append(r.reward)
+    return {k: float(np.mean(v)) for k, v in by.items()}
+
+
 def summarise(results: Sequence[RunResult], seed: int = 0) -> list[dict[str, Any]]:
-    """Per policy: rates per 100 km with bootstrap 95 % intervals over runs."""
+    """Per policy: mean return per route [95 % CI], rates per 100 km [95 % CI]."""
     rng = np.random.default_rng(seed)
     rows = []
     for pname in dict.fromkeys(r.policy for r in results):
         rs = [r for r in results if r.policy == pname]
         w = np.array([r.distance for r in rs])
         row: dict[str, Any] = {"policy": pname, "runs": len(rs), "km": float(w.sum() / 1e3)}
+        per = np.array(list(_per_route(results, pname).values()))
+        row["return"], lo, hi = _boot_mean(per, rng)
+        row["return_ci"] = (lo, hi)
         for key, fn in (
             ("aero_MJ_per_100km", lambda r: r.per_100km(r.aero_saved) / 1e6),
             ("hits_per_100km", lambda r: r.per_100km(r.bump_hits)),
@@ -146,28 +285,60 @@ def summarise(results: Sequence[RunResult], seed: int = 0) -> list[dict[str, Any
             ("changes_per_100km", lambda r: r.per_100km(r.level_changes)),
             ("air_NL_per_100km", lambda r: r.per_100km(r.air_used)),
         ):
-            m, lo, hi = _boot(np.array([fn(r) for r in rs]), w, rng)
+            m, lo, hi = _boot_rate(np.array([fn(r) for r in rs]), w, rng)
             row[key], row[key + "_ci"] = m, (lo, hi)
-        row["aero_saved_pct"] = (
-            100.0 * sum(r.aero_saved for r in rs) / sum(r.drag_energy for r in rs)
-        )
+        drag = sum(r.drag_energy for r in rs)
+        row["aero_saved_pct"] = 100.0 * sum(r.aero_saved for r in rs) / drag if drag else 0.0
+        for key in sorted({k for r in rs for k in r.totals if k.startswith("cost_")}):
+            row[f"{key}_per_100km"] = float(sum(r.totals.get(key, 0.0) for r in rs) * 1e5 / w.sum())
         row["diverged"] = sum(r.diverged for r in rs)
         rows.append(row)
     return rows
 
 
+def compare(results: Sequence[RunResult], a: str, b: str, seed: int = 0) -> dict[str, float]:
+    """Paired difference of mean return per route, ``a - b``, with its bootstrap 95 % CI.
+
+    Only routes both policies drove count (returns averaged over seeds per route).
+    """
+    ra, rb = _per_route(results, a), _per_route(results, b)
+    common = [k for k in ra if k in rb]
+    if not common:
+        raise ValueError(f"policies {a!r} and {b!r} share no route")
+    d = np.array([ra[k] - rb[k] for k in common])
+    m, lo, hi = _boot_mean(d, np.random.default_rng(seed))
+    return {"a": a, "b": b, "routes": len(common), "diff": m, "lo": lo, "hi": hi}
+
+
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Plain-text table of :func:`summarise` rows."""
-    head = (
-        f"{'policy':22s} {'runs':>4s} {'km':>6s} {'aero MJ/100km [95% CI]':>26s} {'%drag':>6s} "
+    """Plain-text table of :func:`summarise` rows: return [95 % CI] first."""
+    v1 = any(k.startswith("cost_") for r in rows for k in r)
+    head = f"{'policy':24s} {'runs':>4s} {'km':>6s} {'return/route [95% CI]':>30s}"
+    if v1:
+        keys = sorted({k for r in rows for k in r if k.startswith("cost_")})
+        head += "".join(f" {k[5:-10]:>12s}" for k in keys)
+        lines = [head, " " * 66 + "costs per 100 km in their units (see COST_UNITS)"]
+        for r in rows:
+            lo, hi = r["return_ci"]
+            line = (
+                f"{r['policy']:24s} {r['runs']:4d} {r['km']:6.1f} "
+                f"{r['return']:10.2f} [{lo:8.2f},{hi:8.2f}]"
+            )
+            line += "".join(f" {r.get(k, 0.0):12.3f}" for k in keys)
+            lines.append(line)
+        return "\n".join(lines)
+    head += (
+        f" {'aero MJ/100km [95% CI]':>26s} {'%drag':>6s} "
         f"{'hits/100km [95% CI]':>24s} {'near/100km':>10s} {'chg/100km':>9s} {'air NL/100km':>12s}"
     )
     lines = [head]
     for r in rows:
+        lo, hi = r["return_ci"]
         a, (alo, ahi) = r["aero_MJ_per_100km"], r["aero_MJ_per_100km_ci"]
         h, (hlo, hhi) = r["hits_per_100km"], r["hits_per_100km_ci"]
         lines.append(
-            f"{r['policy']:22s} {r['runs']:4d} {r['km']:6.1f} "
+            f"{r['policy']:24s} {r['runs']:4d} {r['km']:6.1f} "
+            f"{r['return']:10.2f} [{lo:8.2f},{hi:8.2f}] "
             f"{a:8.3f} [{alo:7.3f},{ahi:7.3f}] {r['aero_saved_pct']:6.2f} "
             f"{h:7.1f} [{hlo:6.1f},{hhi:6.1f}] {r['near_miss_per_100km']:10.1f} "
             f"{r['changes_per_100km']:9.1f} {r['air_NL_per_100km']:12.1f}"

@@ -1,4 +1,9 @@
-"""Register ``TruckRoad/RideHeight-v0`` with Gymnasium, without importing it eagerly.
+"""Register the ride-height environments with Gymnasium, without importing them eagerly.
+
+``TruckRoad/RideHeight-v0`` (the original task), ``TruckRoad/RideHeight-v1`` (routes
+that hide the answer, costs in units) and ``TruckRoad/RideHeightPreview-v1`` (v1 with a
+noisy, range-limited preview of the road ahead).
+
 
 ``import truckroad_sim`` must stay cheap (no Gymnasium, no MuJoCo), yet
 ``gymnasium.make("TruckRoad/RideHeight-v0")`` must work after it. So the package calls
@@ -19,13 +24,22 @@ from typing import Any
 
 __all__ = [
     "ENV_ID",
+    "ENV_IDS",
     "VECTOR_ENTRY_POINT",
-    "ensure_registered",
     "install_registration_hook",
     "register_envs",
 ]
 
 ENV_ID = "TruckRoad/RideHeight-v0"
+#: Preview defaults of RideHeightPreview-v1: 20 points over 30 m (1.5 m spacing; about
+#: 1.3 s at 85 km/h), 3 mm noise, 10 % dropouts.
+PREVIEW_KWARGS = {"preview_range": 30.0, "preview_points": 20}
+#: Every registered id and its fixed keyword arguments.
+ENV_IDS: dict[str, dict[str, Any]] = {
+    ENV_ID: {},
+    "TruckRoad/RideHeight-v1": {"version": "v1"},
+    "TruckRoad/RideHeightPreview-v1": {"version": "v1", **PREVIEW_KWARGS},
+}
 ENTRY_POINT = "truckroad_sim.env.ride_height:RideHeightEnv"
 VECTOR_ENTRY_POINT = "truckroad_sim.env.vector:RideHeightVectorEnv"
 
@@ -34,16 +48,18 @@ def register_envs() -> None:
     """Register the environments with Gymnasium (idempotent)."""
     import gymnasium
 
-    if ENV_ID in gymnasium.registry:
-        return
-    gymnasium.register(
-        id=ENV_ID,
-        entry_point=ENTRY_POINT,
-        vector_entry_point=VECTOR_ENTRY_POINT,
-        # The env truncates itself at the route end; no TimeLimit on top.
-        max_episode_steps=None,
-        disable_env_checker=False,
-    )
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point=ENTRY_POINT,
+            vector_entry_point=VECTOR_ENTRY_POINT,
+            # The env truncates itself at the route end; no TimeLimit on top.
+            max_episode_steps=None,
+            disable_env_checker=False,
+            kwargs=dict(kwargs),
+        )
 
 
 class _Loader(importlib.abc.Loader):
@@ -92,8 +108,3 @@ def install_registration_hook() -> None:
         return
     if not any(isinstance(f, _GymnasiumHook) for f in sys.meta_path):
         sys.meta_path.insert(0, _GymnasiumHook())
-
-
-def ensure_registered(*_args: Any) -> None:
-    """Register explicitly (for callers that import Gymnasium before ``truckroad_sim``)."""
-    register_envs()

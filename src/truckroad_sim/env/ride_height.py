@@ -14,7 +14,7 @@ if (
 ):
     os.environ["MUJOCO_GL"] = "egl"
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, ClassVar
@@ -23,20 +23,34 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from truckroad_sim.env.core import PAYLOADS, CoreConfig, TruckCore, truck_model
+from truckroad_sim.env.core import (
+    PAYLOADS,
+    CoreConfig,
+    TruckCore,
+    observation_doc,
+    truck_model,
+)
 from truckroad_sim.env.routes import (
-    CLASSES,
     DEFAULT_CLASS_PROBS,
     DEFAULT_CLASS_SPEEDS,
     Route,
     RouteSpec,
     frozen_route,
     realise,
+    route_set,
     sample_route,
+    sample_route_v1,
 )
 from truckroad_sim.vehicle.ecu import resolve_level
 
-__all__ = ["DEFAULT_LEVELS", "DEFAULT_WEIGHTS", "EnvConfig", "RideHeightEnv"]
+__all__ = [
+    "COST_UNITS",
+    "DEFAULT_LEVELS",
+    "DEFAULT_WEIGHTS",
+    "DEFAULT_WEIGHTS_V1",
+    "EnvConfig",
+    "RideHeightEnv",
+]
 
 #: Target levels of the discrete action, lowest first.
 DEFAULT_LEVELS = ("-40 mm", "NL2", "normal", "NL3")
@@ -51,11 +65,42 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 }
 
 
+#: v1 cost terms: (info key of the per-step cost, unit, core output, scale to the unit).
+#: Every term is a cost in physical units before weighting; ``reward = -reward_scale *
+#: sum(weight * cost)``.
+COST_UNITS: dict[str, tuple[str, str, str, float]] = {
+    "aero": ("cost_aero", "MJ", "aero_energy_saved", -1e-6),
+    "compressor": ("cost_compressor", "MJ", "compressor_energy", 1e-6),
+    "bump": ("cost_bump", "kN s", "bump_impulse", 1e-3),
+    "rebound": ("cost_rebound", "kN s", "rebound_impulse", 1e-3),
+    "lift_off": ("cost_lift_off", "s", "lift_off_time", 1.0),
+    "comfort": ("cost_comfort", "m^2/s^3", "seat_wk_energy", 1.0),
+    "window": ("cost_window", "s", "window_time", 1.0),
+    "level_change": ("cost_level_change", "1", "", 1.0),
+}
+#: v1 default weights: euros per unit of each cost (the justification is in the class
+#: docstring, "Rewards (v1)"). With ``reward_scale = 100`` the reward is in euro cents.
+DEFAULT_WEIGHTS_V1: dict[str, float] = {
+    "aero": 0.108,
+    "compressor": 0.100,
+    "bump": 0.01,
+    "rebound": 0.01,
+    "lift_off": 0.01,
+    "comfort": 1e-4,
+    "window": 0.01,
+    "level_change": 0.001,
+}
+VERSIONS = ("v0", "v1")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """All constructor arguments of the environment but ``render_mode`` (JSON-able)."""
 
-    route_length: float = 5000.0
+    version: str = "v0"
+    route_length: float | None = None
+    route_set: str = "random"
+    max_episode_steps: int | None = None
     payloads: tuple[str, ...] = PAYLOADS
     class_probs: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CLASS_PROBS))
     class_speeds: dict[str, tuple[float, float]] = field(
@@ -75,8 +120,17 @@ class EnvConfig:
     drag_per_10mm: float = 0.0025
     near_miss_margin: float = 0.010
     lookahead: float = 300.0
-    weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
-    reward_scale: float = 1.0
+    weights: dict[str, float] | None = None
+    reward_scale: float | None = None
+    reservoir_pressure: float = 12.5e5
+    compressor_efficiency: float = 0.5
+    window_low: float = -0.060
+    window_high: float = 0.060
+    ramp_tolerance: float = 0.015
+    preview_range: float = 0.0
+    preview_points: int = 0
+    preview_noise: float = 0.003
+    preview_dropout: float = 0.1
     width: int = 480
     height: int = 320
 
@@ -90,13 +144,32 @@ class EnvConfig:
                 f"unknown RideHeight arguments {sorted(unknown)}; known: {sorted(known)}"
             )
         kw = dict(kwargs)
+        version = kw.get("version", "v0")
+        if version not in VERSIONS:
+            raise ValueError(f"RideHeight version {version!r}: use one of {', '.join(VERSIONS)}")
         for key in ("payloads", "levels", "segment_length"):
             if key in kw:
                 kw[key] = tuple(kw[key])
         if "class_speeds" in kw:
             kw["class_speeds"] = {k: tuple(v) for k, v in dict(kw["class_speeds"]).items()}
-        if "weights" in kw:
-            kw["weights"] = {**DEFAULT_WEIGHTS, **dict(kw["weights"])}
+        defaults = DEFAULT_WEIGHTS if version == "v0" else DEFAULT_WEIGHTS_V1
+        given = dict(kw.get("weights") or {})
+        unknown_w = set(given) - set(defaults)
+        if unknown_w:
+            raise ValueError(
+                f"RideHeight-{version} weights: unknown terms {sorted(unknown_w)}; "
+                f"known: {sorted(defaults)}"
+            )
+        for k, w in given.items():
+            if not (isinstance(w, (int, float)) and np.isfinite(w) and w >= 0):
+                raise ValueError(
+                    f"RideHeight-{version} weights[{k!r}] = {w!r}: give a finite number >= 0"
+                )
+        kw["weights"] = {**defaults, **{k: float(v) for k, v in given.items()}}
+        if kw.get("route_length") is None:
+            kw["route_length"] = 5000.0 if version == "v0" else 3000.0
+        if kw.get("reward_scale") is None:
+            kw["reward_scale"] = 1.0 if version == "v0" else 100.0
         cfg = cls(**kw)
         if cfg.action_type not in ("discrete", "relative", "continuous"):
             raise ValueError(f"action_type {cfg.action_type!r}: discrete, relative or continuous")
@@ -105,8 +178,37 @@ class EnvConfig:
         for p in cfg.payloads:
             if p not in PAYLOADS:
                 raise ValueError(f"payload {p!r}: use one of {', '.join(PAYLOADS)}")
-        if set(cfg.weights) - set(DEFAULT_WEIGHTS):
-            raise ValueError(f"weights: known terms are {sorted(DEFAULT_WEIGHTS)}")
+        if not (np.isfinite(cfg.route_length) and cfg.route_length >= 100.0):
+            raise ValueError(f"route_length {cfg.route_length!r} m: give at least 100 m")
+        if cfg.route_set not in ("random", "train"):
+            raise ValueError(
+                f"route_set {cfg.route_set!r}: 'random' (drawn per episode) or 'train' "
+                "(the frozen v1 training set; validation and test are for evaluation only)"
+            )
+        if cfg.route_set == "train" and version != "v1":
+            raise ValueError("route_set='train' is a v1 route set: pass version='v1'")
+        if cfg.max_episode_steps is not None and int(cfg.max_episode_steps) < 1:
+            raise ValueError(f"max_episode_steps {cfg.max_episode_steps!r}: give an int >= 1")
+        if cfg.preview_points < 0 or (cfg.preview_points > 0) != (cfg.preview_range > 0):
+            raise ValueError(
+                f"preview_points {cfg.preview_points!r} and preview_range "
+                f"{cfg.preview_range!r} m: both positive for a preview, both 0 without"
+            )
+        if not (0.0 <= cfg.preview_dropout < 1.0) or cfg.preview_noise < 0:
+            raise ValueError(
+                f"preview_dropout {cfg.preview_dropout!r} must be in [0, 1) and preview_noise "
+                f"{cfg.preview_noise!r} m >= 0"
+            )
+        if not cfg.window_low < 0.0 < cfg.window_high or cfg.ramp_tolerance <= 0:
+            raise ValueError(
+                f"height window ({cfg.window_low!r}, {cfg.window_high!r}) m must contain 0 "
+                f"and ramp_tolerance {cfg.ramp_tolerance!r} m be > 0"
+            )
+        if not 0.0 < cfg.compressor_efficiency <= 1.0 or cfg.reservoir_pressure <= 101325.0:
+            raise ValueError(
+                f"compressor_efficiency {cfg.compressor_efficiency!r} must be in (0, 1] and "
+                f"reservoir_pressure {cfg.reservoir_pressure!r} Pa above atmospheric"
+            )
         return cfg
 
     def core(self) -> CoreConfig:
@@ -121,6 +223,15 @@ class EnvConfig:
             drag_per_10mm=self.drag_per_10mm,
             near_miss_margin=self.near_miss_margin,
             lookahead=self.lookahead,
+            reservoir_pressure=self.reservoir_pressure,
+            compressor_efficiency=self.compressor_efficiency,
+            window_low=self.window_low,
+            window_high=self.window_high,
+            ramp_tolerance=self.ramp_tolerance,
+            preview_range=self.preview_range,
+            preview_points=self.preview_points,
+            preview_noise=self.preview_noise,
+            preview_dropout=self.preview_dropout,
         )
 
 
@@ -159,8 +270,21 @@ class _Logic:
         return tgt, np.argmin(np.abs(lv[None, :] - tgt[:, None]), axis=1)
 
     def reward(self, out: dict[str, np.ndarray], changed: np.ndarray) -> tuple[np.ndarray, dict]:
-        """Total reward and its weighted terms (scaled) per truck."""
+        """Total reward and its weighted terms (scaled) per truck; v1 also the costs."""
         w, s = self.cfg.weights, self.cfg.reward_scale
+        if self.cfg.version == "v1":
+            terms: dict[str, np.ndarray] = {}
+            rewards = []
+            for key, (cost_key, _unit, src, scale) in COST_UNITS.items():
+                cost = changed.astype(float) if key == "level_change" else out[src] * scale
+                terms[cost_key] = cost
+                r = -s * w[key] * cost
+                terms[f"reward_{key}"] = r
+                rewards.append(r)
+            total = np.zeros_like(rewards[0])
+            for r in rewards:  # in COST_UNITS order: sum(info reward terms) reproduces it
+                total = total + r
+            return total, terms
         terms = {
             "reward_aero": s * w["aero"] * out["aero_energy_saved"] * 1e-3,
             "reward_bump": -s * w["bump"] * out["bump_hits"],
@@ -171,10 +295,33 @@ class _Logic:
         total = sum(terms.values())
         return total, terms
 
+    def truncated(self, out: dict[str, np.ndarray], ids: np.ndarray) -> np.ndarray:
+        """Route end, ``max_episode_steps`` or a diverged simulation, per truck ``ids``."""
+        core = self.core
+        end = core.n_steps[ids]
+        if self.cfg.max_episode_steps is not None:
+            end = np.minimum(end, int(self.cfg.max_episode_steps))
+        return (core.step_i[ids] >= end) | out["sim_diverged"]
+
     def route(self, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Route:
         """The route of a new episode: ``options["route"]`` or one drawn from ``rng``."""
         opt = dict(options or {})
+        unknown = set(opt) - {"route"}
+        if unknown:
+            raise ValueError(
+                f"reset options: unknown keys {sorted(unknown)}; known: 'route' (a frozen "
+                "route name, a RouteSpec or its dict)"
+            )
         spec = opt.get("route")
+        if spec is None and self.cfg.version == "v1":
+            if self.cfg.route_set == "train":
+                specs = route_set("train")
+                spec = specs[int(rng.integers(len(specs)))]
+            else:
+                spec = sample_route_v1(
+                    rng, length=self.cfg.route_length, payloads=self.cfg.payloads
+                )
+            return realise(spec, self.core.wb, self.core.cfg.control_period)
         if spec is None:
             c = self.cfg
             spec = sample_route(
@@ -190,9 +337,7 @@ class _Logic:
         if isinstance(spec, str):
             return _realised_frozen(spec, self.core.wb, self.core.cfg.control_period)
         if isinstance(spec, Mapping):
-            d = dict(spec)
-            d["segments"] = tuple(tuple(s) for s in d["segments"])
-            spec = RouteSpec(**d)
+            spec = RouteSpec.from_dict(spec)
         if not isinstance(spec, RouteSpec):
             raise TypeError("options['route'] must be a frozen route name, a RouteSpec or its dict")
         return realise(spec, self.core.wb, self.core.cfg.control_period)
@@ -212,6 +357,11 @@ _STEP_INFO = (
     "bump_hits",
     "bump_contact_time",
     "bump_impulse",
+    "rebound_impulse",
+    "lift_off_time",
+    "seat_wk_energy",
+    "window_time",
+    "compressor_energy",
     "front_bump_contact",
     "min_clearance",
     "near_miss",
@@ -293,7 +443,9 @@ class RideHeightEnv(gym.Env):
     hold-off (0/1), time since the last level change [s] (capped at 60).
     ``obs_mode="raw"``: the last ``raw_window`` seconds of the three quantised ADC
     signals (200 samples each by default) followed by the same 8 scalars.
-    ``env.unwrapped.feature_names`` names every entry.
+    ``env.unwrapped.feature_names`` names every entry; the table below (from
+    ``env.core.OBSERVATION``, the one table that also gives the space's bounds) lists
+    the features-mode entries.
 
     ## Rewards
 
@@ -334,22 +486,84 @@ class RideHeightEnv(gym.Env):
     ## Episode End
 
     No termination: bump hits never end an episode. Truncation when the front axle
-    reaches the route end (``route_length``, default 5 km: 2000-3500 steps), and when
-    the simulation diverges (MuJoCo warning, non-finite values or a suspension
-    extension beyond 1 m), then with ``info["sim_diverged"] = True``.
+    reaches the route end (v0: ``route_length`` default 5 km, 2370-5609 steps measured
+    on the 12 v0 test routes; v1: 2 km, 816-3303 steps on the frozen v1 sets), after
+    ``max_episode_steps`` if given, and when the simulation diverges (MuJoCo warning,
+    non-finite values or a suspension extension beyond 1 m), then with
+    ``info["sim_diverged"] = True``. A ``step()`` after truncation raises
+    ``RuntimeError`` (call ``reset()``); the vector env autoresets on the next step
+    (Gymnasium's ``NEXT_STEP``).
+
+    ## RideHeight-v1 and RideHeightPreview-v1
+
+    ``version="v1"`` (``gymnasium.make("TruckRoad/RideHeight-v1")``) changes the routes
+    and the reward; spaces, ECU and physics are those of v0.
+
+    *Routes* (:func:`~truckroad_sim.env.routes.sample_route_v1`): class segments
+    (A-D, 150-900 m) and road-type speed segments (motorway 78-88 km/h, trunk 60-80,
+    country 45-70, urban 25-50, roadworks 30-60) are drawn independently, so speed does
+    not give the roughness away; potholes, expansion joints, speed bumps and railway
+    crossings fall on the road types where they occur (the driver slows for the last
+    two), urban roads and roadworks have stops of 5-40 s, and speed changes follow
+    0.5 m/s^2 acceleration and 1 m/s^2 braking limits. Episodes draw a fresh route from
+    ``np_random`` (``route_set="random"``) or one of the 200 frozen training routes
+    (``route_set="train"``); the frozen ``validation`` (16) and ``test`` (40) sets,
+    ``reset(options={"route": "v1-test-007"})``, are for tuning and evaluation only.
+
+    *Costs* (``COST_UNITS``), each in ``info`` in its unit before weighting
+    (``cost_<term>``) and weighted (``reward_<term>``); the reward is the sum of the
+    ``reward_<term>`` entries, ``-reward_scale * sum(weight * cost)``:
+
+    * ``aero`` [MJ]: aero energy relative to normal level (negative when lowered);
+    * ``compressor`` [MJ]: compressor work for the air fed in while raising:
+      ``p_atm V ln(p_reservoir / p_atm) / efficiency`` per free-air volume V (12.5 bar
+      reservoir, isothermal efficiency 0.5: 506 J per normal litre);
+    * ``bump`` and ``rebound`` [kN s]: impulse of the rear bump stops and rebound stops;
+    * ``lift_off`` [s]: tyre lift-off time, summed over the four wheels;
+    * ``comfort`` [m^2/s^3]: integral of the squared ISO 2631-1 Wk-weighted vertical
+      acceleration at the driver's seat mount (its RMS over a run is
+      ``sqrt(sum / duration)``);
+    * ``window`` [s]: time the true rear level is outside the height window (moving:
+      -60..+60 mm; at standstill, as at a ramp or dock: within 15 mm of normal);
+    * ``level_change`` [1]: changes of the commanded level.
+
+    *Default weights* (``DEFAULT_WEIGHTS_V1``, euros per unit; ``reward_scale=100``
+    makes the reward euro cents; override any with ``weights={...}``):
+    aero 0.108 EUR/MJ (diesel 1.50 EUR/l, 35.9 MJ/l, engine 42 % and driveline 92 %
+    efficient: 1 MJ at the wheels costs 0.108 EUR); compressor 0.100 EUR/MJ (the
+    compressor is driven off the crankshaft: no driveline loss); bump and rebound
+    0.01 EUR per kN s (a judgement: a hard stop strike of about 1 kN s is priced like
+    0.1 MJ of aero energy, which lowering by 40 mm saves in about 3.5 min at 85 km/h;
+    it stands for wear and fatigue of stops, axle and frame); lift-off 0.01 EUR per
+    wheel-second (grip lost; mostly set by the road, not the level); comfort 1e-4 EUR
+    per m^2/s^3 (an hour at a_w = 1 m/s^2, "uncomfortable" in ISO 2631-1's annex,
+    costs 0.36 EUR); window 0.01 EUR/s (time lost at a dock or coupling); level change
+    0.001 EUR (valve wear). They are value judgements; a fleet sets its own.
+
+    ``TruckRoad/RideHeightPreview-v1`` adds ``preview_points`` (20) road heights [mm],
+    the mean of both tracks at 1.5..30 m ahead of the front axle (``preview_range``)
+    with Gaussian noise (``preview_noise`` 3 mm) and dropouts (``preview_dropout``
+    10 %, reading 0 with a 0 flag), as a camera or lidar would give, followed by the
+    20 valid flags; points beyond the road end are invalid. The noise comes from the
+    episode's ``np_random``.
 
     ## Arguments
 
     ``gymnasium.make("TruckRoad/RideHeight-v0", **kwargs)`` with the fields of
-    :class:`EnvConfig`: ``route_length`` [m], ``payloads``, ``class_probs``,
+    :class:`EnvConfig`: ``version`` (``"v0"``, ``"v1"``), ``route_length`` [m],
+    ``route_set`` (v1: ``"random"`` or ``"train"``), ``max_episode_steps``,
+    ``payloads``, ``class_probs``,
     ``class_speeds`` [km/h], ``segment_length`` [m], ``speed_wobble``, ``action_type``,
     ``levels`` (preset names, ``"<n> mm"`` or metres), ``obs_mode``, ``signal_chain``
     (``"spec"`` or ``"thesis_observed"``), ``short_window``/``long_window``/
     ``raw_window`` [s], ``drag_area`` [m^2], ``air_density`` [kg/m^3],
     ``drag_per_10mm`` [-], ``near_miss_margin`` [m], ``lookahead`` [m] (of
     ``info["class_ahead"]``, the oracle's knowledge), ``weights``, ``reward_scale``,
-    ``width``/``height`` of ``rgb_array`` frames [px]; and ``render_mode``
-    (``None`` or ``"rgb_array"``).
+    ``reservoir_pressure`` [Pa], ``compressor_efficiency``, ``window_low``/
+    ``window_high``/``ramp_tolerance`` [m], ``preview_range`` [m], ``preview_points``,
+    ``preview_noise`` [m], ``preview_dropout``, ``width``/``height`` of ``rgb_array``
+    frames [px]; and ``render_mode`` (``None`` or ``"rgb_array"``). Unknown or invalid
+    arguments raise an error naming them.
 
     ## Info
 
@@ -363,7 +577,14 @@ class RideHeightEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (semantics unchanged since: class-coupled speeds, rewards per
+      kJ saved and per bump hit). Since the one truck core, episodes start from
+      ``sim.static_state_on_road`` (the same state on v0's level lead-in) and the
+      info also carries the v1 cost quantities (``rebound_impulse``, ``lift_off_time``,
+      ``seat_wk_energy``, ``window_time``, ``compressor_energy``); ``bump_impulse``
+      counts only the bump stop (the tendon sensor also carried the rebound stop).
+    * v1: routes that hide the answer, costs in units, frozen train/validation/test
+      sets, optional road preview (``RideHeightPreview-v1``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -382,6 +603,7 @@ class RideHeightEnv(gym.Env):
         self._ids = np.zeros(1, dtype=np.int64)
         self._index = np.array([self._logic.normal_index])
         self._route: Route | None = None
+        self._ended = False
         self._renderer: Any = None
 
     @property
@@ -396,12 +618,20 @@ class RideHeightEnv(gym.Env):
         route = self._logic.route(self.np_random, options)
         self._route = route
         self._index[0] = self._logic.normal_index
-        self.core.reset_truck(0, route, float(self.level_values[self._logic.normal_index]))
+        self.core.reset_truck(
+            0, route, float(self.level_values[self._logic.normal_index]), self.np_random
+        )
+        self._ended = False
         return self.core.observe(self._ids, self.config.obs_mode)[0], reset_info(route)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._route is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError(
+                "the episode has ended (truncated at the route end, max_episode_steps or a "
+                "diverged simulation): call reset() before step()"
+            )
         core = self.core
         tgt, idx = self._logic.targets(np.asarray(action)[None], self._index, core.target)
         changed = np.abs(tgt - core.target[self._ids]) > 5e-4
@@ -411,7 +641,8 @@ class RideHeightEnv(gym.Env):
         total, terms = self._logic.reward(out, changed)
         info = step_infos(out, terms, tgt, changed, 0)
         obs = core.observe(self._ids, self.config.obs_mode)[0]
-        truncated = bool(core.step_i[0] >= core.n_steps[0] or out["sim_diverged"][0])
+        truncated = bool(self._logic.truncated(out, self._ids)[0])
+        self._ended = truncated
         return obs, float(total[0]), False, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -435,8 +666,9 @@ class RideHeightEnv(gym.Env):
         st["_renderer"] = None  # GL contexts do not pickle; made again on demand
         return st
 
-    # Kept for introspection by the baselines and the evaluation.
-    @property
-    def class_names(self) -> Sequence[str]:
-        """ISO class letters indexed by ``info["road_class"]``."""
-        return CLASSES
+
+RideHeightEnv.__doc__ = (RideHeightEnv.__doc__ or "") + (
+    "\n    ## Observation table (features mode)\n\n"
+    + "\n".join("    " + line for line in observation_doc().splitlines())
+    + "\n"
+)

@@ -15,11 +15,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from truckroad_sim.road import RoadSpec, Segment, generate
+from truckroad_sim.road.spec import Bump, Pothole
 
 __all__ = [
     "CLASSES",
@@ -30,7 +32,9 @@ __all__ = [
     "RouteSpec",
     "frozen_route",
     "realise",
+    "route_set",
     "sample_route",
+    "sample_route_v1",
 ]
 
 #: Road classes the environment draws (index = class number used in ``info``).
@@ -54,6 +58,57 @@ LEAD_IN = 40.0
 #: Accelerating / braking limits of the speed profile [m/s^2].
 ACCEL, DECEL = 0.5, 1.0
 
+#: v1 road types: (speed range [km/h], length range [m], weight). The speed is drawn
+#: independently of the ISO class, so it does not give the roughness away: rough
+#: motorway patches, smooth country roads and slow roadworks all occur.
+ROAD_TYPES: dict[str, tuple[tuple[float, float], tuple[float, float], float]] = {
+    "motorway": ((78.0, 88.0), (800.0, 2500.0), 0.3),
+    "trunk": ((60.0, 80.0), (500.0, 1500.0), 0.25),
+    "country": ((45.0, 70.0), (300.0, 1000.0), 0.2),
+    "urban": ((25.0, 50.0), (200.0, 600.0), 0.15),
+    "roadworks": ((30.0, 60.0), (200.0, 500.0), 0.1),
+}
+#: v1 class probabilities per class segment, the same at every speed.
+V1_CLASS_PROBS: dict[str, float] = {"A": 0.15, "B": 0.3, "C": 0.3, "D": 0.25}
+#: v1 class segment lengths [m].
+V1_CLASS_LENGTH = (150.0, 900.0)
+#: Localised events and their rate per km: pothole (one track, depth 20-50 mm),
+#: expansion joint (both tracks, 15 mm gap and 8 mm step; on motorways and trunk
+#: roads), speed bump (70 mm, 3.5 m; urban), railway crossing (two 20 mm rails 1.5 m
+#: apart, both tracks).
+EVENTS = ("pothole", "expansion_joint", "speed_bump", "railway_crossing")
+_EVENT_RATE = {"pothole": 0.8, "expansion_joint": 0.5, "speed_bump": 1.5, "railway_crossing": 0.15}
+_EVENT_TYPES = {
+    "pothole": tuple(ROAD_TYPES),
+    "expansion_joint": ("motorway", "trunk"),
+    "speed_bump": ("urban",),
+    "railway_crossing": ("trunk", "country", "urban", "roadworks"),
+}
+#: Speed the driver slows to around an event [m/s] (15 m either side).
+EVENT_SPEED = {"speed_bump": 20.0 / 3.6, "railway_crossing": 40.0 / 3.6}
+#: Stops per km on urban roads and roadworks, dwell range [s].
+_STOP_RATE = {"urban": 1.5, "roadworks": 0.8}
+_STOP_DWELL = (5.0, 40.0)
+
+
+def _road_events(pos: float, kind: str, size: float) -> tuple[Pothole | Bump, ...]:
+    """Road-layer events of one route event (``size`` [m] is its main dimension)."""
+    if kind == "pothole":
+        return (Pothole(pos, 0.8, size, track="left", edge=0.05),)
+    if kind == "expansion_joint":
+        return (
+            Pothole(pos, 0.12, size, track="both"),
+            Bump(pos + 0.12, 0.6, 0.5 * size, track="both", profile="trapezoid", edge=0.05),
+        )
+    if kind == "speed_bump":
+        return (Bump(pos, 3.5, size, track="both", profile="cosine"),)
+    if kind == "railway_crossing":
+        return tuple(
+            Bump(pos + off, 0.15, size, track="both", profile="trapezoid", edge=0.03)
+            for off in (0.0, 1.5)
+        )
+    raise ValueError(f"route event kind {kind!r}: use one of {', '.join(EVENTS)}")
+
 
 @dataclass(frozen=True)
 class RouteSpec:
@@ -73,6 +128,13 @@ class RouteSpec:
         Relative amplitude of the slow random speed variation [-].
     wobble_seed : int
         Seed of the speed variation.
+    speeds : tuple of (float, float)
+        v1: ``(length [m], target speed [m/s])`` drawn independently of the road class;
+        empty (v0): each class segment's own speed.
+    events : tuple of (float, str, float)
+        v1: localised events ``(position [m], kind, size [m])``, kinds in :data:`EVENTS`.
+    stops : tuple of (float, float)
+        v1: stops ``(position [m], dwell [s])`` (traffic lights, junctions, ramps).
     """
 
     name: str
@@ -81,6 +143,21 @@ class RouteSpec:
     road_seed: int = 0
     wobble: float = 0.04
     wobble_seed: int = 0
+    speeds: tuple[tuple[float, float], ...] = ()
+    events: tuple[tuple[float, str, float], ...] = ()
+    stops: tuple[tuple[float, float], ...] = ()
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RouteSpec:
+        """Inverse of :meth:`to_dict` (lists of lists as JSON gives them)."""
+        d = dict(d)
+        unknown = set(d) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"route: unknown keys {sorted(unknown)}")
+        for key in ("segments", "speeds", "events", "stops"):
+            if key in d:
+                d[key] = tuple(tuple(x) for x in d[key])
+        return cls(**d)
 
     @property
     def length(self) -> float:
@@ -205,12 +282,152 @@ def sample_route(
     return RouteSpec(name, tuple(segs), payload, road_seed, float(wobble), wobble_seed)
 
 
+def sample_route_v1(
+    rng: np.random.Generator,
+    *,
+    length: float = 3000.0,
+    payloads: Sequence[str] = ("unladen", "part_load", "laden_40t"),
+    class_probs: Mapping[str, float] | None = None,
+    wobble: float = 0.04,
+    name: str = "random",
+) -> RouteSpec:
+    """Draw a v1 route: class, speed, events and stops drawn independently.
+
+    Class segments (:data:`V1_CLASS_LENGTH`, :data:`V1_CLASS_PROBS`) and road-type
+    speed segments (:data:`ROAD_TYPES`) are two independent sequences; events
+    (:data:`EVENTS`) and stops fall on the road types where they occur. The first
+    150 m carry no event or stop (start-up).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The only source of randomness.
+    length : float
+        Route length [m].
+    payloads : sequence of str
+        Payload presets drawn uniformly.
+    class_probs : mapping, optional
+        Probability per ISO class (default :data:`V1_CLASS_PROBS`).
+    wobble : float
+        Relative amplitude of the slow speed variation [-].
+    name : str
+        Label of the route.
+
+    Returns
+    -------
+    RouteSpec
+    """
+    probs = dict(class_probs or V1_CLASS_PROBS)
+    names = [c for c in CLASSES if probs.get(c, 0.0) > 0]
+    p = np.array([probs[c] for c in names], dtype=float)
+    p /= p.sum()
+    segs: list[tuple[float, str, float]] = []
+    total = 0.0
+    lo, hi = V1_CLASS_LENGTH
+    while total < length - 1e-9:
+        seg_len = min(float(rng.uniform(lo, hi)), length - total)
+        if length - total - seg_len < 0.5 * lo:
+            seg_len = length - total
+        segs.append((seg_len, names[int(rng.choice(len(names), p=p))], 0.0))
+        total += seg_len
+    types = list(ROAD_TYPES)
+    tw = np.array([ROAD_TYPES[t][2] for t in types])
+    tw /= tw.sum()
+    speeds: list[tuple[float, float]] = []
+    events: list[tuple[float, str, float]] = []
+    stops: list[tuple[float, float]] = []
+    total = 0.0
+    while total < length - 1e-9:
+        kind = types[int(rng.choice(len(types), p=tw))]
+        (v_lo, v_hi), (l_lo, l_hi), _ = ROAD_TYPES[kind]
+        seg_len = min(float(rng.uniform(l_lo, l_hi)), length - total)
+        if length - total - seg_len < 0.5 * l_lo:
+            seg_len = length - total
+        speeds.append((seg_len, float(rng.uniform(v_lo, v_hi)) / 3.6))
+        for ev in EVENTS:
+            if kind not in _EVENT_TYPES[ev]:
+                continue
+            for _ in range(int(rng.poisson(_EVENT_RATE[ev] * seg_len / 1e3))):
+                pos = total + float(rng.uniform(0.0, seg_len))
+                size = {
+                    "pothole": rng.uniform(0.02, 0.05),
+                    "expansion_joint": rng.uniform(0.010, 0.020),
+                    "speed_bump": rng.uniform(0.05, 0.08),
+                    "railway_crossing": rng.uniform(0.01, 0.025),
+                }[ev]
+                events.append((pos, ev, float(size)))
+        for _ in range(int(rng.poisson(_STOP_RATE.get(kind, 0.0) * seg_len / 1e3))):
+            stops.append(
+                (total + float(rng.uniform(0.0, seg_len)), float(rng.uniform(*_STOP_DWELL)))
+            )
+        total += seg_len
+    keep = lambda pos: 150.0 <= pos <= length - 30.0  # noqa: E731
+    events = sorted(e for e in events if keep(e[0]))
+    stops = sorted(s for s in stops if keep(s[0]))
+    payload = str(payloads[int(rng.integers(len(payloads)))])
+    road_seed = int(rng.integers(2**62))
+    wobble_seed = int(rng.integers(2**62))
+    return RouteSpec(
+        name,
+        tuple(segs),
+        payload,
+        road_seed,
+        float(wobble),
+        wobble_seed,
+        tuple(speeds),
+        tuple(events),
+        tuple(stops),
+    )
+
+
+#: v1 frozen route sets: (first seed, number of routes, length [m]). Seeds are disjoint;
+#: the test set is large enough for baseline differences to be resolved (see README).
+V1_SETS: dict[str, tuple[int, int, float]] = {
+    "train": (100_000, 200, 2000.0),
+    "validation": (200_000, 16, 2000.0),
+    "test": (300_000, 40, 2000.0),
+}
+
+
+@lru_cache(maxsize=4)
+def route_set(name: str) -> tuple[RouteSpec, ...]:
+    """The frozen v1 route set ``name`` (``train``, ``validation`` or ``test``).
+
+    Route ``i`` is ``sample_route_v1(default_rng(seed0 + i))`` named ``v1-<set>-<i>``;
+    payloads cycle through the three presets.
+    """
+    if name not in V1_SETS:
+        raise KeyError(f"unknown route set {name!r}; known: {', '.join(V1_SETS)}")
+    seed0, count, length = V1_SETS[name]
+    payloads = PAYLOADS_CYCLE
+    out = []
+    for i in range(count):
+        spec = sample_route_v1(
+            np.random.default_rng(seed0 + i),
+            length=length,
+            payloads=(payloads[i % 3],),
+            name=f"v1-{name}-{i:03d}",
+        )
+        out.append(spec)
+    return tuple(out)
+
+
+PAYLOADS_CYCLE = ("unladen", "part_load", "laden_40t")
+
+
 def _speed_profile(spec: RouteSpec, x: np.ndarray) -> np.ndarray:
     """Speed [m/s] along ``x`` [m]: segment targets, slow wobble, acceleration limits."""
-    bounds = np.concatenate([[0.0], np.cumsum([s[0] for s in spec.segments])])
-    targets = np.array([s[2] for s in spec.segments])
+    pieces = spec.speeds or tuple((s[0], s[2]) for s in spec.segments)
+    bounds = np.concatenate([[0.0], np.cumsum([p[0] for p in pieces])])
+    targets = np.array([p[1] for p in pieces])
     idx = np.clip(np.searchsorted(bounds, x, side="right") - 1, 0, targets.size - 1)
     v = targets[idx]
+    for pos, kind, _size in spec.events:
+        # the driver slows for speed bumps and railway crossings
+        limit = EVENT_SPEED.get(kind)
+        if limit is not None:
+            near = np.abs(x - pos) < 15.0
+            v = np.where(near, np.minimum(v, limit), v)
     if spec.wobble > 0:
         wr = np.random.default_rng(spec.wobble_seed)
         lam = wr.uniform(200.0, 900.0, 3)
@@ -218,11 +435,13 @@ def _speed_profile(spec: RouteSpec, x: np.ndarray) -> np.ndarray:
         w = np.sin(2 * np.pi * x[:, None] / lam + ph).sum(axis=1) / 3.0
         v = v * (1.0 + spec.wobble * w)
     v2 = np.maximum(v, 1.0) ** 2
+    for pos, _dwell in spec.stops:
+        v2 = np.where(np.abs(x - pos) < 0.5 * ROAD_DX + 1e-9, 0.0, v2)
     # Acceleration limit forward, braking limit backward, on v^2 (uniform acceleration
     # over distance): v2f[i] = min_j<=i (v2[j] + 2 a (x_i - x_j)), vectorised as a cummin.
     v2f = np.minimum.accumulate(v2 - 2 * ACCEL * x) + 2 * ACCEL * x
     v2b = (np.minimum.accumulate((v2 + 2 * DECEL * x)[::-1]))[::-1] - 2 * DECEL * x
-    return np.sqrt(np.minimum(v2f, v2b))
+    return np.sqrt(np.maximum(np.minimum(v2f, v2b), 0.0))
 
 
 def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
@@ -241,7 +460,10 @@ def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
     Route
     """
     road_spec = RoadSpec(
-        segments=tuple(Segment(s[0], s[1]) for s in spec.segments), dx=ROAD_DX, n_max=4.0
+        segments=tuple(Segment(s[0], s[1]) for s in spec.segments),
+        dx=ROAD_DX,
+        n_max=4.0,
+        events=tuple(ev for e in spec.events for ev in _road_events(*e)),
     )
     prof = generate(road_spec, seed=spec.road_seed)
     x = prof.x0 + prof.dx * np.arange(len(prof.left))
@@ -254,7 +476,14 @@ def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
     right = np.asarray(prof.right) * ramp
     v = _speed_profile(spec, x)
     x_start, x_end = wheelbase, x[-1] - 1.0
-    t_of_x = np.concatenate([[0.0], np.cumsum(2.0 * np.diff(x) / (v[1:] + v[:-1]))])
+    # Stops: the speed is 0 at one grid point; the dwell is added to the time there
+    # (the truck creeps one grid cell, 0.1 m, during the dwell: below the ECU's
+    # standstill speed).
+    vmid = np.maximum(v[1:] + v[:-1], 1e-3)
+    dt_cell = 2.0 * np.diff(x) / vmid
+    for pos, dwell in spec.stops:
+        dt_cell[min(max(round(pos / ROAD_DX), 0), dt_cell.size - 1)] += float(dwell)
+    t_of_x = np.concatenate([[0.0], np.cumsum(dt_cell)])
     t_of_x -= np.interp(x_start, x, t_of_x)
     t_end = float(np.interp(x_end, x, t_of_x))
     n_steps = math.floor(t_end / control_period)
@@ -308,8 +537,17 @@ FROZEN_ROUTES: dict[str, RouteSpec] = _build_frozen()
 
 
 def frozen_route(name: str) -> RouteSpec:
-    """The frozen route ``name`` (one of :data:`FROZEN_ROUTES`)."""
+    """The frozen route ``name``: one of :data:`FROZEN_ROUTES` or ``v1-<set>-<i>``."""
+    if name.startswith("v1-"):
+        parts = name.split("-")
+        if len(parts) == 3 and parts[1] in V1_SETS and parts[2].isdigit():
+            specs = route_set(parts[1])
+            if int(parts[2]) < len(specs):
+                return specs[int(parts[2])]
     try:
         return FROZEN_ROUTES[name]
     except KeyError:
-        raise KeyError(f"unknown route {name!r}; known: {', '.join(FROZEN_ROUTES)}") from None
+        raise KeyError(
+            f"unknown route {name!r}; known: {', '.join(FROZEN_ROUTES)} and "
+            f"v1-<set>-<i> for the sets {', '.join(f'{k} ({v[1]})' for k, v in V1_SETS.items())}"
+        ) from None

@@ -19,6 +19,7 @@ Examples
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,6 +40,9 @@ class RideHeightSB3VecEnv(VecEnv):
         Number of trucks.
     seed : int, optional
         Seed of the first reset; sub-env ``i`` gets ``seed + i`` (as SB3's ``make_vec_env``).
+        Later seeds and options: :meth:`seed`, :meth:`set_options` (next reset only).
+        Finished episodes carry ``info["episode"]`` (``r``, ``l``, ``t``) as SB3's
+        ``Monitor`` gives them, so ``VecMonitor`` is not needed.
     nthread : int
         Threads of the MuJoCo batch (0: all CPUs).
     **kwargs
@@ -52,18 +56,36 @@ class RideHeightSB3VecEnv(VecEnv):
         super().__init__(
             num_envs, self.venv.single_observation_space, self.venv.single_action_space
         )
-        self._seed = seed
+        if seed is not None:
+            self.seed(seed)
         self._actions: np.ndarray | None = None
-
-    def seed(self, seed: int | None = None) -> list[int | None]:
-        """Seed the next reset (sub-env ``i`` gets ``seed + i``)."""
-        self._seed = seed
-        return [None if seed is None else seed + i for i in range(self.num_envs)]
+        self._ep_return = np.zeros(num_envs)
+        self._ep_len = np.zeros(num_envs, dtype=np.int64)
+        self._t0 = time.perf_counter()
 
     def reset(self) -> np.ndarray:
-        obs, infos = self.venv.reset(seed=self._seed)
-        self._seed = None  # as SB3: seeds apply to the next reset only
+        """Reset every truck with the seeds of :meth:`seed` and options of
+        :meth:`set_options` (both apply to this reset only, as in SB3's DummyVecEnv)."""
+        seeds = list(self._seeds)
+        opts = [dict(o) if o else {} for o in self._options]
+        if any(opts):
+            if len({repr(sorted(o.items())) for o in opts}) == 1:
+                options: dict[str, Any] | None = opts[0]
+            elif all(set(o) <= {"route"} for o in opts) and all(opts):
+                options = {"routes": [o["route"] for o in opts]}
+            else:
+                raise ValueError(
+                    "set_options: per-env options may differ only in 'route' (and then every "
+                    "env needs one)"
+                )
+        else:
+            options = None
+        obs, infos = self.venv.reset(seed=seeds, options=options)
+        self._reset_seeds()
+        self._reset_options()
         self.reset_infos = self._split(infos)
+        self._ep_return[:] = 0.0
+        self._ep_len[:] = 0
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -73,9 +95,18 @@ class RideHeightSB3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         per_env = self._split(infos)
         dones = terminated | truncated
+        self._ep_return += rewards
+        self._ep_len += 1
         for i in np.flatnonzero(dones):
             per_env[i]["terminal_observation"] = obs[i].copy()
             per_env[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            # as SB3's Monitor wrapper: return, length, wall time since construction
+            per_env[i]["episode"] = {
+                "r": float(self._ep_return[i]),
+                "l": int(self._ep_len[i]),
+                "t": round(time.perf_counter() - self._t0, 6),
+            }
+            self._ep_return[i], self._ep_len[i] = 0.0, 0
             # SB3 resets in the same step: do the vector env's next-step autoreset now
             self.reset_infos[i] = self.venv._reset_one(int(i), None)
             self.venv._autoreset[i] = False

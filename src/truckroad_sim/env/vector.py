@@ -37,6 +37,11 @@ class RideHeightVectorEnv(VectorEnv):
         ``"rgb_array"``: :meth:`render` returns one frame per sub-env.
     nthread : int
         Threads of the MuJoCo batch (0: all CPUs).
+    autoreset : bool
+        True (Gymnasium's ``NEXT_STEP`` autoreset). False, for evaluation: a sub-env
+        whose episode ended is neither reset nor stepped again (no physics, reward 0,
+        its observation repeated, its info entries masked out, ``terminated`` and
+        ``truncated`` False) until the next :meth:`reset`; :attr:`finished` says which.
     **kwargs
         Arguments of :class:`~truckroad_sim.env.RideHeightEnv` (``EnvConfig`` fields).
         ``reset(options={"routes": [...]})`` gives each sub-env its own route (an
@@ -50,9 +55,18 @@ class RideHeightVectorEnv(VectorEnv):
     }
 
     def __init__(
-        self, num_envs: int = 1, render_mode: str | None = None, nthread: int = 0, **kwargs: Any
+        self,
+        num_envs: int = 1,
+        render_mode: str | None = None,
+        nthread: int = 0,
+        autoreset: bool = True,
+        **kwargs: Any,
     ) -> None:
         self.num_envs = int(num_envs)
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        self.autoreset = bool(autoreset)
+        self.finished = np.zeros(self.num_envs, dtype=bool)
         self.render_mode = render_mode
         self.config = EnvConfig.from_kwargs(**kwargs)
         self.core = TruckCore(self.num_envs, self.config.core(), nthread=nthread)
@@ -73,7 +87,9 @@ class RideHeightVectorEnv(VectorEnv):
         route = self._logic.route(self._rngs[i], options)
         self.routes[i] = route
         self._index[i] = self._logic.normal_index
-        self.core.reset_truck(i, route, float(self.level_values[self._logic.normal_index]))
+        self.core.reset_truck(
+            i, route, float(self.level_values[self._logic.normal_index]), self._rngs[i]
+        )
         return reset_info(route)
 
     def reset(
@@ -100,6 +116,7 @@ class RideHeightVectorEnv(VectorEnv):
             opt = {"route": per_env[i]} if per_env is not None else options
             infos = self._add_info(infos, self._reset_one(i, opt), i)
         self._autoreset[:] = False
+        self.finished[:] = False
         ids = np.arange(self.num_envs)
         return self.core.observe(ids, self.config.obs_mode), infos
 
@@ -112,8 +129,12 @@ class RideHeightVectorEnv(VectorEnv):
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         per_env: list[dict[str, Any]] = [{} for _ in range(n)]
-        reset_ids = np.flatnonzero(self._autoreset)
-        step_ids = np.flatnonzero(~self._autoreset)
+        if self.autoreset:
+            reset_ids = np.flatnonzero(self._autoreset)
+            step_ids = np.flatnonzero(~self._autoreset)
+        else:
+            reset_ids = np.zeros(0, dtype=np.int64)
+            step_ids = np.flatnonzero(~self.finished)
         for i in reset_ids:
             per_env[i] = self._reset_one(int(i), None)
         if step_ids.size:
@@ -124,15 +145,15 @@ class RideHeightVectorEnv(VectorEnv):
             out = core.step(tgt, step_ids)
             total, terms = self._logic.reward(out, changed)
             rewards[step_ids] = total
-            truncated[step_ids] = (core.step_i[step_ids] >= core.n_steps[step_ids]) | out[
-                "sim_diverged"
-            ]
+            truncated[step_ids] = self._logic.truncated(out, step_ids)
             for j, i in enumerate(step_ids):
                 per_env[i] = step_infos(out, terms, tgt, changed, j)
         infos: dict[str, Any] = {}
         for i in range(n):
-            infos = self._add_info(infos, per_env[i], i)
+            if per_env[i]:
+                infos = self._add_info(infos, per_env[i], i)
         self._autoreset = terminated | truncated
+        self.finished |= terminated | truncated
         obs = core.observe(np.arange(n), self.config.obs_mode)
         return obs, rewards, terminated, truncated, infos
 
