@@ -111,15 +111,17 @@ venv.close()
 # ## Baselines on frozen routes: the Pareto plot
 #
 # Every baseline behind one interface (`policy(obs, info, first) -> actions`). The
-# oracle knows the true road class ahead and is an upper bound; the others read only
-# the observation. The rule baselines are deterministic (one run per route); the random
+# oracle is a hand-written rule on the true road class ahead, not an upper bound (the
+# clairvoyant bound is `truckroad_sim.env.bound`); the others read only the
+# observation. The rule baselines are deterministic (one run per route); the random
 # one is run per seed. Aero energy uses 0.25 % drag per 10 mm of lowering (a
 # configurable assumption: no public figure exists).
 
 # %%
 routes = ("smooth", "rough") if QUICK else TEST_ROUTES
 seeds = (0,) if QUICK else (0, 1, 2)
-results = evaluate(tuple(BASELINES), routes, seeds, nthread=2)
+v0_baselines = tuple(b for b in BASELINES if b not in ("fixed_highest", "level_roughness_rule"))
+results = evaluate(v0_baselines, routes, seeds, nthread=2)
 rows = summarise(results)
 print(format_table(rows))
 fig = pareto_plot(rows)
@@ -128,7 +130,8 @@ fig = pareto_plot(rows)
 # ## Training an agent
 #
 # `examples/train_sb3.py` trains PPO through SB3's `make_vec_env` over the single env
-# (SB3 does not consume Gymnasium vector envs) with `VecNormalize`. It needs the
-# optional extra `truckroad_sim[rl]` (SB3 and the CPU build of torch). A trained agent
-# is evaluated with `evaluate.run_policy(lambda obs, info, first: model.predict(...)[0],
-# routes)` on the same held-out routes and added to this plot.
+# (SB3 does not consume Gymnasium vector envs) with `VecNormalize`;
+# `examples/train_ride_height.py` trains on v1 and Preview-v1 over the batch VecEnv and
+# saves agents that `truckroad env evaluate --version v1 --policy PATH` scores on the
+# frozen v1 test routes next to the tuned baselines and the clairvoyant bound. Both need
+# the optional extra `truckroad_sim[rl]` (SB3 and the CPU build of torch).

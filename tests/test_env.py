@@ -536,3 +536,55 @@ def test_held_out_evaluation_orders_baselines():
     assert rows["speed_rule"]["aero_MJ_per_100km"] > rows["fixed_normal"]["aero_MJ_per_100km"]
     assert rows["speed_rule_inhibited"]["hits_per_100km"] < rows["speed_rule"]["hits_per_100km"]
     assert rows["oracle"]["hits_per_100km"] < rows["speed_rule_inhibited"]["hits_per_100km"]
+
+
+def test_dp_schedule_is_the_exhaustive_optimum():
+    """The bound's DP finds the best schedule under change cost and jump limit (checked
+    against all 3^6 schedules)."""
+    import itertools
+
+    from truckroad_sim.env.bound import dp_schedule
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        gains = rng.normal(size=(3, 6))
+        cost = float(rng.uniform(0, 1))
+        sched, obj = dp_schedule(gains, cost, max_jump=1)
+        best = -np.inf
+        for s in itertools.product(range(3), repeat=6):
+            if any(abs(a - b) > 1 for a, b in itertools.pairwise(s)):
+                continue
+            v = sum(gains[lv, i] for i, lv in enumerate(s))
+            v -= cost * sum(a != b for a, b in itertools.pairwise(s))
+            best = max(best, v)
+        assert obj == pytest.approx(best, abs=1e-12)
+        v = gains[sched, np.arange(6)].sum() - cost * np.count_nonzero(np.diff(sched))
+        assert v == pytest.approx(obj, abs=1e-12)
+        assert np.abs(np.diff(sched)).max(initial=0) <= 1
+
+
+def test_cli_env_evaluate_v1_prints_return_with_interval(tmp_path, capsys):
+    import argparse
+
+    from truckroad_sim.cli import env as cli_env
+
+    parser = argparse.ArgumentParser()
+    cli_env.register(parser.add_subparsers(dest="command", required=True))
+    out_json = tmp_path / "eval.json"
+    argv = ["env", "evaluate", "--version", "v1", "--routes", "v1-validation", "--count", "2"]
+    argv += ["--policies", "fixed_normal,fixed_highest", "--json", str(out_json)]
+    args = parser.parse_args(argv)
+    assert args.func(args) == 0
+    cap = capsys.readouterr()
+    assert "return/route [95% CI]" in cap.out
+    assert "best - next" in cap.out
+    assert "env-steps" in cap.err and "ETA" in cap.err  # progress on stderr
+    data = json.loads(out_json.read_text())
+    rows = {r["policy"]: r for r in data["summary"]}
+    assert rows["fixed_normal"]["runs"] == 2
+    lo, hi = rows["fixed_normal"]["return_ci"]
+    assert lo <= rows["fixed_normal"]["return"] <= hi
+    # the return is the sum of the weighted cost terms over the run
+    for run in data["runs"]:
+        terms = sum(v for k, v in run["totals"].items() if k.startswith("reward_"))
+        assert run["reward"] == pytest.approx(terms, rel=1e-9, abs=1e-9)

@@ -1,6 +1,7 @@
-"""``truckroad env ...``: the ride-height environment from the command line.
+"""``truckroad env ...``: the ride-height environments from the command line.
 
-``truckroad env evaluate``  baselines on the frozen held-out routes (table, JSON, Pareto plot)
+``truckroad env evaluate``  baselines, saved agents and the clairvoyant bound on frozen routes
+``truckroad env tune``      grid-search the rule baselines on the v1 validation routes
 ``truckroad env routes``    list the named frozen routes
 """
 
@@ -8,68 +9,217 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 __all__ = ["register"]
+
+_V0_POLICIES = "fixed_normal,fixed_lowest,speed_rule,speed_rule_inhibited,oracle,random"
+_V1_POLICIES = (
+    "fixed_normal,fixed_lowest,fixed_highest,speed_rule,speed_rule_inhibited,level_roughness_rule"
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``env`` command group."""
     p = sub.add_parser(
         "env",
-        help="the Gymnasium ride-height environment: evaluate baselines, list routes",
-        description="TruckRoad/RideHeight-v0: choose the ride height from what the ECU sees.",
+        help="the Gymnasium ride-height environments: evaluate, tune, list routes",
+        description="TruckRoad/RideHeight-v0/-v1: choose the ride height from what the ECU sees.",
     )
     esub = p.add_subparsers(dest="env_command", metavar="ACTION", required=True)
     ev = esub.add_parser(
         "evaluate",
-        help="run baselines on frozen held-out routes; aero energy saved and bump-stop hits "
-        "per 100 km",
+        help="run baselines, saved agents and the clairvoyant bound on frozen routes; "
+        "return per route with its 95 %% interval, costs per 100 km",
+    )
+    ev.add_argument("--version", choices=("v0", "v1"), default="v0", help="env version")
+    ev.add_argument(
+        "--preview", action="store_true", help="v1 with the road preview (RideHeightPreview-v1)"
     )
     ev.add_argument(
         "--policies",
-        default="fixed_normal,fixed_lowest,speed_rule,speed_rule_inhibited,oracle,random",
-        help="comma-separated baseline names",
+        default=None,
+        help=f"comma-separated baseline names ('' for none; default v0: {_V0_POLICIES}; "
+        f"v1: {_V1_POLICIES})",
     )
     ev.add_argument(
-        "--routes", default="test", help="comma-separated frozen route names, or 'test' (all)"
+        "--policy",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="a saved agent directory (or a shipped agent's name); repeatable",
     )
-    ev.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
+    ev.add_argument(
+        "--routes",
+        default=None,
+        help="comma-separated frozen route names, or a set: test (v0), v1-test, "
+        "v1-validation (default: the version's test set)",
+    )
+    ev.add_argument("--count", type=int, default=None, help="use only the first N routes")
+    ev.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
     ev.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all CPUs)")
+    ev.add_argument(
+        "--tuned", action="store_true", help="use the tuned thresholds of env.tune.TUNED"
+    )
+    ev.add_argument("--bound", action="store_true", help="also compute the clairvoyant bound (DP)")
     ev.add_argument(
         "--drag-per-10mm", type=float, default=0.0025, help="drag change per 10 mm (0.0025)"
     )
     ev.add_argument("--json", type=Path, help="write per-run results and the summary as JSON")
-    ev.add_argument("--plot", type=Path, help="write the Pareto plot (PNG)")
+    ev.add_argument("--plot", type=Path, help="write the Pareto plot (PNG, v0 rates)")
+    ev.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     ev.set_defaults(func=_evaluate)
+    tu = esub.add_parser("tune", help="grid-search the rule baselines on v1 validation routes")
+    tu.add_argument("--count", type=int, default=8, help="validation routes used (default 8)")
+    tu.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all CPUs)")
+    tu.add_argument("--json", type=Path, help="write the grid and the best thresholds")
+    tu.set_defaults(func=_tune)
     rt = esub.add_parser("routes", help="list the named frozen routes")
+    rt.add_argument(
+        "--set", default=None, help="a v1 set: v1-train, v1-validation or v1-test (default v0)"
+    )
     rt.set_defaults(func=_routes)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
     from truckroad_sim.env.evaluate import (
-        TEST_ROUTES,
+        ProgressPrinter,
+        compare,
         evaluate,
         format_table,
         pareto_plot,
         results_as_dicts,
+        route_names,
+        run_policy,
         summarise,
     )
 
-    routes = TEST_ROUTES if args.routes == "test" else tuple(args.routes.split(","))
+    kw: dict = {"version": args.version, "drag_per_10mm": args.drag_per_10mm}
+    if args.preview:
+        if args.version != "v1":
+            raise SystemExit("truckroad env evaluate: --preview needs --version v1")
+        kw.update(preview_range=30.0, preview_points=20)
+    default_set = "test" if args.version == "v0" else "v1-test"
+    which = args.routes or default_set
+    if which in ("test", "v1-test", "v1-validation", "v1-train"):
+        routes = route_names(which, args.count)
+    else:
+        routes = tuple(which.split(","))[: args.count]
     seeds = tuple(int(s) for s in args.seeds.split(","))
-    policies = tuple(args.policies.split(","))
-    res = evaluate(policies, routes, seeds, nthread=args.threads, drag_per_10mm=args.drag_per_10mm)
+    spec = args.policies
+    if spec is None:
+        spec = _V0_POLICIES if args.version == "v0" else _V1_POLICIES
+    policies = tuple(p for p in spec.split(",") if p)
+    params = {}
+    if args.tuned:
+        from truckroad_sim.env.tune import tuned_params
+
+        params = {p: tuned_params(p) for p in policies}
+    runs = len(policies) * len(seeds) + len(args.policy) * len(seeds) + (6 if args.bound else 0)
+    prog = None if args.quiet else ProgressPrinter(sys.stderr, runs)
+    res = evaluate(
+        policies, routes, seeds, nthread=args.threads, progress=prog, params=params, **kw
+    )
+    for path in args.policy:
+        from truckroad_sim.env.agents import load_agent
+
+        agent = load_agent(path)
+        akw = {**kw, **agent.env_kwargs}
+        for s in seeds:
+            cb = None if prog is None else (lambda d, t, n=agent.name: prog(n, d, t))
+            res += run_policy(
+                agent, routes, s, name=agent.name, nthread=args.threads, progress=cb, **akw
+            )
     rows = summarise(res)
-    print(format_table(rows))
+    bound = None
+    if args.bound:
+        from truckroad_sim.env.bound import clairvoyant_bound
+
+        bound = clairvoyant_bound(routes, seed=seeds[0], nthread=args.threads, progress=prog, **kw)
+        import numpy as np
+
+        from truckroad_sim.env.evaluate import bootstrap_mean
+
+        m, lo, hi = bootstrap_mean(bound.returns, np.random.default_rng(0))
+        rows.append(
+            {
+                "policy": "clairvoyant_bound",
+                "runs": len(routes),
+                "km": float("nan"),
+                "return": m,
+                "return_ci": (lo, hi),
+            }
+        )
+    print(f"{len(routes)} routes ({which}), seeds {','.join(map(str, seeds))}, env {kw}")
+    print(format_table([r for r in rows if r["policy"] != "clairvoyant_bound"]))
+    if bound is not None:
+        r = rows[-1]
+        print(
+            f"clairvoyant bound: mean return {r['return']:.2f} "
+            f"[{r['return_ci'][0]:.2f}, {r['return_ci'][1]:.2f}] per route"
+        )
+    ranked = sorted(
+        (r for r in rows if r["policy"] != "clairvoyant_bound"), key=lambda r: -r["return"]
+    )
+    if len(ranked) >= 2:
+        c = compare(res, ranked[0]["policy"], ranked[1]["policy"])
+        print(
+            f"best - next: {c['a']} - {c['b']} = {c['diff']:.3f} "
+            f"[{c['lo']:.3f}, {c['hi']:.3f}] per route (paired bootstrap, {c['routes']} routes)"
+        )
     if args.json:
-        args.json.write_text(json.dumps({"summary": rows, "runs": results_as_dicts(res)}, indent=1))
+        from truckroad_sim.io import atomic_write_text
+
+        payload = {"summary": rows, "runs": results_as_dicts(res)}
+        if bound is not None:
+            payload["bound"] = {
+                "routes": list(bound.routes),
+                "returns": bound.returns.tolist(),
+                "fixed": bound.fixed.tolist(),
+                "dp_predicted": bound.dp_predicted.tolist(),
+                "dp_scored": bound.dp_scored.tolist(),
+                "choice": list(bound.choice),
+            }
+        atomic_write_text(args.json, json.dumps(payload, indent=1, default=str))
     if args.plot:
-        pareto_plot(rows, str(args.plot))
+        pareto_plot([r for r in rows if "hits_per_100km" in r], str(args.plot))
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from truckroad_sim.env.evaluate import ProgressPrinter, route_names
+    from truckroad_sim.env.tune import GRIDS, tune
+
+    routes = route_names("v1-validation", args.count)
+    prog = ProgressPrinter(sys.stderr, sum(len(g) for g in GRIDS.values()))
+    out = tune(routes=routes, nthread=args.threads, progress=prog)
+    for name, r in out.items():
+        print(f"{name}: best {r['best']} return {r['return']:.3f} per route")
+        for params, score in r["grid"]:
+            print(f"    {score:10.3f}  {params}")
+    if args.json:
+        from truckroad_sim.io import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(out, indent=1, default=str))
     return 0
 
 
 def _routes(args: argparse.Namespace) -> int:
+    if args.set:
+        from truckroad_sim.env.routes import route_set
+
+        if not args.set.startswith("v1-"):
+            raise SystemExit(f"truckroad env routes: --set {args.set!r}: use v1-<set>")
+        for spec in route_set(args.set[3:]):
+            ev = ",".join(e[1] for e in spec.events) or "-"
+            cls = "".join(s[1] for s in spec.segments)
+            sp = " ".join(f"{v * 3.6:.0f}" for _, v in spec.speeds)
+            print(
+                f"{spec.name:16s} {spec.payload:10s} {spec.length / 1e3:4.1f} km  classes {cls}"
+                f"  km/h {sp}  stops {len(spec.stops)}  events {ev}"
+            )
+        return 0
     from truckroad_sim.env.routes import FROZEN_ROUTES
 
     for name, spec in FROZEN_ROUTES.items():

@@ -27,7 +27,9 @@ from truckroad_sim.env.vector import RideHeightVectorEnv
 
 __all__ = [
     "TEST_ROUTES",
+    "ProgressPrinter",
     "RunResult",
+    "bootstrap_mean",
     "compare",
     "evaluate",
     "format_table",
@@ -223,7 +225,7 @@ class ProgressPrinter:
         now = time.perf_counter()
         if label != self.label:
             self.label, self.run, self.t_run = label, self.run + 1, now
-        if now - self.last < 2.0 and done < total:
+        if done == 0 or (now - self.last < 2.0 and done < total):
             return
         self.last = now
         el = now - self.t_run
@@ -237,7 +239,7 @@ class ProgressPrinter:
         )
 
 
-def _boot_mean(
+def bootstrap_mean(
     x: np.ndarray, rng: np.random.Generator, n: int = 4000
 ) -> tuple[float, float, float]:
     """Mean and percentile-bootstrap 95 % interval of ``x``."""
@@ -276,7 +278,7 @@ def summarise(results: Sequence[RunResult], seed: int = 0) -> list[dict[str, Any
         w = np.array([r.distance for r in rs])
         row: dict[str, Any] = {"policy": pname, "runs": len(rs), "km": float(w.sum() / 1e3)}
         per = np.array(list(_per_route(results, pname).values()))
-        row["return"], lo, hi = _boot_mean(per, rng)
+        row["return"], lo, hi = bootstrap_mean(per, rng)
         row["return_ci"] = (lo, hi)
         for key, fn in (
             ("aero_MJ_per_100km", lambda r: r.per_100km(r.aero_saved) / 1e6),
@@ -306,7 +308,7 @@ def compare(results: Sequence[RunResult], a: str, b: str, seed: int = 0) -> dict
     if not common:
         raise ValueError(f"policies {a!r} and {b!r} share no route")
     d = np.array([ra[k] - rb[k] for k in common])
-    m, lo, hi = _boot_mean(d, np.random.default_rng(seed))
+    m, lo, hi = bootstrap_mean(d, np.random.default_rng(seed))
     return {"a": a, "b": b, "routes": len(common), "diff": m, "lo": lo, "hi": hi}
 
 
