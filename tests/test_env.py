@@ -588,3 +588,22 @@ def test_cli_env_evaluate_v1_prints_return_with_interval(tmp_path, capsys):
     for run in data["runs"]:
         terms = sum(v for k, v in run["totals"].items() if k.startswith("reward_"))
         assert run["reward"] == pytest.approx(terms, rel=1e-9, abs=1e-9)
+
+
+def test_sim_driver_and_env_import_no_private_names_across_modules():
+    """The sim driver modules and the env package use only public names of other modules
+    (the split of sim/simulate.py: batch.py once imported _Run, _truck_model and
+    _warning_names)."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "src" / "truckroad_sim"
+    files = [root / "sim" / f for f in ("simulate.py", "batch.py", "run.py", "truck.py")]
+    files += [root / "sim" / "equilibrium.py", *sorted((root / "env").glob("*.py"))]
+    files.append(root / "cli" / "env.py")
+    bad = []
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("truckroad"):
+                bad += [f"{f.name}: {a.name}" for a in node.names if a.name.startswith("_")]
+    assert not bad, bad

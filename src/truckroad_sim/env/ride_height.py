@@ -235,7 +235,7 @@ class EnvConfig:
         )
 
 
-class _Logic:
+class EnvLogic:
     """What the single and the vector env share: spaces, actions, rewards, routes."""
 
     def __init__(self, cfg: EnvConfig, core: TruckCore) -> None:
@@ -595,7 +595,7 @@ class RideHeightEnv(gym.Env):
         self.render_mode = render_mode
         self.config = EnvConfig.from_kwargs(**kwargs)
         self.core = TruckCore(1, self.config.core(), nthread=1)
-        self._logic = _Logic(self.config, self.core)
+        self._logic = EnvLogic(self.config, self.core)
         self.observation_space = self._logic.observation_space
         self.action_space = self._logic.action_space
         self.feature_names = self._logic.feature_names

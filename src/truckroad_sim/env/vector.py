@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from truckroad_sim.env.core import TruckCore
-from truckroad_sim.env.ride_height import EnvConfig, RideHeightEnv, _Logic, reset_info, step_infos
+from truckroad_sim.env.ride_height import EnvConfig, EnvLogic, RideHeightEnv, reset_info, step_infos
 
 __all__ = ["RideHeightVectorEnv"]
 
@@ -70,7 +70,7 @@ class RideHeightVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.config = EnvConfig.from_kwargs(**kwargs)
         self.core = TruckCore(self.num_envs, self.config.core(), nthread=nthread)
-        self._logic = _Logic(self.config, self.core)
+        self._logic = EnvLogic(self.config, self.core)
         self.single_observation_space = self._logic.observation_space
         self.single_action_space = self._logic.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
