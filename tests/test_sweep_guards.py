@@ -16,13 +16,9 @@ from hypothesis import strategies as st
 
 from truckroad_sim.cli.main import build_parser, main
 from truckroad_sim.config import ConfigError
+from truckroad_sim.limits import drive_bytes, road_bytes
 from truckroad_sim.resources import scenarios_dir
-from truckroad_sim.validation.sweep import (
-    SizeLimits,
-    case_memory,
-    load_sweep,
-    parse_size,
-)
+from truckroad_sim.validation.sweep import SizeLimits, case_memory, load_sweep
 
 STUDY = """
 name = "{name}"
@@ -121,7 +117,7 @@ def test_an_unwritable_output_folder_fails_before_simulating(tmp_path, capsys):
         assert main(["sweep", str(_write(tmp_path)), "-o", str(ro / "x"), "--workers", "1"]) == 2
     finally:
         ro.chmod(0o700)
-    assert "cannot write there" in capsys.readouterr().err
+    assert "not writable" in capsys.readouterr().err
 
 
 # --- size guards ---
@@ -150,88 +146,85 @@ def test_the_memory_estimate_counts_road_and_drive_samples(tmp_path):
     n_road, n_drive, nbytes = case_memory(sc)
     assert n_road == round(100.0 / 0.05) + 1
     assert n_drive == round(100.0 / 25.0 / 1e-3)  # 4 s of driving at the 1 ms step
-    assert nbytes == n_road * 96 + n_drive * 560
+    assert nbytes == road_bytes(n_road) + drive_bytes(n_drive)
+    slow = load_sweep(_write(tmp_path, extra='"drive.record_every" = [10]\n')).cases()[0]
+    assert case_memory(slow.scenario)[1] == n_drive // 10
 
 
-def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path):
+def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path, monkeypatch):
+    monkeypatch.setenv("TRUCKROAD_MAX_MEMORY_GB", "4")
     study = _write(tmp_path)
     study.write_text(study.read_text().replace("[100.0]", "[2e7]"))
     with pytest.raises(ConfigError) as exc:
         load_sweep(study)
     msg = str(exc.value)
-    # 4e8 road samples x 96 B + 8e8 drive samples (25 m/s, 1 ms) x 560 B = 453 GiB
+    # 4e8 road samples x 100 B + 8e8 drive records (25 m/s, 1 ms) x 1100 B (+ 30 MB of
+    # chunk buffers) = 920 GB
     assert "4e+08 road samples" in msg and "8e+08 recorded drive samples" in msg
-    assert "about 453 GiB" in msg and "limit of 4 GiB" in msg and "length=20000000.0" in msg
+    assert "about 920 GB" in msg and "limit of 4 GB" in msg and "length=20000000.0" in msg
+    assert "TRUCKROAD_MAX_MEMORY_GB" in msg
 
 
 def test_memory_limit_from_the_environment_and_the_cli(tmp_path, monkeypatch, capsys):
     study = _write(tmp_path)
-    study.write_text(study.read_text().replace("[100.0]", "[2000.0]"))  # ~50 MiB
-    assert load_sweep(study).n_cases == 1
-    monkeypatch.setenv("TRUCKROAD_MAX_CASE_MEMORY", "10M")
-    with pytest.raises(ConfigError, match=r"limit of 10 MiB"):
+    study.write_text(study.read_text().replace("[100.0]", "[2000.0]"))  # about 120 MB
+    assert load_sweep(study, limits=SizeLimits(max_memory=10**9)).n_cases == 1
+    monkeypatch.setenv("TRUCKROAD_MAX_MEMORY_GB", "0.05")
+    with pytest.raises(ConfigError, match=r"limit of 50 MB"):
         load_sweep(study)
-    monkeypatch.setenv("TRUCKROAD_MAX_CASE_MEMORY", "lots")
-    with pytest.raises(ConfigError, match="TRUCKROAD_MAX_CASE_MEMORY='lots'"):
-        load_sweep(study)
-    monkeypatch.delenv("TRUCKROAD_MAX_CASE_MEMORY")
-    monkeypatch.setenv("TRUCKROAD_MAX_MEMORY_GB", "0.01")  # the package-wide knob counts too
-    with pytest.raises(ConfigError, match=r"limit of 9.54 MiB"):
+    monkeypatch.setenv("TRUCKROAD_MAX_MEMORY_GB", "lots")
+    with pytest.raises(ValueError, match="TRUCKROAD_MAX_MEMORY_GB='lots'"):
         load_sweep(study)
     monkeypatch.delenv("TRUCKROAD_MAX_MEMORY_GB")
-    argv = ["sweep", str(study), "--max-case-memory", "20M", "-o", str(tmp_path / "o")]
+    argv = ["sweep", str(study), "--max-memory", "0.02", "-o", str(tmp_path / "o")]
     assert main(argv) == 2
-    assert "limit of 20 MiB" in capsys.readouterr().err
-    # a longer record step or a set duration lower the estimate
+    assert "limit of 20 MB" in capsys.readouterr().err
+    # recording every 10th step lowers the estimate below the limit
     study.write_text(study.read_text() + '"drive.record_every" = [10]\n')
-    assert load_sweep(study, limits=SizeLimits(max_case_memory=parse_size("20M"))).n_cases == 1
+    assert load_sweep(study, limits=SizeLimits(max_memory=int(0.05e9))).n_cases == 1
 
 
-def test_more_workers_than_memory_for_their_cases_is_refused(tmp_path, monkeypatch):
+def test_more_workers_than_memory_for_their_cases_is_refused(tmp_path):
     from truckroad_sim.validation import runner
 
     study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
     sweep = load_sweep(study)
-    per_case = case_memory(sweep.cases()[0].scenario)[2]  # 100 m: about 2.4 MB
-    monkeypatch.setattr(runner, "_physical_memory", lambda: int(2.5 * per_case))
+    per_case = case_memory(sweep.cases()[0].scenario)[2]  # 100 m: about 35 MB
     with pytest.raises(ConfigError, match=r"4 workers x .* run with --workers 2"):
-        runner.run_sweep(sweep, tmp_path / "out", workers=4, progress=False)
+        runner.run_sweep(
+            sweep, tmp_path / "out", workers=4, progress=False, max_memory=int(2.5 * per_case)
+        )
     assert not (tmp_path / "out" / "sweep.json").exists()  # refused before writing
 
 
-def test_parse_size():
-    assert parse_size("4G") == 4 * 1024**3
-    assert parse_size("512 MiB") == 512 * 1024**2
-    assert parse_size("100000") == 100000
-    with pytest.raises(ValueError, match="not a size"):
-        parse_size("4 parsecs")
-
-
 @pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads VmHWM from /proc")
 def test_the_memory_estimate_bounds_the_measured_peak(tmp_path):
-    """Peak RSS growth of one 3 km case in a fresh process vs the estimate (within 0.7-2x)."""
+    """Peak RSS of a 3 km case minus that of a 100 m case (two fresh processes, so the
+    imports cancel) against the difference of the estimates: below it (the estimate is
+    meant as a bound) and not absurdly so (above a third of it)."""
     import subprocess
     import sys
 
-    study = _write(tmp_path)
-    study.write_text(study.read_text().replace("[100.0]", "[3000.0]").replace("[25.0]", "[20.0]"))
-    code = (
-        "import resource\n"
-        "from truckroad_sim.validation.sweep import load_sweep\n"
-        "from truckroad_sim.validation.case import run_group\n"
-        f"c = load_sweep({str(study)!r}).cases()[0]\n"
-        "import truckroad_sim.sim\n"
-        "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "run_group([c])\n"
-        "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - r0) * 1024)\n"
-    )
-    grown = int(
-        subprocess.run(
-            [sys.executable, "-c", code], capture_output=True, text=True, check=True
-        ).stdout.split()[-1]
-    )
-    estimate = case_memory(load_sweep(study).cases()[0].scenario)[2]
-    assert 0.7 * estimate < grown < 2.0 * estimate
+    def peak(length: float) -> tuple[int, int]:
+        study = _write(tmp_path / f"m{length:g}")
+        study.write_text(study.read_text().replace("[100.0]", f"[{length}]"))
+        code = (
+            "from pathlib import Path\n"
+            "from truckroad_sim.validation.sweep import load_sweep\n"
+            "from truckroad_sim.validation.case import run_group\n"
+            f"run_group(load_sweep({str(study)!r}).cases())\n"
+            # VmHWM, not ru_maxrss: Linux carries the parent's ru_maxrss over fork + exec
+            "hwm = [ln for ln in Path('/proc/self/status').read_text().splitlines()\n"
+            "       if ln.startswith('VmHWM:')][0]\n"
+            "print(int(hwm.split()[1]) * 1024)\n"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        return int(out.stdout.split()[-1]), case_memory(load_sweep(study).cases()[0].scenario)[2]
+
+    (small, est_small), (big, est_big) = peak(100.0), peak(3000.0)
+    assert (est_big - est_small) / 3 < big - small < est_big - est_small
 
 
 # --- the study loader under random bad input ---

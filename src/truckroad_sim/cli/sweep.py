@@ -96,10 +96,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="refuse sweeps of more than N cases (default: 100000, or $TRUCKROAD_MAX_CASES)",
     )
     s.add_argument(
-        "--max-case-memory",
-        metavar="SIZE",
-        help="refuse cases estimated to need more memory than SIZE, e.g. 8G (default: 4G, "
-        "or $TRUCKROAD_MAX_CASE_MEMORY)",
+        "--max-memory",
+        type=float,
+        metavar="GB",
+        help="memory limit in GB (1e9 bytes): refuse cases estimated to need more, and more "
+        "local workers than fit (default: $TRUCKROAD_MAX_MEMORY_GB or half the machine's)",
     )
     s.add_argument(
         "--report", action="store_true", help="write the HTML report when the sweep is done"
@@ -152,20 +153,20 @@ def _resolve(path: Path) -> Path:
 
 
 def _limits(args: argparse.Namespace):
-    from truckroad_sim.config import ConfigError
-    from truckroad_sim.validation.sweep import SizeLimits, parse_size
+    from truckroad_sim.validation.sweep import SizeLimits
 
     memory = None
-    if args.max_case_memory is not None:
-        try:
-            memory = parse_size(args.max_case_memory)
-        except ValueError as exc:
-            raise ConfigError(f"--max-case-memory: {exc}") from None
-    return SizeLimits.from_env(max_cases=args.max_cases, max_case_memory=memory)
+    if args.max_memory is not None:
+        if not (args.max_memory > 0 and math.isfinite(args.max_memory)):
+            raise ValueError(
+                f"--max-memory: must be a positive number of GB, got {args.max_memory}"
+            )
+        memory = int(args.max_memory * 1e9)
+    return SizeLimits.from_env(max_cases=args.max_cases, max_memory=memory)
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from truckroad_sim.validation.results import check_output_folder
+    from truckroad_sim.io import ensure_output_dir
     from truckroad_sim.validation.runner import NoWorkersError, run_sweep
     from truckroad_sim.validation.sweep import load_sweep
 
@@ -177,9 +178,10 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ValueError(f"--worker-timeout: must be positive seconds, got {args.worker_timeout}")
     if (args.force or args.retry_failed) and not args.resume:
         raise ValueError("--force and --retry-failed only apply with --resume")
-    sweep = load_sweep(_resolve(args.file), base_scenario=args.scenario, limits=_limits(args))
+    limits = _limits(args)
+    sweep = load_sweep(_resolve(args.file), base_scenario=args.scenario, limits=limits)
     out = args.output or Path("out") / sweep.name
-    check_output_folder(out)  # before any simulation
+    ensure_output_dir(out, "output folder")  # before any simulation
     where = args.scheduler or f"{args.workers or 'all'} local workers"
     print(f"sweep {sweep.name}: {sweep.n_cases} cases -> {out} ({where})")
     try:
@@ -194,6 +196,7 @@ def _sweep(args: argparse.Namespace) -> int:
             limit=args.limit,
             max_attempts=args.max_attempts,
             worker_timeout=args.worker_timeout,
+            max_memory=limits.max_memory,
         )
     except (FileExistsError, NoWorkersError) as exc:
         print(f"truckroad: error: {exc}", file=sys.stderr)

@@ -14,54 +14,15 @@ import io
 import json
 import math
 import os
-import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_bytes, atomic_write_json
+from truckroad_sim.io import atomic_write_bytes, atomic_write_json, ensure_output_dir
 
-__all__ = ["OutputFolderError", "ResultStore", "Table", "check_output_folder", "load_results"]
-
-
-class OutputFolderError(ValueError):
-    """A results folder that cannot be created or written (raised before any work)."""
-
-
-def check_output_folder(path: str | Path) -> Path:
-    """Make sure ``path`` is (or can become) a writable folder, before any simulation.
-
-    Creates it when missing and writes and removes a probe file in it, so a folder that
-    is a file, lies under a file, or is not writable fails now with a clear message
-    instead of after hours of simulation.
-
-    Raises
-    ------
-    OutputFolderError
-        Naming the folder and what is wrong.
-    """
-    p = Path(path)
-    for anc in (p, *p.parents):
-        if anc.exists() or anc.is_symlink():
-            if not anc.is_dir():
-                what = "is a file" if anc == p else f"lies under {anc}, which is a file"
-                raise OutputFolderError(
-                    f"output folder {p}: {what}, not a folder; choose another -o/--output"
-                )
-            break
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", suffix=".tmp", dir=p)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise OutputFolderError(
-            f"output folder {p}: cannot write there ({reason}); choose another -o/--output"
-        ) from None
-    return p
+__all__ = ["ResultStore", "Table", "load_results"]
 
 
 class Table:
@@ -128,8 +89,8 @@ class ResultStore:
     """
 
     def __init__(self, root: str | Path) -> None:
-        self.root = check_output_folder(root)
-        self.parts = check_output_folder(self.root / "parts")
+        self.root = ensure_output_dir(root, "output folder")
+        self.parts = ensure_output_dir(self.root / "parts", "results folder")
 
     def done(self) -> set[str]:
         """Case ids that have a result file."""

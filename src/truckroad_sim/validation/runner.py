@@ -508,28 +508,23 @@ def _stale_message(store: ResultStore, sweep: Sweep, stale: set[str], n_done: in
     )
 
 
-def _physical_memory() -> int | None:
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _check_parallel_memory(cases: list[Case], n_parallel: int) -> None:
-    """Refuse to start more workers than the machine's memory holds cases at once."""
+def _check_parallel_memory(cases: list[Case], n_parallel: int, limit: int | None) -> None:
+    """Refuse to start more workers than the memory limit holds cases at once."""
     from truckroad_sim.config import ConfigError
+    from truckroad_sim.limits import MEMORY_ENV, format_bytes, max_memory_bytes
     from truckroad_sim.validation.sweep import case_memory
 
-    total = _physical_memory()
-    if not cases or n_parallel < 1 or total is None:
+    if not cases or n_parallel < 1:
         return
+    limit = limit if limit is not None else max_memory_bytes()
     peak = max(case_memory(c.scenario)[2] for c in cases)
-    if n_parallel * peak > total:
-        fits = max(1, total // max(peak, 1))
+    if n_parallel * peak > limit:
+        fits = max(1, limit // max(peak, 1))
         raise ConfigError(
-            f"{n_parallel} workers x about {peak / 1e9:.3g} GB per case = "
-            f"{n_parallel * peak / 1e9:.3g} GB, more than this machine's "
-            f"{total / 1e9:.3g} GB of memory; run with --workers {fits} (or fewer)"
+            f"{n_parallel} workers x about {format_bytes(peak)} per case = "
+            f"{format_bytes(n_parallel * peak)}, more than the memory limit of "
+            f"{format_bytes(limit)} ({MEMORY_ENV}, --max-memory); run with --workers {fits} "
+            "(or fewer)"
         )
 
 
@@ -547,6 +542,7 @@ def run_sweep(
     limit: int | None = None,
     max_attempts: int = 3,
     worker_timeout: float = 60.0,
+    max_memory: int | None = None,
 ) -> SweepRun:
     """Run every case of ``sweep`` and store the rows under ``out``.
 
@@ -584,6 +580,9 @@ def run_sweep(
         failed row.
     worker_timeout : float
         Dask: how long [s] to wait for a worker when the scheduler has none.
+    max_memory : int, optional
+        Memory limit [bytes] for the cases the local workers run at once (default
+        :func:`truckroad_sim.limits.max_memory_bytes`); more workers than fit is an error.
 
     Returns
     -------
@@ -627,7 +626,7 @@ def run_sweep(
         pending = pending[:limit]
     if not scheduler:  # before anything is written
         n_tasks = len({simulation_key(c) for c in pending})
-        _check_parallel_memory(pending, min(workers or os.cpu_count() or 1, n_tasks))
+        _check_parallel_memory(pending, min(workers or os.cpu_count() or 1, n_tasks), max_memory)
     store.write_manifest(
         {
             "sweep": sweep.name,

@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from truckroad_sim.config import ConfigError, from_dict, load_toml, to_dict
+from truckroad_sim.limits import MEMORY_ENV, drive_bytes, format_bytes, max_memory_bytes, road_bytes
 from truckroad_sim.provenance import versions
 from truckroad_sim.resources import scenarios_dir
 from truckroad_sim.scenario import Scenario
@@ -72,12 +73,6 @@ __all__ = [
     "load_sweep",
 ]
 
-# Bytes per sample, measured (peak RSS of one case against road length, 0.5-6 km at
-# 20 m/s: 28.5 kB per metre) with some headroom: a recorded drive sample holds ~47
-# float64 channels plus the estimator's copies; a road sample its two tracks, the
-# generator's FFT work space and the truth classification's copies.
-_DRIVE_SAMPLE_BYTES = 560
-_ROAD_SAMPLE_BYTES = 96
 _DEFAULT_TIMESTEP = 1e-3  # the model's own step [s] (DriveScenario.timestep default)
 
 
@@ -90,68 +85,46 @@ class SizeLimits:
     max_cases : int
         Most cases (grid points x seeds) a sweep may have; each writes a result file.
         Environment: ``TRUCKROAD_MAX_CASES``.
-    max_case_memory : int
-        Most memory [bytes] one case may need (estimated by :func:`case_memory`).
-        Environment: ``TRUCKROAD_MAX_CASE_MEMORY`` (bytes, or with a K/M/G suffix), else
-        ``TRUCKROAD_MAX_MEMORY_GB`` (the whole package's memory limit, in 1e9 bytes).
+    max_memory : int, optional
+        Memory limit [bytes]: one case must fit in it, and so must the cases the local
+        workers run at once. Default: the package's limit,
+        :func:`truckroad_sim.limits.max_memory_bytes` (``TRUCKROAD_MAX_MEMORY_GB`` or
+        half the machine's memory).
     """
 
     max_cases: int = 100_000
-    max_case_memory: int = 4 * 1024**3
+    max_memory: int | None = None
+
+    @property
+    def memory(self) -> int:
+        """The memory limit in effect [bytes]."""
+        return self.max_memory if self.max_memory is not None else max_memory_bytes()
 
     @classmethod
-    def from_env(cls, **overrides: int | None) -> SizeLimits:
-        """Defaults, then the environment, then the non-None ``overrides``."""
-        values: dict[str, int] = {}
-        for name, var in (
-            ("max_cases", "TRUCKROAD_MAX_CASES"),
-            ("max_case_memory", "TRUCKROAD_MAX_CASE_MEMORY"),
-        ):
-            raw = os.environ.get(var)
+    def from_env(cls, max_cases: int | None = None, max_memory: int | None = None) -> SizeLimits:
+        """The given limits, else ``TRUCKROAD_MAX_CASES`` and the package's memory limit."""
+        if max_cases is None:
+            raw = os.environ.get("TRUCKROAD_MAX_CASES", "").strip()
             if raw:
-                try:
-                    values[name] = parse_size(raw)
-                except ValueError as exc:
-                    raise ConfigError(f"environment variable {var}={raw!r}: {exc}") from None
-        gb = os.environ.get("TRUCKROAD_MAX_MEMORY_GB", "").strip()
-        if gb and "max_case_memory" not in values:
-            try:
-                values["max_case_memory"] = int(float(gb) * 1e9)
-            except (ValueError, OverflowError):
-                raise ConfigError(
-                    f"environment variable TRUCKROAD_MAX_MEMORY_GB={gb!r}: give a number of GB"
-                ) from None
-        values |= {k: v for k, v in overrides.items() if v is not None}
-        limits = cls(**values)
-        if limits.max_cases < 1 or limits.max_case_memory < 1:
+                if not raw.isdigit() or int(raw) < 1:
+                    raise ConfigError(
+                        f"environment variable TRUCKROAD_MAX_CASES={raw!r}: give a whole "
+                        "number of cases >= 1"
+                    )
+                max_cases = int(raw)
+        limits = cls(100_000 if max_cases is None else max_cases, max_memory)
+        if limits.max_cases < 1 or limits.memory < 1:
             raise ConfigError(f"size limits must be positive, got {limits}")
         return limits
 
 
-def parse_size(text: str) -> int:
-    """``"4G"``, ``"512M"``, ``"100000"`` -> bytes (or a count); powers of 1024."""
-    m = re.fullmatch(r"\s*(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)[iI]?[bB]?\s*", str(text))
-    if not m:
-        raise ValueError(f"{text!r} is not a size; give a number, optionally with K, M, G or T")
-    scale = 1024 ** " KMGT".index(m.group(2).upper() or " ")
-    return int(float(m.group(1)) * scale)
-
-
-def _fmt_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if n < 1024 or unit == "TiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    return f"{n:.3g} TiB"  # pragma: no cover
-
-
 def case_memory(scenario: Scenario) -> tuple[int, int, int]:
-    """Estimated memory of one case: (road samples, recorded drive samples, bytes).
+    """Estimated peak memory of one case: (road samples, drive records, bytes).
 
     The road has ``length / dx`` samples; the drive lasts ``duration`` (default: the
-    road's length at the speed, an upper bound) and records every ``record_every``-th
-    physics step. The byte count uses per-sample costs measured on real cases (about
-    28.5 kB per metre of road at 20 m/s and the default 1 ms step).
+    road's length at the speed, an upper bound) at the physics step and records every
+    ``record_every``-th step. Bytes from the package's measured per-sample costs
+    (:func:`truckroad_sim.limits.road_bytes`, :func:`truckroad_sim.limits.drive_bytes`).
     """
     road = scenario.road
     length = float(sum(seg.length for seg in road.segments))
@@ -161,10 +134,10 @@ def case_memory(scenario: Scenario) -> tuple[int, int, int]:
         duration = float(d.duration)
     else:
         duration = length / d.speed if d.speed > 0 else float("inf")
-    step = d.timestep or _DEFAULT_TIMESTEP
-    samples = duration / step / d.record_every
-    n_drive = int(samples) if math.isfinite(samples) else 2**62
-    return n_road, n_drive, n_road * _ROAD_SAMPLE_BYTES + n_drive * _DRIVE_SAMPLE_BYTES
+    steps = duration / (d.timestep or _DEFAULT_TIMESTEP)
+    n_steps = int(steps) if math.isfinite(steps) else 2**62
+    n_records = -(-n_steps // d.record_every)
+    return n_road, n_records, road_bytes(n_road) + drive_bytes(n_steps, d.record_every)
 
 
 @functools.lru_cache(maxsize=1)
@@ -346,15 +319,14 @@ class Sweep:
         for point in self.points():
             scenario = _apply(base, point, self.source)
             n_road, n_drive, nbytes = case_memory(scenario)
-            if nbytes > limits.max_case_memory:
+            if nbytes > limits.memory:
                 label = ", ".join(f"{k}={v!r}" for k, v in point.items()) or "base scenario"
                 raise ConfigError(
                     f"{self.source} (grid point {label}): one case needs about "
-                    f"{_fmt_bytes(nbytes)} ({n_road:.3g} road samples, {n_drive:.3g} recorded "
-                    f"drive samples), more than the limit of "
-                    f"{_fmt_bytes(limits.max_case_memory)}; shorten the road or the drive, "
-                    "coarsen road.dx, raise drive.record_every, or raise the limit "
-                    "(--max-case-memory, TRUCKROAD_MAX_CASE_MEMORY)"
+                    f"{format_bytes(nbytes)} ({n_road:.3g} road samples, {n_drive:.3g} recorded "
+                    f"drive samples), more than the limit of {format_bytes(limits.memory)}; "
+                    "shorten the road or the drive, coarsen road.dx, raise drive.record_every, "
+                    f"or raise the limit (--max-memory, {MEMORY_ENV})"
                 )
 
 
