@@ -87,9 +87,12 @@ def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
     assert len(windows) >= 15  # 500 m windows every 250 m over 6 km
     right = np.mean([w["m1_class"] == w["true_class"] for w in windows])
     assert right >= 0.8  # measured 21/22: only a window straddling A -> B was off
-    # Method 2 follows the route's roughness: the class D stretch is the roughest
-    d = [w["m2_index_m"] for w in windows if w["true_class"] == "D"]
-    a = [w["m2_index_m"] for w in windows if w["true_class"] == "A"]
+    # Method 2 follows the route's roughness: the class D stretch is the roughest (all
+    # windows: Method 1's guards refuse class D, where the rear tyres lift off)
+    every = summary["windows"]
+    assert not any(w["valid"] for w in every if w["true_class"] == "D")
+    d = [w["m2_index_m"] for w in every if w["true_class"] == "D"]
+    a = [w["m2_index_m"] for w in every if w["true_class"] == "A"]
     assert min(d) > 3 * max(a)
 
 

@@ -86,3 +86,22 @@ def test_summary_groups_accuracy_rank_and_valid_share():
     assert bv["m1_bias_db"] == pytest.approx(-2.0)
     assert bv["m1_right_driven"] == pytest.approx(0.5)
     assert math.isnan(summarise(rows[:1], ["point"])[0]["m1_spread_db"])
+
+
+def test_error_budget_summary_measures_each_factor_against_the_oracle(tmp_path):
+    from truckroad_sim.validation.budget import budget_summary, write_budget
+
+    rows = [_row(d, 0.1, "C") | {"scenario": "oracle"} for d in (-1.0, 0.0, 1.0)]
+    rows += [_row(d, e, "C") | {"scenario": "damper"} for d, e in ((-1, 1.0), (0, 1.5), (1, 2.0))]
+    rows += [_row(0, 9.0, "C") | {"scenario": "damper", "failed": True}]  # left out
+    ora, dmp = budget_summary(rows)
+    assert (ora["point"], dmp["point"]) == ("oracle", "damper")
+    assert dmp["n"] == 3
+    assert ora["d_bias_db"] == 0.0 and dmp["d_bias_db"] == pytest.approx(1.4)
+    assert dmp["d_spread_db"] == pytest.approx(0.5)
+    path = write_budget(rows, tmp_path, seeds=3)
+    text = path.read_text().splitlines()
+    assert text[0].startswith("# {") and '"study": "error_budget"' in text[0]
+    assert text[2].split(",")[:4] == ["point", "n", "valid_share", "m1_bias_db"]
+    assert text[4].startswith("damper,3,1,1.5,")
+    assert (tmp_path / "error_budget.png").stat().st_size > 5000

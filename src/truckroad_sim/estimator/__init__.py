@@ -5,9 +5,13 @@ plot functions (:mod:`truckroad_sim.estimator.plot`).
 
 * :class:`QuarterCar` / :class:`TabulatedResponse`: the suspension model or data.
 * :class:`LevelSignal`: the input (arrays, a Drive-like object, a mapping of series).
-* :func:`method1`: road PSD, ISO class, RMS class, with guards.
+* :func:`method1`: road PSD, ISO class, RMS class, with guards; in the distance domain
+  when the speed varies (accelerations, stops).
+* :mod:`~truckroad_sim.estimator.guards`: checks from the signal itself (an undeclared
+  low-pass from the spectrum's roll-off, the quantisation step, the non-linear regime).
 * :func:`method2`, :func:`method2_compensated`: band-pass RMS index, plain and
-  compensated for speed and load.
+  compensated for speed and load (:func:`method2_compensated_varying` by blocks when the
+  speed varies).
 * :func:`estimate_along`: every N metres over windows of consecutive segments.
 * :func:`rts_smooth`: the thesis's Kalman + RTS smoother (optional preprocessing).
 * :func:`sensitivity`: thesis chapter 6 from exact derivatives.
