@@ -162,3 +162,19 @@ def test_corner_model_says_it_reads_the_truth(drive_and_obs):
     sc = dataclasses.replace(case.scenario, estimator=EstimatorScenario(model="corner"))
     with pytest.raises(ValueError, match="needs the simulator's truth"):
         estimator_input(sc, obs, case.seed, None)
+
+
+def test_study_switches_reach_the_vehicle_parameters():
+    from truckroad_sim.scenario import VehicleScenario
+    from truckroad_sim.validation.case import vehicle_params
+
+    base = vehicle_params(_case().scenario)
+    assert base.masses.dynamic_index == 1.0 and not base.roll.roll_axis
+    assert base.tyre_footprint.model == "point"
+    vs = VehicleScenario(dynamic_index=0.8, roll=True, tyre_footprint="tandem")
+    p = vehicle_params(dataclasses.replace(_case().scenario, vehicle=vs))
+    assert p.masses.dynamic_index == 0.8
+    assert p.roll.roll_axis and p.roll.anti_roll_bars
+    assert p.tyre_footprint.model == "tandem"
+    with pytest.raises(ValueError, match="dynamic_index"):
+        VehicleScenario(dynamic_index=5.0)

@@ -58,6 +58,8 @@ class VehicleScenario:
     roll : bool, optional
         Switch the roll axis and the anti-roll bars on or off (the ``thesis`` preset has
         them off).
+    tyre_footprint : {"point", "rigid", "tandem"}, optional
+        Tyre enveloping model replacing the preset's (``point``: point contact).
     """
 
     preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
@@ -66,6 +68,7 @@ class VehicleScenario:
     damper_rear_compression: float | None = None
     dynamic_index: float | None = None
     roll: bool | None = None
+    tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
 
     def __post_init__(self) -> None:
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:

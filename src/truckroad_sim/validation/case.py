@@ -79,6 +79,8 @@ def vehicle_params(scenario: Scenario):
         p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=v.dynamic_index))
     if v.roll is not None:
         p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
+    if v.tyre_footprint is not None:
+        p = p.with_(tyre_footprint=dataclasses.replace(p.tyre_footprint, model=v.tyre_footprint))
     return p
 
 
