@@ -407,6 +407,15 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "versions": json.dumps(versions(), sort_keys=True),
         "scenario_json": json.dumps(to_dict(sc), sort_keys=True),
     }
+    # The error against the requested class's mean Gd(n0) (the target spectrum) includes
+    # the driven road's own deviation from its class, which the distance claim T3 is about.
+    targets = {s.spectrum.gd_n0 for s in sc.road.segments}
+    row["class_gd_n0"] = targets.pop() if len(targets) == 1 else math.nan
+    row["m1_error_class_db"] = (
+        10 * math.log10(m1_gd / row["class_gd_n0"])
+        if np.isfinite(m1_gd) and m1_gd > 0 and np.isfinite(row["class_gd_n0"])
+        else math.nan
+    )
     return row
 
 
