@@ -1,9 +1,17 @@
-"""The thesis's claims T1-T8 (``shared/reference/NOTES.md``) judged on sweep results.
+"""The claims T1-T8 drawn from Lundström (2009), judged on sweep results.
 
-Each judge takes a results :class:`~truckroad_sim.validation.results.Table` and returns
-a :class:`Verdict`: ``confirmed``, ``refuted``, ``partly`` or ``not tested`` (the table
-lacks the cases the claim needs), with the numbers behind it. The thresholds are stated
-in each judge's docstring and in the verdict text.
+The claims paraphrase the conclusions of J. Lundström, *Road roughness estimation using
+available vehicle sensors*, LiTH-ISY-EX--09/4227--SE, Linköping University 2009 (see
+``docs/estimator.md``). Each judge takes a results
+:class:`~truckroad_sim.validation.results.Table` and returns a :class:`Verdict`:
+``confirmed``, ``refuted``, ``partly`` or ``not tested`` (the table lacks the cases or
+the columns the claim needs: insufficient data), with the numbers behind it. The
+thresholds are stated in each judge's docstring and in the verdict text.
+
+A Method 1 class counts as right only if it is the true class *and* the estimate is not
+merely clamped into an open-ended class: an estimate more than a factor 2 (3 dB) below
+the driven road and below class A's nominal lower limit reads "A" only because A has no
+lower limit in ISO 8608 (likewise above H); it counts as wrong (:func:`right`).
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ import numpy as np
 from truckroad_sim.road.iso8608 import CLASS_NAMES
 from truckroad_sim.validation.results import Table
 
-__all__ = ["CLAIMS", "Verdict", "judge", "judge_all"]
+__all__ = ["CLAIMS", "Verdict", "judge", "judge_all", "right"]
 
 CLAIMS = {
     "T1": "With a faithful level signal and a matched model, Method 1 recovers the ISO class.",
@@ -66,9 +74,45 @@ def _num(t: Table, name: str) -> np.ndarray:
     return np.array([math.nan if v is None else float(v) for v in _col(t, name)])
 
 
-def _accuracy(t: Table) -> tuple[float, int]:
+def right(t: Table, truth: str = "true_class") -> np.ndarray:
+    """Per row: Method 1's class is the ``truth`` class and the estimate is not clamped.
+
+    Clamped: the estimate is class A but below A's nominal lower limit (half its mean
+    Gd(n0)) and more than 3 dB under the driven road (``m1_error_db < -3``), or class H
+    above H's nominal upper limit and more than 3 dB over it. Such an estimate names the
+    class only because the table's end classes are open.
+    """
+    from truckroad_sim.road.iso8608 import road_class
+
+    est, true = _str(t, "m1_class"), _str(t, truth)
+    gd, err = _num(t, "m1_gd_n0"), _num(t, "m1_error_db")
+    a, h = road_class("A"), road_class("H")
+    with np.errstate(invalid="ignore"):
+        floor = (est == "A") & (gd < a.nominal_lower) & (err < -3.0)
+        ceiling = (est == "H") & (gd > h.nominal_upper) & (err > 3.0)
+    return (est == true) & ~floor & ~ceiling
+
+
+def _clamped(t: Table) -> int:
     est, true = _str(t, "m1_class"), _str(t, "true_class")
-    return (float(np.mean(est == true)) if len(t) else math.nan), len(t)
+    return int(np.sum((est == true) & ~right(t)))
+
+
+def _accuracy(t: Table) -> tuple[float, int]:
+    return (float(np.mean(right(t))) if len(t) else math.nan), len(t)
+
+
+def _spread(values: np.ndarray) -> str:
+    """Mean with its spread over seeds: ``+8.9 % (sd 0.1, +8.8 to +9.0, n = 3)``."""
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return "n/a"
+    if v.size == 1:
+        return f"{v[0]:+.1f} % (n = 1)"
+    return (
+        f"{np.mean(v):+.1f} % (sd {np.std(v, ddof=1):.1f}, {np.min(v):+.1f} to "
+        f"{np.max(v):+.1f}, n = {v.size})"
+    )
 
 
 def _spearman(a: np.ndarray, b: np.ndarray) -> float:
@@ -143,30 +187,59 @@ def t2(t: Table) -> Verdict:
 
 
 def t3(t: Table) -> Verdict:
-    """Spread of the Gd(n0) error against the analysed distance.
+    """Spread of the Gd(n0) error against the class mean, by analysed distance.
 
-    Confirmed if the error spread (std over seeds) of sections under 500 m exceeds 1.5 x
-    that of sections of 500 m and more.
+    The error is taken against the mean Gd(n0) of the requested class
+    (``m1_error_class_db``), not against the driven road: the claim is about how far a
+    short section's own roughness strays from its class. The spread at a distance is the
+    standard deviation over seeds; short (< 500 m) and long (>= 500 m) sections are
+    compared by the root mean square of their distances' spreads. Confirmed if the short
+    sections' spread exceeds 1.5 x the long ones', partly above 1.1 x, refuted otherwise;
+    the spread against the driven road is listed beside it.
     """
     d = _num(t, "distance")
-    if len(np.unique(np.round(d, -1))) < 2:
+    dists = np.unique(np.round(d[np.isfinite(d)], -1))
+    if dists.size < 2:
         return Verdict("T3", "not tested", "no distance variation in the results")
-    err = _num(t, "m1_error_db")
-    short, long = err[d < 490], err[d >= 490]
-    if short.size < 2 or long.size < 2:
-        return Verdict("T3", "not tested", "need cases both under and over 500 m")
-    s_short, s_long = np.nanstd(short), np.nanstd(long)
+    if "m1_error_class_db" not in t.columns or not np.isfinite(_num(t, "m1_error_class_db")).any():
+        return Verdict(
+            "T3",
+            "not tested",
+            "the rows lack the error against the class mean (m1_error_class_db); rerun the "
+            "study with this version",
+        )
+    err, road = _num(t, "m1_error_class_db"), _num(t, "m1_error_db")
+    per: dict[float, tuple[float, float, int]] = {}
+    for dist in dists:
+        sel = (np.round(d, -1) == dist) & np.isfinite(err)
+        if sel.sum() >= 2:
+            per[float(dist)] = (
+                float(np.std(err[sel])),
+                float(np.nanstd(road[sel])),
+                int(sel.sum()),
+            )
+    short = [s for k, (s, _, _) in per.items() if k < 490]
+    long = [s for k, (s, _, _) in per.items() if k >= 490]
+    if not short or not long:
+        return Verdict(
+            "T3", "not tested", "need two or more seeds at distances both under and over 500 m"
+        )
+    s_short, s_long = (
+        float(np.sqrt(np.mean(np.square(short)))),
+        float(np.sqrt(np.mean(np.square(long)))),
+    )
     ratio = s_short / s_long if s_long > 0 else math.inf
-    by_d = []
-    for dist in np.unique(np.round(d, -1)):
-        sel = np.round(d, -1) == dist
-        by_d.append(f"{dist:.0f} m: {np.nanstd(err[sel]):.2f} dB")
+    by_d = "; ".join(
+        f"{k:.0f} m: {s:.2f} dB (driven road {r:.2f} dB)" for k, (s, r, _) in per.items()
+    )
+    n = max(v[2] for v in per.values())
     status = "confirmed" if ratio > 1.5 else "partly" if ratio > 1.1 else "refuted"
     return Verdict(
         "T3",
         status,
-        f"error spread {s_short:.2f} dB under 500 m vs {s_long:.2f} dB from 500 m "
-        f"(ratio {ratio:.2f}, threshold 1.5); by distance: {'; '.join(by_d)}",
+        f"spread of the error against the class mean over {n} seeds: {s_short:.2f} dB under "
+        f"500 m vs {s_long:.2f} dB from 500 m (ratio {ratio:.2f}, threshold 1.5); by "
+        f"distance: {by_d}",
     )
 
 
@@ -246,7 +319,9 @@ def t4(t: Table) -> Verdict:
 def t5(t: Table) -> Verdict:
     """Method 1 on signals behind an undeclared ECU low-pass of 0.3 Hz or less (the
     thesis-observed chain has 0.2 Hz). Confirmed ("breaks") if accuracy < 50 % or the mean
-    |error| exceeds 3 dB; errors by cut-off are listed when the sweep varies it."""
+    |error| exceeds 3 dB; refuted otherwise. An estimate clamped at the class-A floor
+    counts as wrong (see :func:`right`). Errors by cut-off are listed when the sweep
+    varies it."""
     cutoff = _num(t, "ecu_cutoff")
     sel = (cutoff > 0) & (cutoff <= 0.3)
     sub = t.where(sel)
@@ -262,8 +337,14 @@ def t5(t: Table) -> Verdict:
         a, _ = _accuracy(part)
         e = np.nanmean(np.abs(_num(part, "m1_error_db")))
         by_cut.append(f"{'none' if c == 0 else f'{c:g} Hz'}: {100 * a:.0f} % right, {e:.1f} dB")
+    clamped = _clamped(sub)
+    floor = (
+        f" ({clamped} more named the true class A only at the class-A floor, counted wrong)"
+        if clamped
+        else ""
+    )
     text = (
-        f"behind a <= 0.3 Hz ECU low-pass: {100 * acc:.0f} % of {n} cases right, mean "
+        f"behind a <= 0.3 Hz ECU low-pass: {100 * acc:.0f} % of {n} cases right{floor}, mean "
         f"|error| {np.nanmean(np.abs(err)):.1f} dB, {100 * invalid:.0f} % flagged invalid by "
         "the estimator's own checks (breaks if accuracy < 50 % or |error| > 3 dB)"
     )
@@ -302,15 +383,8 @@ def t6(t: Table) -> Verdict:
     )
 
 
-def _predicted_ratio(errors: dict[str, float], speed: float) -> float:
-    """Exact analytic effect of model errors on the w = 2 fit over the thesis band.
-
-    The estimate is ``v Phi_Y / |G_model|^2`` while the data follow ``G_true``, so each
-    third-octave is off by ``|G_true|^2 / |G_model|^2``; the fit averages the log over the
-    bands of 0.02 .. 1/(2 pi) cycles/m at the case's speed.
-    """
+def _model(errors: dict[str, float]):
     from truckroad_sim.estimator import QuarterCar
-    from truckroad_sim.road.iso8608 import frequency_bands
 
     true = QuarterCar()
     wrong = true.with_(
@@ -320,6 +394,19 @@ def _predicted_ratio(errors: dict[str, float], speed: float) -> float:
             if k != "speed_error"
         }
     )
+    return true, wrong
+
+
+def _predicted_ratio(errors: dict[str, float], speed: float) -> float:
+    """Exact analytic effect of model errors on the w = 2 fit over the thesis band.
+
+    The estimate is ``v Phi_Y / |G_model|^2`` while the data follow ``G_true``, so each
+    third-octave is off by ``|G_true|^2 / |G_model|^2``; the fit averages the log over the
+    bands of 0.02 .. 1/(2 pi) cycles/m at the case's speed.
+    """
+    from truckroad_sim.road.iso8608 import frequency_bands
+
+    true, wrong = _model(errors)
     centres = frequency_bands(3, 0.02, 1 / (2 * np.pi)).centres * speed
     g_t, g_w = np.abs(true.response(centres)), np.abs(wrong.response(centres))
     ratio = float(np.exp(np.mean(np.log(g_t**2 / g_w**2))))
@@ -328,39 +415,78 @@ def _predicted_ratio(errors: dict[str, float], speed: float) -> float:
     return ratio
 
 
-def t7(t: Table) -> Verdict:
-    """Simulated effect of 10 % model errors on the fitted Gd(n0) (paired with the matched
-    model on the same drives) against the exact analytic prediction and the thesis's
-    printed figures (40 % for ks at low frequency, 20 % near the body resonance).
+def _predicted_at(errors: dict[str, float], f: float) -> float:
+    """Exact relative change ``|G_true|^2 / |G_model|^2 - 1`` of the estimate at ``f`` [Hz]."""
+    true, wrong = _model(errors)
+    ff = np.array([f])
+    return float(np.abs(true.response(ff))[0] ** 2 / np.abs(wrong.response(ff))[0] ** 2 - 1)
 
-    Confirmed if the ks effect is about 40 % (> 30 %); refuted if it is near the exact
-    prediction instead and below 30 %; every parameter's simulated and predicted values
-    are listed.
+
+def _band_pairs(t: Table, a_sel: np.ndarray, b_sel: np.ndarray) -> tuple[float, np.ndarray]:
+    """The lowest third-octave centre [cycles/m] both chains resolve on every paired drive
+    and the per-drive relative change of the estimate there (b over a)."""
+    keys = list(zip(_num(t, "seed_index"), _str(t, "requested_class"), strict=True))
+    bands = [json.loads(s) if s else {} for s in _str(t, "m1_band_error_db")]
+    a = {k: b for k, b, s in zip(keys, bands, a_sel, strict=True) if s}
+    b = {k: v for k, v, s in zip(keys, bands, b_sel, strict=True) if s}
+    common = sorted(set(a) & set(b))
+    shared = [set(a[k]) & set(b[k]) for k in common]
+    if not shared or not set.intersection(*shared):
+        return math.nan, np.array([])
+    lowest = min(set.intersection(*shared), key=float)
+    return float(lowest), np.array(
+        [100 * (10 ** ((b[k][lowest] - a[k][lowest]) / 10) - 1) for k in common]
+    )
+
+
+def t7(t: Table) -> Verdict:
+    """10 % model errors: the low-frequency sensitivity against the thesis's 40 % (ks),
+    and separately the effect on the fitted Gd(n0).
+
+    The thesis's 40 % is a low-frequency sensitivity of the estimated road PSD. It is
+    measured here where the sweep's spectra reach lowest: the lowest third-octave band
+    every paired drive resolves (the same drive estimated with the matched and the
+    wrong model, so the road cancels), with the exact model's prediction at that band
+    and in the limit f -> 0. Confirmed if the simulated low-frequency ks effect exceeds
+    30 %, refuted if it stays below (and near the exact prediction), partly if there is
+    no ks case. The effect on the fitted Gd(n0) of every error set is reported apart,
+    as mean, spread and range over seeds next to the exact prediction for the w = 2 fit.
     """
     errs = _str(t, "model_errors")
     base = errs == "{}"
     if not base.any() or base.all():
         return Verdict("T7", "not tested", "need matched and 10 %-error cases")
-    lines, ks_sim = [], None
+    lines, low_text, ks_low = [], "", None
     speed = float(np.nanmean(_num(t, "speed")))
     for e in sorted(set(errs[~base])):
         a, b = _paired(t, base, errs == e)
         if not a.size:
             continue
-        sim = 100 * (float(np.mean(10 ** ((b - a) / 10))) - 1)
-        pred = 100 * (_predicted_ratio(json.loads(e), speed) - 1)
-        lines.append(f"{e}: simulated {sim:+.1f} %, exact prediction {pred:+.1f} % (n={a.size})")
-        if set(json.loads(e)) == {"ks_error"}:
-            ks_sim = sim
-    text = "; ".join(lines) if lines else "no pairs"
-    # confirmed only if the simulated ks effect reaches the thesis's 40 % (> 30 %)
-    status = "partly" if ks_sim is None else "confirmed" if abs(ks_sim) > 30 else "refuted"
-    return Verdict(
-        "T7",
-        status,
-        f"effect of model errors on the fitted Gd(n0) in the thesis "
-        f"band: {text} (thesis: about 40 % for ks, 20 % near resonance)",
+        errors = json.loads(e)
+        sim = 100 * (10 ** ((b - a) / 10) - 1)
+        pred = 100 * (_predicted_ratio(errors, speed) - 1)
+        name = ", ".join(f"{k.removesuffix('_error')} {100 * v:+g} %" for k, v in errors.items())
+        lines.append(f"{name}: {_spread(sim)}, exact {pred:+.1f} %")
+        if set(errors) == {"ks_error"}:
+            n_low, low = _band_pairs(t, base, errs == e)
+            if low.size:
+                ks_low = float(np.mean(low))
+                f_low = n_low * speed
+                low_text = (
+                    f"low-frequency effect of ks {100 * errors['ks_error']:+g} % on the road PSD "
+                    f"(lowest band {n_low:.3g} cycles/m = {f_low:.2g} Hz at {speed:g} m/s): "
+                    f"simulated {_spread(low)}, exact {100 * _predicted_at(errors, f_low):+.1f} "
+                    f"% there and {100 * _predicted_at(errors, 1e-4):+.1f} % as f -> 0; thesis "
+                    "about 40 %. "
+                )
+    if not lines:
+        return Verdict("T7", "not tested", "no matched and 10 %-error cases on the same drives")
+    text = (
+        f"{low_text}Effect on the fitted Gd(n0) (w = 2, 0.02-0.16 cycles/m), mean over "
+        f"seeds: {'; '.join(lines)}"
     )
+    status = "partly" if ks_low is None else "confirmed" if abs(ks_low) > 30 else "refuted"
+    return Verdict("T7", status, text)
 
 
 def _asymmetric(scenario_json: str) -> bool:
@@ -374,7 +500,12 @@ def t8(t: Table) -> Verdict:
     model. Confirmed if the asymmetric truck's mean |error| stays below 1.5 dB ("good
     enough in its band") while it differs measurably (> 0.2 dB) from the linear truck.
     """
-    asym = np.array([_asymmetric(s) for s in _str(t, "scenario_json")])
+    if "damper_rear_rebound" in t.columns:  # a study summary carries the two columns
+        reb, comp = _num(t, "damper_rear_rebound"), _num(t, "damper_rear_compression")
+        with np.errstate(invalid="ignore"):
+            asym = np.abs(reb - comp) > 1e-6 * np.fmax(reb, comp)
+    else:
+        asym = np.array([_asymmetric(s) for s in _str(t, "scenario_json")])
     if not asym.any() or asym.all():
         return Verdict("T8", "not tested", "need asymmetric and linear damper cases")
     a, b = _paired(t, ~asym, asym)

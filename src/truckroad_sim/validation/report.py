@@ -14,10 +14,10 @@ import numpy as np
 from truckroad_sim.figures import figure_bytes
 from truckroad_sim.io import atomic_write_bytes, atomic_write_text
 from truckroad_sim.road.iso8608 import CLASS_NAMES
-from truckroad_sim.validation.claims import judge_all
+from truckroad_sim.validation.claims import judge_all, right
 from truckroad_sim.validation.results import Table, load_results, read_manifest
 
-__all__ = ["confusion", "write_report"]
+__all__ = ["confusion", "headlines", "write_report"]
 
 
 def confusion(table: Table, est: str = "m1_class", true: str = "true_class"):
@@ -200,18 +200,58 @@ def write_report(results: str | Path, out: str | Path | None = None) -> Path:
     return atomic_write_text(out_dir / "report.html", page)
 
 
+def _floats(table: Table, name: str) -> np.ndarray:
+    if name not in table.columns:
+        return np.full(len(table), math.nan)
+    return np.array([math.nan if v is None else v for v in table[name]], float)
+
+
+def _mean_spread(x: np.ndarray) -> str:
+    x = x[np.isfinite(x)]
+    return f"{np.mean(x):+.2f} dB mean, {np.std(x):.2f} dB spread" if x.size else "n/a"
+
+
+def headlines(table: Table) -> list[dict[str, str]]:
+    """Headline numbers per signal chain (never pooled across chains).
+
+    A study that runs a faithful and a deliberately broken chain side by side would
+    otherwise report one average of both. Each entry: ``chain`` (level chain, "via CAN
+    log" when decoded from a log), ``cases``, ``right`` (Method 1 class right, clamped
+    class-A estimates counted wrong), ``error_road`` and ``error_class`` (Gd(n0) error
+    against the driven road's bands and against the requested class's mean), ``valid``
+    (share flagged valid by the estimator).
+    """
+    if not len(table):
+        return []
+    chains = [str(c) for c in table["level_chain"]]
+    can = (
+        [bool(v) for v in table["can_log"]] if "can_log" in table.columns else [False] * len(chains)
+    )
+    labels = [c + (" via CAN log" if b else "") for c, b in zip(chains, can, strict=True)]
+    out = []
+    for label in sorted(set(labels)):
+        part = table.where(np.array([x == label for x in labels]))
+        valid = np.array([bool(v) for v in part["m1_valid"]]) if "m1_valid" in part.columns else []
+        out.append(
+            {
+                "chain": label,
+                "cases": str(len(part)),
+                "right": f"{100 * np.mean(right(part)):.0f} %",
+                "error_road": _mean_spread(_floats(part, "m1_error_db")),
+                "error_class": _mean_spread(_floats(part, "m1_error_class_db")),
+                "valid": f"{100 * np.mean(valid):.0f} %" if len(valid) else "n/a",
+            }
+        )
+    return out
+
+
 def _html(manifest: dict, table: Table, ok: Table, images, verdicts) -> str:
     esc = html.escape
     n, n_ok = len(table), len(ok)
-    acc = (
-        np.mean([str(a) == str(b) for a, b in zip(ok["m1_class"], ok["true_class"], strict=True)])
-        if n_ok
-        else math.nan
-    )
-    err = (
-        np.array([math.nan if v is None else v for v in ok["m1_error_db"]], float)
-        if n_ok
-        else np.array([])
+    heads = "".join(
+        f"<tr><td>{esc(h['chain'])}</td><td>{h['cases']}</td><td>{h['right']}</td>"
+        f"<td>{h['error_road']}</td><td>{h['error_class']}</td><td>{h['valid']}</td></tr>"
+        for h in headlines(ok)
     )
     rows = "".join(
         f"<tr><td><b>{v.claim}</b></td><td>{esc(v.statement)}</td>"
@@ -244,8 +284,6 @@ def _html(manifest: dict, table: Table, ok: Table, images, verdicts) -> str:
     versions = ""
     if n_ok and "versions" in ok.columns:
         versions = esc(str(ok["versions"][0]))
-    mean_err = f"{np.nanmean(err):+.2f}" if err.size else "n/a"
-    spread = f"{np.nanstd(err):.2f}" if err.size else "n/a"
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
 <title>truckroad_sim sweep {esc(str(manifest.get("sweep", "")))}</title>
@@ -262,13 +300,14 @@ pre {{ background: #f6f6f6; padding: 0.6em; font-size: 12px; }}
 <p>{esc(str(manifest.get("description", "")))}</p>
 <table>
 <tr><td>cases</td><td>{n} ({n - n_ok} failed)</td></tr>
-<tr><td>Method 1 class right</td><td>{"n/a" if math.isnan(acc) else f"{100 * acc:.0f} %"}</td></tr>
-<tr><td>Gd(n0) error (same bands, driven road)</td>
-<td>{mean_err} dB mean, {spread} dB spread</td></tr>
 <tr><td>source</td><td>{esc(str(manifest.get("source", "")))}</td></tr>
 <tr><td>scheduler</td><td>{esc(str(manifest.get("scheduler", "")))}</td></tr>
 <tr><td>versions</td><td>{versions}</td></tr>
 </table>
+<h2>Method 1 per signal chain</h2>
+<table><tr><th>signal chain</th><th>cases</th><th>class right</th>
+<th>Gd(n0) error against the driven road (same bands)</th>
+<th>Gd(n0) error against the class mean</th><th>flagged valid</th></tr>{heads}</table>
 {claims}
 <h2>Figures</h2>
 {figs}
