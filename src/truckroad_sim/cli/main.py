@@ -14,7 +14,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (subcommands registered by each stage's CLI module)."""
-    from truckroad_sim.cli import can, drive, env, estimate, road, run, sweep
+    from truckroad_sim.cli import can, drive, env, estimate, findings, road, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="truckroad",
@@ -30,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     estimate.register(sub)
     sweep.register(sub)
     env.register(sub)
+    findings.register(sub)
     return parser
 
 
