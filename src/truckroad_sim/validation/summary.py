@@ -103,7 +103,7 @@ COLUMNS: dict[str, str] = {
 TOLERANCES: dict[str, dict[str, float]] = {
     "db": {"atol": 0.05},  # dB
     "bands": {"atol": 0.05},  # dB, every third-octave band
-    "relative": {"rtol": 0.012},  # 0.05 dB on a power quantity
+    "relative": {"rtol": 0.0115},  # 0.05 dB on a power quantity (10^0.005 - 1)
     "waviness": {"atol": 0.02},  # exponent w
     "share": {"atol": 0.005},  # tyre lift-off share of the time
     "input": {"rtol": 1e-6},  # the case's own inputs (speed: the mean of the drive)
@@ -412,13 +412,13 @@ def findings_markdown(root: str | Path = "results") -> str:
         "|---|---|---|---|",
     ]
     for claim in CLAIMS:
+        first = True
         for name, table, prov in studies:
             if claim in prov.get("claims", []):
                 (v,) = judge_all(table, [claim])
-                lines.append(
-                    f"| {claim} {_cell_md(CLAIMS[claim])} | `{name}` | {v.status} | "
-                    f"{_cell_md(v.text)} |"
-                )
+                label = f"{claim} {_cell_md(CLAIMS[claim])}" if first else claim
+                lines.append(f"| {label} | `{name}` | {v.status} | {_cell_md(v.text)} |")
+                first = False
     extra = [
         f"* `{name}` ({prov.get('description', '')}): {_uncovered(name, table)}."
         for name, table, prov in studies
