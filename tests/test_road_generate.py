@@ -188,7 +188,7 @@ def test_laplace_mode_matches_its_model(nu):
 
 
 def test_deterministic_amplitudes_spread_less_than_random():
-    # iso8608.md: deterministic amplitudes give "too perfect" spectra.
+    # deterministic amplitudes give "too perfect" spectra (docs/iso8608.md).
     def spread(method):
         spec = RoadSpec.iso("C", 1000.0, method=method)
         return np.std([db(classify(generate(spec, s)).gd_n0 / 256e-6) for s in range(12)])
@@ -259,7 +259,7 @@ def test_events_are_a_separate_layer():
 
 
 def test_periodic_holes_bias_the_iso_fit_upward():
-    # iso8608.md: a 50 mm x 1 m hole every 100 m on class B raises the fit by about
+    # a 50 mm x 1 m hole every 100 m on class B raises the fit by about
     # +5.6 dB (one class). Measured here on 2 km; tolerance 1.5 dB.
     holes = tuple(Pothole(50.0 + 100.0 * k, 1.0, 0.05) for k in range(20))
     road = generate(RoadSpec.iso("B", 2000.0, events=holes), 3)

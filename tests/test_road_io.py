@@ -37,7 +37,7 @@ def test_crg_round_trip(road, tmp_path, fmt, tol):
 
     path = write_crg(road, tmp_path / "road.crg", fmt=fmt)
     back = load(path)
-    # KRBI stores float32 (iso8608.md: 3e-9 m round trip); KDBI float64.
+    # KRBI stores float32 (a 3e-9 m round trip at these heights); KDBI float64.
     assert np.max(np.abs(back.left - road.left)) <= tol
     assert np.max(np.abs(back.right - road.right)) <= tol
     np.testing.assert_array_equal(back.event_left, road.event_left)

@@ -92,7 +92,7 @@ def test_band_power_is_the_integral_of_the_psd(shape, w):
 
 
 def test_iso_rms_over_the_classification_band():
-    # iso8608.md: RMS over 0.011-2.83 cycles/m, A 3.8 ... H 486 mm (w = 2)
+    # w = 2: sigma^2 = Gd(n0) n0^2 (1/n_l - 1/n_u) over 0.011-2.83 cycles/m: A 3.8 ... H 486 mm
     expected_mm = [3.8, 7.6, 15.2, 30.4, 60.8, 121.5, 243, 486]
     for c, mm in zip(class_table(), expected_mm, strict=True):
         rms = math.sqrt(band_variance(c.gd_mean, *ISO_BAND))

@@ -65,7 +65,7 @@ def test_lowpass_matches_its_transfer_function(order):
         assert gain == pytest.approx(abs(h[0]), rel=0.01)  # the digital filter, measured
         # = the analog Butterworth, up to the bilinear warping (3.5 % per order at fs/10)
         assert abs(h[0]) == pytest.approx(analog, rel=0.02 if f <= 2.0 else 0.04 * order)
-    # truck-and-ecu.md: a 0.2 Hz first-order filter passes 13 % at 1.5 Hz, 2 % at 10 Hz
+    # first order, |H| = 1 / sqrt(1 + (f / 0.2 Hz)^2): 13 % at 1.5 Hz, 2 % at 10 Hz
     if order == 1:
         assert _steady_gain(lp, 1.5, fs) == pytest.approx(0.13, abs=0.005)
         assert _steady_gain(lp, 10.0, fs) == pytest.approx(0.02, abs=0.001)

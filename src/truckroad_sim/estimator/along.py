@@ -90,6 +90,27 @@ def estimate(
         Apply the thesis's Kalman + RTS smoother first (not recommended by the thesis).
     band : tuple of float
         Method 2 band [Hz].
+
+    Returns
+    -------
+    Estimate
+        Method 1 (class, Gd(n0) [m^3], validity and why) and Method 2 (RMS [m]).
+
+    Examples
+    --------
+    A 1 km class C road driven at 20 m/s through the thesis's quarter-car (the
+    open-loop oracle, no MuJoCo), the deflection sampled at 100 Hz:
+
+    >>> from truckroad_sim.estimator import QuarterCar, estimate
+    >>> from truckroad_sim.estimator.oracle import simulate_level
+    >>> from truckroad_sim.road import RoadSpec, generate
+    >>> road = generate(RoadSpec.iso("C", 1000.0), seed=1)
+    >>> signal = simulate_level(road, speed=20.0, fs=100.0)
+    >>> est = estimate(signal, QuarterCar())
+    >>> est.method1.iso_class, est.method1.valid
+    ('C', True)
+    >>> f"Method 2 index {est.method2.rms * 1e3:.1f} mm"
+    'Method 2 index 6.2 mm'
     """
     if smooth:
         signal = LevelSignal(

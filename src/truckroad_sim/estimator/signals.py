@@ -48,6 +48,24 @@ class LevelSignal:
         frequencies where the level PSD is near the quantisation noise.
     source : str
         Free-text provenance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from truckroad_sim.estimator import LevelSignal
+    >>> t = np.arange(200) / 10.0
+    >>> sig = LevelSignal(1e-3 * np.sin(2 * np.pi * 1.5 * t), fs=10.0, speed=20.0)
+    >>> sig.n, sig.duration
+    (200, 20.0)
+    >>> float(sig.speed[-1])  # a constant speed becomes one value per sample
+    20.0
+
+    Bad input is refused with the reason:
+
+    >>> LevelSignal(np.zeros(100), fs=-10.0, speed=20.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: sample rate fs must be a positive number of Hz, got -10.0
     """
 
     level: NDArray[np.float64]

@@ -367,6 +367,24 @@ def classify(
     Returns
     -------
     Classification
+
+    Examples
+    --------
+    A generated 1 km class C road (class mean Gd(n0) = 256e-6 m^3) classifies as C:
+
+    >>> import math
+    >>> from truckroad_sim.road import RoadSpec, classify, generate
+    >>> res = classify(generate(RoadSpec.iso("C", 1000.0), seed=1))
+    >>> res.iso_class
+    'C'
+    >>> f"{10 * math.log10(res.gd_n0 / 256e-6):+.1f} dB from the class mean"
+    '+0.0 dB from the class mean'
+
+    Heights as an array need their spacing:
+
+    >>> road = generate(RoadSpec.iso("B", 500.0), seed=2)
+    >>> classify(road.left, dx=0.05).iso_class
+    'B'
     """
     if isinstance(road, RoadProfile):
         dx = road.dx

@@ -320,6 +320,21 @@ class RoadSpec:
         Localised events, a separate layer added to the base road.
     transition : float
         Crossfade length at segment changes [m].
+
+    Examples
+    --------
+    One class, one length (the common case):
+
+    >>> from truckroad_sim.road import RoadSpec, Segment
+    >>> spec = RoadSpec.iso("C", 1000.0)
+    >>> spec.n_samples, spec.dx
+    (20000, 0.05)
+
+    A route of two classes, crossfaded over 20 m at the change:
+
+    >>> route = RoadSpec((Segment(500.0, "B"), Segment(500.0, gd_n0=1e-3)))
+    >>> [s.spectrum.gd_n0 for s in route.segments]
+    [6.4e-05, 0.001]
     """
 
     segments: tuple[Segment, ...]
