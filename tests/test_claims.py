@@ -413,3 +413,25 @@ def test_t8_reads_the_damper_columns_of_a_summary():
 def test_t8_not_tested_with_one_damper_only():
     rows = [row(seed_index=k, scenario_json=_damper(31835.0, 31835.0)) for k in range(3)]
     assert judge("T8", table(rows)).status == "not tested"
+
+
+# -- report headlines -------------------------------------------------------------------
+
+
+def test_report_headlines_are_per_signal_chain():
+    from truckroad_sim.validation.report import headlines
+
+    rows = [row(seed_index=k, m1_error_db=0.1, m1_error_class_db=-0.4) for k in range(4)]
+    rows += [
+        row(seed_index=k, level_chain="thesis_observed", can_log=True, m1_error_db=-17.0)
+        for k in range(4)
+    ]
+    for r in rows:
+        r.setdefault("can_log", False)
+    heads = {h["chain"]: h for h in headlines(table(rows))}
+    assert set(heads) == {"analog", "thesis_observed via CAN log"}  # never pooled
+    assert heads["analog"]["right"] == "100 %" and heads["analog"]["cases"] == "4"
+    assert heads["analog"]["error_road"] == "+0.10 dB mean, 0.00 dB spread"
+    assert heads["analog"]["error_class"] == "-0.40 dB mean, 0.00 dB spread"
+    assert heads["thesis_observed via CAN log"]["right"] == "0 %"
+    assert heads["thesis_observed via CAN log"]["error_road"].startswith("-17.00 dB")

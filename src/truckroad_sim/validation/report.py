@@ -217,7 +217,8 @@ def headlines(table: Table) -> list[dict[str, str]]:
     A study that runs a faithful and a deliberately broken chain side by side would
     otherwise report one average of both. Each entry: ``chain`` (level chain, "via CAN
     log" when decoded from a log), ``cases``, ``right`` (Method 1 class right, clamped
-    class-A estimates counted wrong), ``error_road`` and ``error_class`` (Gd(n0) error
+    class-A estimates counted wrong), ``right_requested`` (the same against the requested
+    class), ``error_road`` and ``error_class`` (Gd(n0) error
     against the driven road's bands and against the requested class's mean), ``valid``
     (share flagged valid by the estimator).
     """
@@ -237,6 +238,7 @@ def headlines(table: Table) -> list[dict[str, str]]:
                 "chain": label,
                 "cases": str(len(part)),
                 "right": f"{100 * np.mean(right(part)):.0f} %",
+                "right_requested": f"{100 * np.mean(right(part, 'requested_class')):.0f} %",
                 "error_road": _mean_spread(_floats(part, "m1_error_db")),
                 "error_class": _mean_spread(_floats(part, "m1_error_class_db")),
                 "valid": f"{100 * np.mean(valid):.0f} %" if len(valid) else "n/a",
@@ -250,6 +252,7 @@ def _html(manifest: dict, table: Table, ok: Table, images, verdicts) -> str:
     n, n_ok = len(table), len(ok)
     heads = "".join(
         f"<tr><td>{esc(h['chain'])}</td><td>{h['cases']}</td><td>{h['right']}</td>"
+        f"<td>{h['right_requested']}</td>"
         f"<td>{h['error_road']}</td><td>{h['error_class']}</td><td>{h['valid']}</td></tr>"
         for h in headlines(ok)
     )
@@ -305,7 +308,8 @@ pre {{ background: #f6f6f6; padding: 0.6em; font-size: 12px; }}
 <tr><td>versions</td><td>{versions}</td></tr>
 </table>
 <h2>Method 1 per signal chain</h2>
-<table><tr><th>signal chain</th><th>cases</th><th>class right</th>
+<table><tr><th>signal chain</th><th>cases</th><th>class right (driven road)</th>
+<th>class right (requested class)</th>
 <th>Gd(n0) error against the driven road (same bands)</th>
 <th>Gd(n0) error against the class mean</th><th>flagged valid</th></tr>{heads}</table>
 {claims}
