@@ -241,3 +241,21 @@ def test_thesis_quick_reproduces_its_committed_summary(capsys):
     """Rerun the README's main study and diff it against results/thesis_quick."""
     assert main(["reproduce", "thesis_quick", "--results", str(RESULTS)]) == 0
     assert "agrees with" in capsys.readouterr().out
+
+
+def test_class_mean_error_columns_follow_their_definition():
+    """Every committed row: the class mean is the requested class's Gd(n0) and the
+    class-mean error is the estimate against it (issue 12's honest metric)."""
+    import math
+
+    from truckroad_sim.road.iso8608 import road_class
+
+    n = 0
+    for name in STUDIES:
+        for r in read_summary(RESULTS / name).rows():
+            assert r["class_gd_n0"] == road_class(r["requested_class"]).gd_mean, name
+            if r["m1_gd_n0"] is not None and r["m1_gd_n0"] > 0:
+                expected = 10 * math.log10(r["m1_gd_n0"] / r["class_gd_n0"])
+                assert r["m1_error_class_db"] == pytest.approx(expected, abs=1e-9), name
+                n += 1
+    assert n > 200
