@@ -9,12 +9,14 @@ pool and on a Dask cluster.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
 import socket
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,23 +25,32 @@ import numpy as np
 from truckroad_sim.config import from_dict, to_dict
 from truckroad_sim.constants import GRAVITY as G
 from truckroad_sim.estimator import (
+    THESIS_PRIOR,
     LevelSignal,
     Method1Config,
     QuarterCar,
     estimate,
     method2_compensated,
+    method2_compensated_varying,
 )
 from truckroad_sim.provenance import versions
 from truckroad_sim.road import classify, generate
 from truckroad_sim.road.iso8608 import class_from_gd
 from truckroad_sim.scenario import Scenario, SensorScenario
 from truckroad_sim.sensors import Broadcast, LowPass, SignalChain, chain_preset, decimate, quantise
+from truckroad_sim.validation.metrics import class_metrics
 from truckroad_sim.validation.sweep import Case
 
 __all__ = [
+    "EstimatorInput",
+    "Identification",
+    "Observation",
+    "calibration_conditions",
+    "estimator_input",
     "identified_response",
     "level_chain",
     "matched_quarter_car",
+    "observe",
     "run_case",
     "run_group",
     "simulate_case",
@@ -64,6 +75,10 @@ def vehicle_params(scenario: Scenario):
                 knee_slope_ratio=d.knee_slope_ratio,
             )
         )
+    if v.dynamic_index is not None:
+        p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=v.dynamic_index))
+    if v.roll is not None:
+        p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
     return p
 
 
@@ -74,7 +89,7 @@ def matched_quarter_car(params) -> QuarterCar:
     bellows at design height, the tyre rate, and the mean of rebound and compression
     damping (the linear damper of the same energy per symmetric cycle).
     """
-    from truckroad_sim.vehicle.model import derive
+    from truckroad_sim.vehicle.statics import derive
 
     dv = derive(params)
     d = params.damper_rear
@@ -87,45 +102,122 @@ def matched_quarter_car(params) -> QuarterCar:
     )
 
 
-@functools.lru_cache(maxsize=16)
-def identified_response(vehicle_json: str, speed: float, length: float = 5000.0):
-    """Road-to-level gain of a truck identified from an independent drive (cached).
+#: Calibration classes of the identified response, and its speed factors (never the test's).
+IDENTIFY_CLASSES: tuple[str, ...] = ("B", "C", "D")
+IDENTIFY_SPEED_FACTORS: tuple[float, ...] = (0.75, 1.25)
+#: The calibration coherence for each test coherence: always a different one.
+IDENTIFY_COHERENCE = {"bormann": "exponential", "exponential": "bormann", "identical": "bormann"}
 
-    The truck drives a 5 km class C road of its own seed (8608) at ``speed``;
-    ``|G(f)| = sqrt(S_yy / S_uu)`` from Welch PSDs of the rear-left level and the road
-    under the rear-left wheel, smoothed over 1/12 octave. That is the gain Method 1
-    needs, with whatever pitch and roll coupling, damper asymmetry and track coherence
-    the truck and the road have, and no road of the case itself.
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """A road-to-level gain identified from calibration drives, with its spread.
+
+    Attributes
+    ----------
+    response : TabulatedResponse
+        The gain averaged (in dB) over the calibration conditions.
+    conditions : tuple of (str, float, str)
+        The calibration drives: (class, speed [m/s], coherence model).
+    f : ndarray
+        Frequencies [Hz] of the table.
+    gain_db : ndarray, shape (conditions, f)
+        Each condition's gain [dB] (NaN where its road had no content).
+    spread_db : ndarray
+        Standard deviation of the gain across conditions [dB] per frequency (NaN where
+        fewer than two conditions have content).
+    """
+
+    response: Any
+    conditions: tuple[tuple[str, float, str], ...]
+    f: np.ndarray
+    gain_db: np.ndarray
+    spread_db: np.ndarray
+
+    def band_spread_db(self, f_lo: float, f_hi: float) -> float:
+        """Mean spread across calibration conditions over ``f_lo .. f_hi`` [Hz] [dB]."""
+        sel = (self.f >= f_lo) & (self.f <= f_hi) & np.isfinite(self.spread_db)
+        return float(np.mean(self.spread_db[sel])) if np.any(sel) else math.nan
+
+
+def calibration_conditions(
+    test_classes: tuple[str, ...], test_speed: float, test_coherence: str
+) -> tuple[tuple[str, ...], tuple[float, ...], str]:
+    """Calibration conditions disjoint from the test's: other classes (of B, C, D; all
+    three when the test uses none of them), other speeds (0.75 and 1.25 times the
+    test's) and another left/right coherence model."""
+    classes = tuple(c for c in IDENTIFY_CLASSES if c not in test_classes) or IDENTIFY_CLASSES
+    speeds = tuple(round(k * test_speed, 3) for k in IDENTIFY_SPEED_FACTORS)
+    return classes, speeds, IDENTIFY_COHERENCE.get(test_coherence, "bormann")
+
+
+@functools.lru_cache(maxsize=16)
+def identified_response(
+    vehicle_json: str,
+    speeds: tuple[float, ...],
+    classes: tuple[str, ...] = ("C",),
+    coherence: str = "bormann",
+    length: float = 3000.0,
+    seed: int = 8608,
+) -> Identification:
+    """Road-to-level gain of a truck identified from independent calibration drives (cached).
+
+    The truck drives ``length`` metres of each class in ``classes`` at each speed in
+    ``speeds``, on roads of their own seeds (``seed`` + condition index) with the given
+    left/right ``coherence`` model. Per drive ``|G(f)| = sqrt(S_yy / S_uu)`` from Welch
+    PSDs of the rear-left level and the road under the rear-left wheel, smoothed over
+    1/12 octave, where the road has content (its band at that speed). The table is the
+    mean in dB over the drives that cover each frequency; the spread across them says
+    how much the gain depends on the calibration condition (pitch through the
+    wheelbase delay depends on the speed, roll on the coherence).
     """
     from scipy import signal
 
-    from truckroad_sim.road import RoadSpec
+    from truckroad_sim.estimator import TabulatedResponse
+    from truckroad_sim.road import Coherence, RoadSpec
     from truckroad_sim.scenario import VehicleScenario
     from truckroad_sim.sim import simulate
 
     vs = from_dict(VehicleScenario, json.loads(vehicle_json))
     params = vehicle_params(Scenario("identify", RoadSpec.iso("C", 100.0), vehicle=vs))
-    road = generate(RoadSpec.iso("C", length), 8608)
-    drive = simulate(road, speed, params, case="identification")
-    fs = 1.0 / drive.dt
-    nper = round(20.0 * fs)
-    f, suu = signal.welch(drive.road[:, 2], fs=fs, nperseg=nper)
-    _, syy = signal.welch(drive.level, fs=fs, nperseg=nper)
-    spec = road.spec
-    # only where the identification road has content (its band, at this speed)
-    keep = (f > 2 * spec.n_min * speed) & (f < 0.5 * spec.n_max * speed) & (f < 0.4 * fs)
-    f, ratio = f[keep], syy[keep] / suu[keep]
-    # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
-    logf = np.log2(f)
-    smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
-    from truckroad_sim.estimator import TabulatedResponse
-
-    return TabulatedResponse(
-        f,
-        np.sqrt(smooth),
-        np.zeros(f.size),
-        source=f"identified: {vs.preset} at {speed:g} m/s, 5 km class C",
+    grid = np.geomspace(0.1, 50.0, 240)
+    gains, conditions = [], []
+    for i, (cls, v) in enumerate((c, v) for c in classes for v in speeds):
+        spec = RoadSpec.iso(cls, length, coherence=Coherence(model=coherence))
+        road = generate(spec, seed + i)
+        drive = simulate(road, v, params, case="identification")
+        fs = 1.0 / drive.dt
+        nper = round(20.0 * fs)
+        f, suu = signal.welch(drive.road[:, 2], fs=fs, nperseg=nper)
+        _, syy = signal.welch(drive.level, fs=fs, nperseg=nper)
+        keep = (f > 2 * spec.n_min * v) & (f < 0.5 * spec.n_max * v) & (f < 0.4 * fs)
+        f, ratio = f[keep], syy[keep] / suu[keep]
+        # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
+        logf = np.log2(f)
+        smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
+        g_db = 10 * np.log10(smooth)
+        inside = (grid >= f[0]) & (grid <= f[-1])
+        gains.append(np.where(inside, np.interp(np.log(grid), np.log(f), g_db), np.nan))
+        conditions.append((cls, float(v), coherence))
+    gain_db = np.array(gains)
+    have = np.isfinite(gain_db)
+    covered = have.any(axis=0)
+    with np.errstate(invalid="ignore"):
+        mean_db = np.nanmean(np.where(have[:, covered], gain_db[:, covered], np.nan), axis=0)
+    spread = np.full(grid.size, np.nan)
+    two = have.sum(axis=0) >= 2
+    spread[two] = np.nanstd(gain_db[:, two], axis=0, ddof=1)
+    table = TabulatedResponse(
+        grid[covered],
+        10 ** (mean_db / 20),
+        np.zeros(int(covered.sum())),
+        source=(
+            f"identified: {vs.preset}, {len(conditions)} calibration drives of {length:g} m "
+            f"(classes {','.join(classes)}, {', '.join(f'{v:g}' for v in speeds)} m/s, "
+            f"{coherence} coherence)"
+        ),
     )
+    return Identification(table, tuple(conditions), grid, gain_db, spread)
 
 
 def level_chain(sensors: SensorScenario) -> SignalChain:
@@ -146,10 +238,78 @@ def level_chain(sensors: SensorScenario) -> SignalChain:
     return chain.with_(**changes) if changes else chain
 
 
-def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
-    """The level signal as the estimator receives it: (t [s], level [m], speed [m/s], fs [Hz])."""
+#: CCVS1 wheel-based vehicle speed: broadcast period [s] and resolution [m/s] (1/256 km/h).
+CCVS1_PERIOD = 0.1
+CCVS1_SPEED_STEP = 1.0 / 256.0 / 3.6
+#: VW axle weight: broadcast period [s], resolution [kg], on-board weighing window [s].
+VW_PERIOD = 1.0
+VW_LOAD_STEP = 0.5
+VW_WINDOW = 5.0
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """What leaves the truck: the level signal and what the bus says about speed and load.
+
+    Attributes
+    ----------
+    t, level : ndarray
+        Level sample times [s] (uniform at ``fs``) and level [m].
+    fs : float
+        Level sample rate [Hz].
+    speed_t, speed : ndarray
+        CCVS1 wheel-based speed samples: times [s], speed [m/s] (quantised, with the
+        rolling-radius error).
+    load_t, load : ndarray
+        VW rear axle weight samples: times [s], load [kg] (whole axle, quantised, with
+        the weighing error).
+    resolution : float or None
+        Amplitude step of the level chain [m].
+    cutoff : float or None
+        The chain's ECU low-pass cut-off [Hz] (declared to the estimator only when the
+        scenario says so).
+    chain : str
+        Name of the level chain.
+    """
+
+    t: np.ndarray
+    level: np.ndarray
+    fs: float
+    speed_t: np.ndarray
+    speed: np.ndarray
+    load_t: np.ndarray
+    load: np.ndarray
+    resolution: float | None
+    cutoff: float | None
+    chain: str
+
+
+def _quantise_to(x: np.ndarray, step: float) -> np.ndarray:
+    return np.round(np.asarray(x, dtype=float) / step) * step
+
+
+def _bus_samples(t: np.ndarray, x: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    ts = t[0] + period * np.arange(math.floor((t[-1] - t[0]) / period) + 1)
+    return ts, np.interp(ts, t, x)
+
+
+def observe(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path) -> Observation:
+    """The sensor and bus stage: everything the estimator may read, from a drive.
+
+    The sensors read the simulation (that is what sensors do): the level chain the
+    rear-left level, CCVS1 the true speed through a rolling-radius error, VW a trailing
+    mean of the rear tyre forces (on-board weighing) through a weighing error. With
+    ``sensors.can_log`` the three go through a J1939 BLF log and are decoded from it.
+    """
     s = scenario.sensors
     chain = level_chain(s)
+    resolution = (
+        s.resolution
+        if s.resolution
+        else (1e-4 if s.level_chain == "decimated" else chain.resolution)
+    )
+    cutoff = chain.ecu_filter.cutoff if chain.ecu_filter else None
+    kv, kl = 1.0 + s.speed_radius_error, 1.0 + s.load_error
     if s.can_log:
         from truckroad_sim.can import decode, encode, read_log, write_log
         from truckroad_sim.sensors import bus_signals_from_drive
@@ -166,7 +326,21 @@ def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
             fs=chain.output_rate,
         )
         t = frames.t[0] + np.arange(sig.n) / sig.fs
-        return t, np.asarray(sig.level), np.asarray(sig.speed), sig.fs
+        vt, v = log.series("CCVS1.WheelBasedVehicleSpeed")
+        lt, load = log.series("VW.AxleWeight")
+        # the errors sit in the ECU before encoding: re-quantise to the message's step
+        return Observation(
+            t,
+            np.asarray(sig.level),
+            sig.fs,
+            vt,
+            _quantise_to(v * kv, CCVS1_SPEED_STEP),
+            lt,
+            _quantise_to(load * kl, VW_LOAD_STEP),
+            resolution or None,
+            cutoff,
+            s.level_chain,
+        )
     out = chain.apply(drive.t, drive.level, rng, drive.speed)
     t, y = out.uniform()
     fs = out.fs
@@ -174,8 +348,161 @@ def _signal(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path):
         y = quantise(decimate(y, fs, s.decimate_to), s.resolution if s.resolution else 1e-4)
         t = t[0] + np.arange(y.size) / s.decimate_to
         fs = s.decimate_to
-    speed = np.interp(t, drive.t, drive.speed)
-    return t, y, speed, fs
+    dt = float(drive.t[1] - drive.t[0])
+    vt, v = _bus_samples(drive.t, drive.speed, CCVS1_PERIOD)
+    rear = np.asarray(drive.tyre_force, dtype=float)[:, 2:].sum(axis=1) / G
+    n = max(1, round(VW_WINDOW / dt))
+    c = np.concatenate([[0.0], np.cumsum(rear)])
+    k = np.arange(rear.size)
+    lo = np.maximum(0, k - n + 1)
+    lt, load = _bus_samples(drive.t, (c[k + 1] - c[lo]) / (k + 1 - lo), VW_PERIOD)
+    return Observation(
+        t,
+        y,
+        fs,
+        vt,
+        _quantise_to(v * kv, CCVS1_SPEED_STEP),
+        lt,
+        _quantise_to(load * kl, VW_LOAD_STEP),
+        resolution or None,
+        cutoff,
+        s.level_chain,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorInput:
+    """What the estimator was given for one case, and which level samples it analysed.
+
+    Attributes
+    ----------
+    signal : LevelSignal
+        The analysed record (speed on the level grid, declarations, axle load).
+    model : FrequencyResponse
+        The suspension model the estimator uses.
+    selected : ndarray of bool
+        Which samples of the observation's level grid were analysed.
+    information : str
+        ``"bus"`` or ``"oracle"``.
+    description : str
+        Where the speed, load and model came from (recorded in the row).
+    """
+
+    signal: LevelSignal
+    model: Any
+    selected: np.ndarray
+    information: str
+    description: str
+    model_spread_db: float = math.nan
+
+
+def estimator_input(
+    scenario: Scenario, obs: Observation, seed: int, truth: tuple[Any, Any] | None = None
+) -> EstimatorInput:
+    """The estimator stage's input: from the observation only (bus mode) or with the truth.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The case's scenario (its ``estimator`` table decides).
+    obs : Observation
+        The sensor and bus stage's output.
+    seed : int
+        The case seed (the prior draw uses its own stream).
+    truth : (Drive, VehicleParams), optional
+        The simulator's truth; read only when ``estimator.information == "oracle"``.
+
+    Raises
+    ------
+    ValueError
+        When the analysed distance exceeds the record, or the oracle is asked for
+        without the truth.
+    """
+    e = scenario.estimator
+    t = obs.t
+    if e.information == "oracle":
+        if truth is None:
+            raise ValueError("estimator.information = 'oracle' needs the simulator's truth")
+        drive, params = truth
+        v = np.interp(t, drive.t, drive.speed)
+        x_rear = np.interp(t, drive.t, drive.x) - params.geometry.wheelbase
+        dist = x_rear - x_rear[0]
+        how = "oracle: true speed at full rate, true positions"
+    else:
+        v = np.interp(t, obs.speed_t, obs.speed)
+        # distance integrated from the bus speed (trapezoid on the level grid)
+        dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        how = (
+            f"bus: CCVS1 speed ({CCVS1_PERIOD:g} s, 1/256 km/h), VW load ({VW_PERIOD:g} s, "
+            f"{VW_LOAD_STEP:g} kg), distance from CCVS1"
+        )
+    stop = e.skip + e.distance if e.distance is not None else dist[-1]
+    if e.distance is not None and dist[-1] < stop - 1.0:
+        raise ValueError(
+            f"estimator distance {e.distance:g} m exceeds the drive ({dist[-1] - e.skip:.0f} m "
+            f"after skipping {e.skip:g} m); lengthen the road"
+        )
+    sel = (dist >= e.skip) & (dist <= stop)
+    if np.count_nonzero(sel) < 8:
+        raise ValueError(
+            f"the analysed window ({e.skip:g} m skipped, record {dist[-1]:.4g} m) holds "
+            f"{np.count_nonzero(sel)} level samples; the estimator needs at least 8"
+        )
+    t0, t1 = float(t[sel][0]), float(t[sel][-1])
+    inside = (obs.load_t >= t0 - VW_PERIOD) & (obs.load_t <= t1 + VW_PERIOD)
+    load = float(np.mean(obs.load[inside])) if np.any(inside) else None
+    model: Any
+    spread = math.nan
+    if e.model == "identified":
+        # calibrated on other classes, speeds and coherence than this case's (no leakage)
+        classes, speeds, coh = calibration_conditions(
+            tuple(sorted({seg.iso_class or "" for seg in scenario.road.segments})),
+            round(float(np.mean(v[sel])), 1),
+            scenario.road.coherence.model,
+        )
+        ident = identified_response(
+            json.dumps(to_dict(scenario.vehicle), sort_keys=True), speeds, classes, coh
+        )
+        model = ident.response
+        vm = float(np.mean(v[sel]))
+        spread = ident.band_spread_db(0.02 * vm, 0.16 * vm)
+        how += f"; model: {ident.response.source}, spread {spread:.2f} dB over the fit band"
+    elif e.model == "corner":
+        if truth is None:
+            raise ValueError("estimator.model = 'corner' needs the simulator's truth")
+        model = matched_quarter_car(truth[1])
+        how += "; model: the simulator's true rear corner (reads the truth)"
+    elif e.model == "prior":
+        prior = THESIS_PRIOR.draw(np.random.default_rng([seed, 2]), e.prior_error)
+        model = prior.model(load)
+        how += f"; model: {prior.source} with Ms from the VW load {load:.1f} kg"
+    else:
+        model = QuarterCar()
+    errors = {
+        k: getattr(e, k) for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error")
+    }
+    if isinstance(model, QuarterCar):
+        model = model.with_(
+            **{
+                k.removesuffix("_error"): getattr(model, k.removesuffix("_error")) * (1 + x)
+                for k, x in errors.items()
+            }
+        )
+    elif any(errors.values()):
+        raise ValueError(
+            "parameter errors need a parametric model (prior, corner or thesis_table), not an "
+            "identified response"
+        )
+    signal = LevelSignal(
+        obs.level[sel],
+        obs.fs,
+        v[sel] * (1 + e.speed_error),
+        axle_load=load,
+        ecu_cutoff=obs.cutoff if e.declare_chain else None,
+        resolution=obs.resolution if e.declare_chain else None,
+        source=f"{obs.chain} chain",
+    )
+    return EstimatorInput(signal, model, sel, e.information, how, spread)
 
 
 def _num(x: Any) -> float:
@@ -264,61 +591,29 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
     t2 = time.perf_counter()
     rng = np.random.default_rng([case.seed, 1])
     with tempfile.TemporaryDirectory() as tmp:
-        t_sig, y, v, fs = _signal(sc, drive, rng, Path(tmp))
-
+        obs = observe(sc, drive, rng, Path(tmp))
     e = sc.estimator
-    wb = params.geometry.wheelbase
-    x_front = np.interp(t_sig, drive.t, drive.x)
-    x_rear = x_front - wb
-    start = x_rear[0] + e.skip
-    stop = start + e.distance if e.distance is not None else x_rear[-1]
-    sel = (x_rear >= start) & (x_rear <= stop)
-    if e.distance is not None and x_rear[-1] < stop - 1.0:
-        raise ValueError(
-            f"case {case.case_id}: estimator distance {e.distance:g} m exceeds the drive "
-            f"({x_rear[-1] - x_rear[0] - e.skip:.0f} m after skipping {e.skip:g} m); lengthen "
-            "the road"
-        )
-    chain = level_chain(sc.sensors)
-    if e.model == "identified":
-        model = identified_response(
-            json.dumps(to_dict(sc.vehicle), sort_keys=True), round(float(np.mean(drive.speed)), 3)
-        )
-    else:
-        model = matched_quarter_car(params) if e.model == "corner" else QuarterCar()
-    errors = {
-        k: getattr(e, k) for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error")
-    }
-    if isinstance(model, QuarterCar):
-        model = model.with_(
-            **{
-                k.removesuffix("_error"): getattr(model, k.removesuffix("_error")) * (1 + v)
-                for k, v in errors.items()
-            }
-        )
-    elif any(errors.values()):
-        raise ValueError(
-            f"case {case.case_id}: parameter errors need a parametric model (corner or "
-            "thesis_table), not an identified response"
-        )
-    resolution = (
-        sc.sensors.resolution
-        if sc.sensors.resolution
-        else (1e-4 if sc.sensors.level_chain == "decimated" else chain.resolution)
-    )
-    declared_cutoff = chain.ecu_filter.cutoff if chain.ecu_filter else None
-    signal = LevelSignal(
-        y[sel],
-        fs,
-        v[sel] * (1 + e.speed_error),
-        ecu_cutoff=declared_cutoff if e.declare_chain else None,
-        resolution=(resolution or None) if e.declare_chain else None,
-        source=f"{sc.sensors.level_chain} chain",
-    )
-    cfg = Method1Config.iso() if e.procedure == "iso" else Method1Config.thesis()
+    try:
+        inp = estimator_input(sc, obs, case.seed, (drive, params))
+    except ValueError as exc:
+        raise ValueError(f"case {case.case_id}: {exc}") from None
+    signal, model = inp.signal, inp.model
+    fs = obs.fs
+    resolution = obs.resolution
+    declared_cutoff = obs.cutoff
+    # the analysed window on the road: truth, for the truth columns only
+    x_rear = np.interp(obs.t[inp.selected], drive.t, drive.x) - params.geometry.wheelbase
+    start, stop = float(x_rear[0]), float(x_rear[-1])
+    # the data sheet's travel to the stops feeds the non-linearity guard
+    travel = THESIS_PRIOR.travel
+    cfg = (Method1Config.iso if e.procedure == "iso" else Method1Config.thesis)(travel=travel)
     est = estimate(signal, model, cfg, smooth=e.smooth, band=e.method2_band)
     try:
-        comp = method2_compensated(signal.level, fs, signal.speed, model, cfg.fit_range)
+        vs = np.asarray(signal.speed)
+        if (np.max(vs) - np.min(vs)) / signal.mean_speed > cfg.max_speed_variation:
+            comp = method2_compensated_varying(signal.level, fs, vs, model, cfg.fit_range)
+        else:
+            comp = method2_compensated(signal.level, fs, vs, model, cfg.fit_range)
         m2c_gd, m2c_class = comp.gd_n0, comp.iso_class
     except ValueError:
         m2c_gd, m2c_class = math.nan, ""
@@ -367,10 +662,23 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "distance": float(stop - start),
         "procedure": e.procedure,
         "model": e.model,
+        "information": inp.information,
+        "reads_truth": inp.information == "oracle" or e.model == "corner",
+        "model_spread_db": inp.model_spread_db,
+        "information_detail": inp.description,
+        "bus_axle_load": _num(signal.axle_load),
         "model_errors": json.dumps(
             {
                 k: getattr(e, k)
-                for k in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error")
+                for k in (
+                    "ms_error",
+                    "mus_error",
+                    "ks_error",
+                    "kt_error",
+                    "c_error",
+                    "speed_error",
+                    "prior_error",
+                )
                 if getattr(e, k)
             }
         ),
@@ -394,6 +702,11 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         "m2_rms": float(est.method2.rms),
         "m2c_gd_n0": _num(m2c_gd),
         "m2c_class": m2c_class,
+        "m2c_error_db": (
+            10 * math.log10(m2c_gd / truth_band.gd_n0)
+            if np.isfinite(m2c_gd) and m2c_gd > 0
+            else math.nan
+        ),
         "max_bumpstop_force": float(np.max(drive.bumpstop_force[:, 2:])),
         "lift_off_share": float(np.mean(drive.lift_off[:, 2:])),
         "sim_seconds": float(drive.t[-1] - drive.t[0]),
@@ -416,6 +729,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         if np.isfinite(m1_gd) and m1_gd > 0 and np.isfinite(row["class_gd_n0"])
         else math.nan
     )
+    row.update(class_metrics(row))
     return row
 
 
