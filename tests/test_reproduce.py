@@ -26,7 +26,12 @@ from truckroad_sim.validation.summary import (
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
-STUDIES = sorted(p.stem for p in (scenarios_dir() / "studies").glob("*.toml"))
+#: Studies too long for `truckroad reproduce` (20-30 min on 2 cores): their own benchmark
+#: script runs them and writes a different, per-factor summary into results/.
+BENCHMARKED = {"error_budget": "benchmarks/error_budget.py"}
+STUDIES = sorted(
+    p.stem for p in (scenarios_dir() / "studies").glob("*.toml") if p.stem not in BENCHMARKED
+)
 
 
 def _row(k: int, **kw) -> dict:
@@ -130,16 +135,24 @@ def test_compare_tolerances(change, agrees):
     problems = compare(ref, new)
     assert (problems == []) is agrees, problems
     if not agrees:
-        assert len(problems) == 1 and problems[0].startswith("case case00: ")
+        assert len(problems) == 1 and problems[0].startswith("case #0 (seed index 0): ")
 
 
 def test_compare_reports_missing_and_extra_cases():
     ref = summary_table(_table([_row(0), _row(1)]))
     new = summary_table(_table([_row(1), _row(2)]))
     assert compare(ref, new) == [
-        "case case00: in the committed summary, not in the new run",
-        "case case02: in the new run, not in the committed summary",
+        "case #0 (seed index 0): in the committed summary, not in the new run",
+        "case #2 (seed index 2): in the new run, not in the committed summary",
     ]
+
+
+def test_compare_ignores_the_case_id_which_hashes_the_commit():
+    ref = summary_table(_table([_row(0)]))
+    assert compare(ref, summary_table(_table([_row(0, case_id="another-commit")]))) == []
+    assert compare(ref, summary_table(_table([_row(0, overrides="{}")])))[0].startswith(
+        "case #0 (seed index 0): overrides:"
+    )
 
 
 def test_tolerances_stay_inside_what_the_claims_turn_on():
@@ -171,6 +184,8 @@ def test_replace_findings_needs_the_markers():
 
 def test_every_bundled_study_has_a_current_committed_summary():
     assert STUDIES, "no bundled studies found"
+    for script in BENCHMARKED.values():
+        assert (ROOT / script).is_file(), script
     for name in STUDIES:
         folder = RESULTS / name
         table, prov = read_summary(folder), read_provenance(folder)

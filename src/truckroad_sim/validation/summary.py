@@ -55,7 +55,7 @@ __all__ = [
 
 #: Summary columns and their kind: how they are parsed and compared (see TOLERANCES).
 COLUMNS: dict[str, str] = {
-    "case_id": "exact",
+    "case_id": "text",  # a hash that includes the code's commit: provenance, not compared
     "index": "int",
     "seed_index": "int",
     "seed": "int",
@@ -326,13 +326,19 @@ def _close(kind: str, a: Any, b: Any) -> bool:
 def compare(reference: Table, new: Table, limit: int = 50) -> list[str]:
     """Disagreements of a new run with a committed summary (empty: they agree).
 
-    Cases are matched by ``case_id``; missing or extra cases, a different class, flag or
-    text column, or a number outside :data:`TOLERANCES` are each reported once, naming
-    the case, the column and both values (at most ``limit`` messages). The free-text
-    ``error`` column is not compared.
+    Cases are matched by their index in the study and their seed index (the case id
+    hashes the code's commit too, so it changes with every commit); missing or extra
+    cases, different overrides, a different class, flag or text column, or a number
+    outside :data:`TOLERANCES` are each reported once, naming the case, the column and
+    both values (at most ``limit`` messages). The ``case_id`` and the free-text ``error``
+    are not compared.
     """
-    ref = {r["case_id"]: r for r in reference.rows()}
-    cur = {r["case_id"]: r for r in new.rows()}
+
+    def key(r: dict[str, Any]) -> str:
+        return f"#{r.get('index')} (seed index {r.get('seed_index')})"
+
+    ref = {key(r): r for r in reference.rows()}
+    cur = {key(r): r for r in new.rows()}
     out = [f"case {c}: in the committed summary, not in the new run" for c in ref if c not in cur]
     out += [f"case {c}: in the new run, not in the committed summary" for c in cur if c not in ref]
     for cid in (c for c in ref if c in cur):
@@ -365,9 +371,21 @@ def compare(reference: Table, new: Table, limit: int = 50) -> list[str]:
     return out[:limit] + ([f"... and {len(out) - limit} more"] if len(out) > limit else [])
 
 
+def _is_case_summary(folder: Path) -> bool:
+    """A per-case summary of this module (its sidecar records the tolerances); other
+    summaries, such as the error budget's per-factor table, live beside them."""
+    sidecar = folder / "summary.json"
+    if not ((folder / "summary.csv").is_file() and sidecar.is_file()):
+        return False
+    try:
+        return "tolerances" in json.loads(sidecar.read_text())
+    except ValueError:
+        return False
+
+
 def _studies(root: Path) -> list[tuple[str, Table, dict[str, Any]]]:
     found = []
-    for folder in sorted(p for p in root.iterdir() if (p / "summary.csv").is_file()):
+    for folder in sorted(p for p in root.iterdir() if _is_case_summary(p)):
         found.append((folder.name, read_summary(folder), read_provenance(folder)))
     if not found:
         raise FileNotFoundError(f"{root}: no study summaries (results/<study>/summary.csv)")
