@@ -198,3 +198,15 @@ def test_cli_without_resume_never_overwrites_and_flags_need_resume(finished, cap
     assert main(["sweep", str(study), "-o", str(out), "--force"]) == 2
     assert "only apply with --resume" in capsys.readouterr().err
     assert _snapshot(out) == before
+
+
+def test_temporaries_of_a_killed_write_are_not_rows_and_are_cleaned(finished):
+    # A write killed between its temporary and the rename leaves a hidden file ending in
+    # .parquet (io's naming: .<name>.<pid>.<random>.tmp.parquet); pathlib's glob sees it.
+    study, out = finished
+    part = next((out / "parts").glob("*.parquet"))
+    debris = out / "parts" / f".{part.name}.999999999.k1ll3d.tmp.parquet"
+    debris.write_bytes(part.read_bytes()[:100])  # half written
+    run = run_sweep(load_sweep(study), out, resume=True, workers=1, progress=False)
+    assert run.skipped == 2 and run.ran == 0 and len(run.table) == 2
+    assert not debris.exists()

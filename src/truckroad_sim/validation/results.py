@@ -20,7 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_bytes, atomic_write_json, ensure_output_dir
+from truckroad_sim.io import (
+    atomic_write_bytes,
+    atomic_write_json,
+    clean_stale_temporaries,
+    ensure_output_dir,
+)
 
 __all__ = ["ResultStore", "Table", "load_results"]
 
@@ -92,9 +97,19 @@ class ResultStore:
         self.root = ensure_output_dir(root, "output folder")
         self.parts = ensure_output_dir(self.root / "parts", "results folder")
 
+    def _files(self) -> list[Path]:
+        """The finished rows' files; hidden ones are temporaries of unfinished writes
+        (pathlib's glob, unlike a shell's, matches them)."""
+        return sorted(p for p in self.parts.glob("*.parquet") if not p.name.startswith("."))
+
+    def clean(self) -> int:
+        """Remove temporaries left by killed writes (of processes no longer alive)."""
+        names = {q.name[1:].split(".parquet.", 1)[0] for q in self.parts.glob(".*.parquet.*")}
+        return sum(len(clean_stale_temporaries(self.parts / f"{n}.parquet")) for n in names)
+
     def done(self) -> set[str]:
         """Case ids that have a result file."""
-        return {p.stem for p in self.parts.glob("*.parquet")}
+        return {p.stem for p in self._files()}
 
     def write(self, row: dict[str, Any]) -> Path:
         """Write one case's row atomically."""
@@ -147,7 +162,7 @@ class ResultStore:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        files = sorted(self.parts.glob("*.parquet"))
+        files = self._files()
         if not files:
             return None
         tables = [pq.read_table(f) for f in files]

@@ -602,6 +602,7 @@ def run_sweep(
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers!r}")
     store = ResultStore(out)
+    store.clean()  # debris of a killed earlier run
     cases = sweep.cases()
     done = store.done()
     if done and not resume:
