@@ -176,12 +176,12 @@ def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     proc.wait()
     finished = {p.name: p.stat().st_mtime_ns for p in parts.glob("*.parquet")}
     assert 2 <= len(finished) < 6
-    assert not list(parts.glob(".*.tmp"))  # atomic writes left no debris behind
     run = run_sweep(load_sweep(path), out, resume=True, workers=1, progress=False)
     assert run.skipped == len(finished) and run.ran == 6 - len(finished)
     for name, mtime in finished.items():  # finished cases were not recomputed
         assert (parts / name).stat().st_mtime_ns == mtime
     assert len(load_results(out)) == 6
+    assert not list(parts.glob(".*"))  # no temporaries of killed writes left behind
 
 
 @pytest.fixture(scope="module")
