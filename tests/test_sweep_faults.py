@@ -161,6 +161,7 @@ def test_a_killed_worker_is_replaced_and_no_case_is_lost_or_duplicated(tmp_path)
     assert "ran 16 cases (0 failed)" in stdout
 
 
+@pytest.mark.slow  # the CLI test above covers a retry; this one counts attempts
 def test_a_worker_that_dies_is_retried_and_the_case_finishes(tmp_path):
     sweep = load_sweep(_study(tmp_path, seeds=3))
     markers = tmp_path / "markers"
