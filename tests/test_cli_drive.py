@@ -58,7 +58,8 @@ def test_drive_command_writes_drive_plots_and_summary(
     assert run_cli(["drive", str(scenario_file), "-o", str(out), "--duration", "3"]) == 0
     folder = out / "short_drive"
     d = Drive.load(folder / "drive.npz")
-    assert d.t.size == 3000
+    # 3 s at the step the drive ran with (the model's own: no integrator in the scenario)
+    assert d.t.size == round(3.0 / d.meta["sim"]["timestep"])
     assert d.meta["case"] == "short_drive"
     assert d.meta["seed"] == 7
     assert d.meta["scenario"]["vehicle"]["preset"] == "laden_40t"

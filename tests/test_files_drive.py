@@ -218,6 +218,6 @@ def test_estimate_reads_a_float32_drive(calm, tmp_path) -> None:
     from truckroad_sim.cli.estimate import load_signal
 
     sig = load_signal(calm.save(tmp_path / "d.npz", precision="float32"))
-    assert sig.fs == pytest.approx(1000.0)
+    assert sig.fs == pytest.approx(1.0 / calm.meta["sim"]["timestep"])  # full model rate
     assert sig.level.dtype == np.float64
     np.testing.assert_allclose(sig.level, calm.level, rtol=2**-24)

@@ -17,12 +17,14 @@ from hypothesis import strategies as st
 from truckroad_sim.cli.main import build_parser, main
 from truckroad_sim.config import ConfigError
 from truckroad_sim.resources import scenarios_dir
+from truckroad_sim.scenario import DEFAULT_TIMESTEP, INTEGRATOR_STEPS, DriveScenario
 from truckroad_sim.validation.sweep import (
     SizeLimits,
     case_memory,
     load_sweep,
     parse_size,
 )
+from truckroad_sim.vehicle import build_model, mjcf
 
 STUDY = """
 name = "{name}"
@@ -149,8 +151,20 @@ def test_the_memory_estimate_counts_road_and_drive_samples(tmp_path):
     sc = load_sweep(_write(tmp_path)).cases()[0].scenario
     n_road, n_drive, nbytes = case_memory(sc)
     assert n_road == round(100.0 / 0.05) + 1
-    assert n_drive == round(100.0 / 25.0 / 1e-3)  # 4 s of driving at the 1 ms step
+    # 4 s of driving at the step of the compiled default model (no integrator in the study)
+    assert sc.drive.integrator is None and sc.drive.timestep is None
+    dt = build_model(sc.vehicle.preset).model.opt.timestep
+    assert n_drive == round(100.0 / 25.0 / dt)
     assert nbytes == n_road * 96 + n_drive * 560
+
+
+def test_the_scenario_step_table_matches_the_model():
+    """The scenario's step of each integrator is the step the model is compiled with."""
+    assert DriveScenario().step == build_model("unladen").model.opt.timestep == DEFAULT_TIMESTEP
+    for name, dt in INTEGRATOR_STEPS.items():
+        assert DriveScenario(integrator=name).step == dt == mjcf.INTEGRATOR_STEPS[name]
+        assert build_model("unladen", integrator=name).model.opt.timestep == dt
+    assert DriveScenario(integrator="implicitfast", timestep=5e-4).step == 5e-4
 
 
 def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path):
@@ -159,9 +173,13 @@ def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path):
     with pytest.raises(ConfigError) as exc:
         load_sweep(study)
     msg = str(exc.value)
-    # 4e8 road samples x 96 B + 8e8 drive samples (25 m/s, 1 ms) x 560 B = 453 GiB
-    assert "4e+08 road samples" in msg and "8e+08 recorded drive samples" in msg
-    assert "about 453 GiB" in msg and "limit of 4 GiB" in msg and "length=20000000.0" in msg
+    # 4e8 road samples x 96 B + (8e5 s at 25 m/s / model step) drive samples x 560 B
+    # (2 ms, RK4: 4e8 samples, 244 GiB; 1 ms would be 8e8 and 453 GiB)
+    n_drive = 2e7 / 25.0 / DriveScenario().step
+    gib = (4e8 * 96 + n_drive * 560) / 2**30
+    assert "4e+08 road samples" in msg and f"{n_drive:.0e} recorded drive samples" in msg
+    assert f"about {gib:.3g} GiB" in msg and "limit of 4 GiB" in msg
+    assert "length=20000000.0" in msg
 
 
 def test_memory_limit_from_the_environment_and_the_cli(tmp_path, monkeypatch, capsys):

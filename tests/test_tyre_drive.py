@@ -27,7 +27,13 @@ class _Hole:
 
 def _drive(road, name: str, model: str, **changes):
     p = preset(name).with_(tyre_footprint=TyreFootprint(model=model), **changes)
-    return simulate(road, 10.0, p, duration=3.0, start=16.0, ecu=False), p
+    # implicitfast at 1 ms: records every 10 mm of road at 10 m/s, so the recorded effective
+    # road resolves the bottom of a 0.15 m dip (the default 2 ms step records every 20 mm
+    # and can miss its lowest point by a quarter of the depth).
+    return (
+        simulate(road, 10.0, p, duration=3.0, start=16.0, ecu=False, integrator="implicitfast"),
+        p,
+    )
 
 
 def test_short_hole_is_bridged():

@@ -215,8 +215,13 @@ class EstimatorScenario:
             raise ValueError(f"method2_band must satisfy 0 < lo < hi Hz, got {self.method2_band!r}")
 
 
-#: The model's physics step when a scenario gives none [s].
-DEFAULT_TIMESTEP = 1e-3
+#: The model's physics step when a scenario gives neither integrator nor step [s] (the
+#: MJCF's RK4 step, ``truckroad_sim.vehicle.mjcf.DEFAULT_TIMESTEP``; a test checks it).
+DEFAULT_TIMESTEP = 2e-3
+#: Step of the analog level chains when the drive names no integrator or step [s].
+ANALOG_TIMESTEP = 1e-3
+#: Step of an integrator named without a step [s] (``vehicle.mjcf.INTEGRATOR_STEPS``).
+INTEGRATOR_STEPS = {"implicitfast": 1e-3, "RK4": 2e-3}
 #: Longest record interval of a Drive [s]: 20 Hz, twice the wheel-hop frequency.
 MAX_RECORD_INTERVAL = 0.05
 
@@ -235,10 +240,11 @@ class DriveScenario:
         Simulated time [s]; default: until the rear axle reaches the road's end.
     level : str
         Commanded level: ``"normal"``, ``"NL2"``, ``"NL3"`` or ``"<n> mm"``.
-    integrator : {"implicitfast", "RK4"}
-        Physics integrator (RK4 with ``timestep = 0.002`` is the reference mode).
+    integrator : {"implicitfast", "RK4"}, optional
+        Physics integrator; default the model's own (RK4 at 2 ms, the cheapest mode within
+        1 % of the converged level PSD). ``implicitfast`` runs at 1 ms unless ``timestep``.
     timestep : float, optional
-        Physics time step [s]; default the model's 1 ms.
+        Physics time step [s]; default the integrator's (see :attr:`step`).
     record_every : int
         Keep every k-th physics step in the Drive; the record interval
         ``record_every * timestep`` may be at most :data:`MAX_RECORD_INTERVAL`.
@@ -248,7 +254,7 @@ class DriveScenario:
     speed_profile: tuple[tuple[float, float], ...] = ()
     duration: float | None = None
     level: str = "normal"
-    integrator: Literal["implicitfast", "RK4"] = "implicitfast"
+    integrator: Literal["implicitfast", "RK4"] | None = None
     timestep: float | None = None
     record_every: int = 1
 
@@ -271,14 +277,23 @@ class DriveScenario:
             raise ValueError(f"timestep {self.timestep!r} s is outside 0.1..5 ms")
         if self.record_every < 1:
             raise ValueError(f"record_every must be >= 1, got {self.record_every!r}")
-        interval = self.record_every * (self.timestep or DEFAULT_TIMESTEP)
+        interval = self.record_every * self.step
         if interval > MAX_RECORD_INTERVAL:
             raise ValueError(
                 f"record_every {self.record_every!r} records every {interval:g} s; at most "
                 f"{MAX_RECORD_INTERVAL:g} s (record_every <= "
-                f"{int(MAX_RECORD_INTERVAL / (self.timestep or DEFAULT_TIMESTEP) + 1e-9)} here) "
+                f"{int(MAX_RECORD_INTERVAL / self.step + 1e-9)} here) "
                 "resolves the wheel hop (about 10 Hz) the level signal and the estimator see"
             )
+
+    @property
+    def step(self) -> float:
+        """The physics step this drive runs at [s]: ``timestep``, else the integrator's."""
+        if self.timestep is not None:
+            return float(self.timestep)
+        if self.integrator is None:
+            return DEFAULT_TIMESTEP
+        return INTEGRATOR_STEPS[self.integrator]
 
 
 @dataclass(frozen=True)
@@ -321,6 +336,34 @@ class Scenario:
             )
         if self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+
+    @property
+    def timestep(self) -> float | None:
+        """The physics step to simulate with [s], or None for the model's own.
+
+        ``drive.timestep`` if given. Level chains behind the thesis's 300 Hz analog
+        anti-alias filter (``analog``, ``decimated``) need an input rate above 600 Hz,
+        which the model's 2 ms step does not give: without an integrator or step they run
+        at :data:`ANALOG_TIMESTEP` (RK4 at 1 ms, more accurate than the default).
+        """
+        d = self.drive
+        if (
+            d.timestep is None
+            and d.integrator is None
+            and self.sensors.level_chain
+            in (
+                "analog",
+                "decimated",
+            )
+        ):
+            return ANALOG_TIMESTEP
+        return d.timestep
+
+    @property
+    def step(self) -> float:
+        """The physics step this scenario's drive runs at [s]."""
+        ts = self.timestep
+        return self.drive.step if ts is None else ts
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

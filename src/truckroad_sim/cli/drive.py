@@ -190,7 +190,7 @@ def run_drive_stage(
     from truckroad_sim.limits import check_memory, drive_bytes, road_bytes
     from truckroad_sim.provenance import provenance
     from truckroad_sim.road import generate
-    from truckroad_sim.scenario import DEFAULT_TIMESTEP, check_road_length
+    from truckroad_sim.scenario import check_road_length
     from truckroad_sim.sim import simulate
     from truckroad_sim.sim.plot import plot_drive
     from truckroad_sim.validation.case import vehicle_params
@@ -232,7 +232,7 @@ def run_drive_stage(
     else:
         speed, speed_text = float(dr.speed), f"{dr.speed:g} m/s"
     sim_dur = dur if dur is not None else (spec.length - wb) / float(dr.speed)
-    step = dr.timestep or DEFAULT_TIMESTEP
+    step = dr.step
     need = road_bytes(spec.n_samples) + drive_bytes(round(sim_dur / step), dr.record_every)
     check_memory(
         need,
@@ -245,7 +245,8 @@ def run_drive_stage(
     print(
         f"[2/{n_steps}] simulating {scenario.vehicle.preset} at {speed_text} "
         f"({'whole road' if dur is None else f'{dur:g} s'}"
-        f"{', only what the GIF shows' if video and duration is None else ''}, {dr.integrator})"
+        f"{', only what the GIF shows' if video and duration is None else ''}, "
+        f"{dr.integrator or 'RK4'} at {step * 1e3:g} ms)"
     )
     t1 = time.perf_counter()
     drive = simulate(

@@ -67,7 +67,7 @@ class Case:
     level: LevelCommand = "normal"
     ecu: bool = True
     charge_scale: float = 1.0
-    integrator: str = "implicitfast"
+    integrator: str | None = None
     timestep: float | None = None
     record_every: int = 1
     seed: int | None = None
@@ -93,7 +93,7 @@ class Case:
         }
 
 
-def _model_key(vehicle: Any, integrator: str, timestep: float | None) -> tuple[Any, ...]:
+def _model_key(vehicle: Any, integrator: str | None, timestep: float | None) -> tuple[Any, ...]:
     # Frozen parameter dataclasses hash by value; anything unhashable is keyed by identity.
     try:
         hash(vehicle)

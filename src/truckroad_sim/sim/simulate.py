@@ -44,7 +44,7 @@ def simulate(
     level: LevelCommand = "normal",
     ecu: bool = True,
     charge_scale: float = 1.0,
-    integrator: str = "implicitfast",
+    integrator: str | None = None,
     timestep: float | None = None,
     chunk_duration: float = 20.0,
     record_every: int = 1,
@@ -78,14 +78,16 @@ def simulate(
     charge_scale : float
         Initial bellows charge relative to the static charge of this load (e.g. 0.8: the
         truck starts low, as after loading, and the ECU has to raise it).
-    integrator : str
-        ``implicitfast`` (default, 1 ms) or ``RK4`` (reference: use ``timestep=0.002``;
-        the road is then sampled at mid-step, since MuJoCo holds ctrl over the RK4 stages).
-        With RK4 the recorded tyre forces are re-evaluated at the record instant, but the
-        accelerations and the other force channels are MuJoCo's, computed with the
-        mid-step road.
+    integrator : str, optional
+        Default: the model's own (``RK4`` at 2 ms from the MJCF, or whatever a passed
+        ``TruckModel`` was built with). ``implicitfast`` (1 ms unless ``timestep``) keeps
+        the historical mode. With RK4 the road is sampled at mid-step, since MuJoCo holds
+        ctrl over the RK4 stages; the recorded tyre forces are re-evaluated at the record
+        instant, but the accelerations and the other force channels are MuJoCo's,
+        computed with the mid-step road.
     timestep : float, optional
-        Physics timestep [s]; default the model's (1 ms).
+        Physics timestep [s]; default the model's (2 ms; 1 ms for a first-order
+        ``integrator`` named without a step).
     chunk_duration : float
         Longest rollout call [s]; results do not depend on it.
     record_every : int

@@ -125,13 +125,26 @@ def warning_names(counts: np.ndarray) -> str | None:
 
 def truck_model(
     vehicle: VehicleParams | str | TruckModel,
-    integrator: str = "implicitfast",
+    integrator: str | None = None,
     timestep: float | None = None,
 ) -> TruckModel:
-    """The compiled truck of ``vehicle`` (a model is passed through unchanged)."""
+    """The compiled truck of ``vehicle`` (a model is passed through unchanged).
+
+    Without ``integrator`` the model keeps its own option (the MJCF's RK4 at 2 ms). A
+    passed ``TruckModel`` may use any integrator and step; naming an integrator or a
+    step that differs from the model's is an error (the model is not recompiled).
+    """
     if isinstance(vehicle, TruckModel):
-        if timestep is not None or integrator != "implicitfast":
-            raise ValueError("pass integrator/timestep when building the TruckModel, not here")
+        opt = vehicle.model.opt
+        own = mujoco.mjtIntegrator(opt.integrator).name.removeprefix("mjINT_")
+        if (integrator is not None and integrator.upper() != own) or (
+            timestep is not None and timestep != opt.timestep
+        ):
+            raise ValueError(
+                f"the passed TruckModel runs {own} at {opt.timestep:g} s, not "
+                f"{integrator or own} at {timestep or opt.timestep:g} s; pass "
+                "integrator/timestep to build_model instead"
+            )
         return vehicle
     return build_model(vehicle, timestep=timestep, integrator=integrator)
 

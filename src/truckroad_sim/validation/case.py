@@ -548,7 +548,7 @@ def simulate_case(case: Case) -> tuple[Any, Any, Any, float, float]:
         level=d.level,
         charge_scale=sc.vehicle.charge_scale,
         integrator=d.integrator,
-        timestep=d.timestep,
+        timestep=sc.timestep,
         record_every=d.record_every,
         case=f"{case.sweep}/{case.case_id}",
         seed=case.seed,

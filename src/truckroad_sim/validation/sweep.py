@@ -78,7 +78,6 @@ __all__ = [
 # generator's FFT work space and the truth classification's copies.
 _DRIVE_SAMPLE_BYTES = 560
 _ROAD_SAMPLE_BYTES = 96
-_DEFAULT_TIMESTEP = 1e-3  # the model's own step [s] (DriveScenario.timestep default)
 
 
 @dataclass(frozen=True)
@@ -151,7 +150,7 @@ def case_memory(scenario: Scenario) -> tuple[int, int, int]:
     The road has ``length / dx`` samples; the drive lasts ``duration`` (default: the
     road's length at the speed, an upper bound) and records every ``record_every``-th
     physics step. The byte count uses per-sample costs measured on real cases (about
-    28.5 kB per metre of road at 20 m/s and the default 1 ms step).
+    28.5 kB per metre of road at 20 m/s and a 1 ms step).
     """
     road = scenario.road
     length = float(sum(seg.length for seg in road.segments))
@@ -161,7 +160,7 @@ def case_memory(scenario: Scenario) -> tuple[int, int, int]:
         duration = float(d.duration)
     else:
         duration = length / d.speed if d.speed > 0 else float("inf")
-    step = d.timestep or _DEFAULT_TIMESTEP
+    step = scenario.step
     samples = duration / step / d.record_every
     n_drive = int(samples) if math.isfinite(samples) else 2**62
     return n_road, n_drive, n_road * _ROAD_SAMPLE_BYTES + n_drive * _DRIVE_SAMPLE_BYTES
