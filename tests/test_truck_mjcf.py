@@ -15,7 +15,7 @@ from truckroad_sim.vehicle.mjcf import SHIPPED_PRESET, main, truck_xml
 
 SHIPPED = models_dir() / "truck_4x2.xml"
 #: Last name parts an element may carry: <part>_<axle>_<side> or <part>_<body>.
-_SUFFIX = re.compile(r"(^|_)(chassis|driver|front|rear)(_(left|right))?$")
+_SUFFIX = re.compile(r"(^|_)(chassis|driver|front|rear|semitrailer|trailer\d)(_(left|right))?$")
 
 
 def test_shipped_xml_is_the_generated_one_byte_for_byte() -> None:

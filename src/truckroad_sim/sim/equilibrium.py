@@ -18,7 +18,7 @@ __all__ = ["level_of_state", "static_state_on_road"]
 def static_state_on_road(
     tm: TruckModel, heights: np.ndarray, charge_scale: float = 1.0, iterations: int = 30
 ) -> np.ndarray:
-    """Full-physics state of the static equilibrium on road heights ``heights`` (4,) [m].
+    """Full-physics state of the static equilibrium on road heights ``heights`` [m].
 
     Newton iteration on ``qacc(qpos) = 0`` with finite-difference Jacobian, starting
     from the ``static`` keyframe, with the bellows charge scaled by ``charge_scale``.
@@ -29,7 +29,8 @@ def static_state_on_road(
     tm : TruckModel
         The compiled truck.
     heights : numpy.ndarray
-        Road height [m] under FL, FR, RL, RR.
+        Road height [m] under FL, FR, RL, RR, then (with a trailer, optional) under its
+        tyres (``TruckModel.trailer_tyre_ctrl`` order).
     charge_scale : float
         Bellows charge relative to the static charge of this load.
     iterations : int
@@ -41,18 +42,21 @@ def static_state_on_road(
         The ``mjSTATE_FULLPHYSICS`` state vector.
     """
     m = tm.model
+    cols = tm.road_ctrl if len(heights) == tm.road_ctrl.size else tm.tyre_ctrl
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-    d.ctrl[tm.tyre_ctrl] = heights
+    d.ctrl[cols] = heights
     d.act[:] *= charge_scale
     # Damped Newton from the keyframe; where the kinks of the piecewise-linear force laws
     # defeat it (a full Newton step once jumped to 1e9 m on a class C start), settle the
     # truck with its own dampers first (dynamic relaxation, road held) and polish the
     # settled state with Newton again.
-    uneven = np.any(heights != 0.0) or charge_scale != 1.0
+    # With a semitrailer the keyframe is the small-angle statics; the hinge at the kingpin
+    # rotated by the chassis's static pitch leaves a residual, so Newton always polishes.
+    uneven = np.any(heights != 0.0) or charge_scale != 1.0 or tm.derived.trailer is not None
     if uneven and not _newton(m, d, iterations):
         mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-        d.ctrl[tm.tyre_ctrl] = heights
+        d.ctrl[cols] = heights
         d.act[:] *= charge_scale
         mujoco.mj_step(m, d, nstep=max(1, round(4.0 / m.opt.timestep)))
         d.qvel[:] = 0.0
@@ -65,12 +69,12 @@ def static_state_on_road(
     return out
 
 
-def level_of_state(tm: TruckModel, state: np.ndarray) -> float:
-    """Rear-left level sensor reading [m] of a full-physics ``state``."""
+def level_of_state(tm: TruckModel, state: np.ndarray, sensor: str = "level_rear_left") -> float:
+    """Level sensor reading [m] (default the rear-left one) of a full-physics ``state``."""
     d = mujoco.MjData(tm.model)
     mujoco.mj_setState(tm.model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(tm.model, d)
-    return float(d.sensordata[tm.sensor["level_rear_left"]][0])
+    return float(d.sensordata[tm.sensor[sensor]][0])
 
 
 def _newton(m: mujoco.MjModel, d: mujoco.MjData, iterations: int, tol: float = 1e-10) -> bool:

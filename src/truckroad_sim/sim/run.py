@@ -9,9 +9,10 @@ the ECU decisions and the Drive's record buffers.
 
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import mujoco
@@ -25,6 +26,7 @@ from truckroad_sim.sim.truck import (
     RoadLike,
     SimulationDivergedError,
     bellows_pressure,
+    contact_heights,
     diverged_rows,
     road_heights,
 )
@@ -153,7 +155,9 @@ class DriveRun:
         if len(road.right) != n_road or n_road < 2:
             raise ValueError(f"{case}: road tracks must have equal length >= 2")
         x_end = road.x0 + road.dx * (n_road - 1)
-        self.x_start = x_start = road.x0 + wb if start is None else float(start)
+        # rearmost contact behind the front axle: the rear axle, or the trailer's last axle
+        back = max(wb, float(tm.trailer_offsets.max(initial=wb)))
+        self.x_start = x_start = road.x0 + back if start is None else float(start)
         if duration is None:
             if not isinstance(speed, (int, float)) or speed <= 0:
                 raise ValueError(f"{case}: give a duration for a speed profile or zero speed")
@@ -162,10 +166,11 @@ class DriveRun:
         if n < 1:
             raise ValueError(f"{case}: duration {duration} s is shorter than one step")
         self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
-        if kin.x_row[0] - wb < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
+        if kin.x_row[0] - back < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
             raise ValueError(
                 f"{case}: the drive leaves the road profile [{road.x0}, {x_end}] m "
-                f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, wheelbase {wb} m)"
+                f"(front axle {kin.x_row[0]:.2f}..{kin.x_ctrl[-1]:.2f} m, rearmost axle "
+                f"{back:g} m behind it)"
             )
 
         # Realism switches of issue 11: tyre footprint/damping (road input), air supply
@@ -203,11 +208,24 @@ class DriveRun:
         self.moving_s = v_s > p.ecu.standstill_speed
         self.hold_s = None if self.hold is None else self.hold[self.samples]
 
-        self.state0 = static_state_on_road(
-            tm, self._heights(np.array([kin.x_row[0]]))[0], charge_scale
-        )
+        # The semitrailer's own level valve: a second controller with the same ECU logic on
+        # the trailer's level sensor (same samples, commands and braking hold).
+        self.tctl: LevelController | None = None
+        td = dv.trailer
+        x0 = np.array([kin.x_row[0]])
+        heights0 = self._heights(x0)[0]
+        if td is not None:
+            self.tctl = LevelController(
+                p.ecu, p.trailer.valve, (td.charge_rate_raise, td.charge_rate_lower), dt
+            )
+            self.c_tlevel = tm.sensor["level_semitrailer"].start
+            self.t_level = [float("nan"), float("nan")]  # raw trailer level, first/last step
+            heights0 = np.concatenate([heights0, self._trailer_heights(x0)[0]])
+        self.state0 = static_state_on_road(tm, heights0, charge_scale)
         # The filter starts at the initial level (as after the ECU's start-up).
         ctl.y = level_of_state(tm, self.state0)
+        if self.tctl is not None:
+            self.tctl.y = level_of_state(tm, self.state0, "level_semitrailer")
 
         # Output buffers (decimated). Row i of the rollout's sensordata describes the
         # state at the start of step i (t = i dt).
@@ -290,6 +308,10 @@ class DriveRun:
             return road_heights(self.road, x_front, self.wb)
         return self.wheel_road.heights(x_front, self.wb)
 
+    def _trailer_heights(self, x_front: np.ndarray) -> np.ndarray:
+        """Road under the trailer's tyres (point contacts), left/right per axle [m]."""
+        return contact_heights(self.road, x_front, self.tm.trailer_offsets[::2])
+
     def prepare(self) -> int:
         """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
         k = self.k
@@ -306,6 +328,10 @@ class DriveRun:
             )
         if self.lon_cols is not None:
             self.ctrl[:ns, self.lon_cols] = self.lon_force[k:stop]
+        if self.tctl is not None:
+            self.ctrl[:ns, tm.trailer_tyre_ctrl] = self._trailer_heights(self.kin.x_ctrl[k:stop])
+            # always written: the trailer valve's columns change only with its pulses
+            self.ctrl[:ns, tm.trailer_valve_ctrl] = self.tctl.valve_rate(k, stop)[:, None]
         self.vrate = vrate = self.ctl.valve_rate(k, stop)
         if self.valve_dirty or vrate.any():
             self.ctrl[:ns, tm.valve_ctrl] = vrate[:, None]
@@ -361,17 +387,31 @@ class DriveRun:
         ctl, samples = self.ctl, self.samples
         if self.ecu and self.s_ptr < samples.size:
             s_ptr = self.s_ptr
-            s_end = int(np.searchsorted(samples, stop, side="left"))
-            steps = samples[s_ptr:s_end]
-            valid, _pulse, yv = ctl.scan(
-                steps,
-                sd[steps - k, self.c_level],
-                self.moving_s[s_ptr:s_end],
-                self.tgt_s[s_ptr:s_end],
-                stop,
-                pressure=None if ctl.air is None else self._bellows_pressure(sd[steps - k]),
-                hold=None if self.hold_s is None else self.hold_s[s_ptr:s_end],
-            )
+            tctl = self.tctl
+            saved = None if tctl is None else copy.deepcopy(ctl)
+
+            def scan(c: LevelController, col: int, horizon: int) -> tuple[int, np.ndarray]:
+                e = int(np.searchsorted(samples, horizon, side="left"))
+                steps = samples[s_ptr:e]
+                v, _pulse, y = c.scan(
+                    steps,
+                    sd[steps - k, col],
+                    self.moving_s[s_ptr:e],
+                    self.tgt_s[s_ptr:e],
+                    horizon,
+                    pressure=None if c.air is None else self._bellows_pressure(sd[steps - k]),
+                    hold=None if self.hold_s is None else self.hold_s[s_ptr:e],
+                )
+                return v, y
+
+            valid, yv = scan(ctl, self.c_level, stop)
+            if tctl is not None:
+                # The trailer sees the samples the tractor kept; if it cuts earlier, the
+                # tractor's controller is rewound and rescanned up to that cut.
+                t_valid, _ = scan(tctl, self.c_tlevel, valid)
+                if t_valid < valid:
+                    self.ctl = ctl = saved
+                    valid, yv = scan(ctl, self.c_level, t_valid)
             n_used = yv.size
         else:
             n_used, yv = 0, np.zeros(0)
@@ -401,6 +441,10 @@ class DriveRun:
         r = slice(r0, r1)
         rows = slice(r0 * e - k, r1 * e - k, e) if r1 > r0 else slice(0, 0)
         has = r1 > r0
+        if self.tctl is not None and valid > k:
+            if k == 0:
+                self.t_level[0] = float(sd[0, self.c_tlevel])
+            self.t_level[1] = float(sd[valid - k - 1, self.c_tlevel])
         if self.direct and valid > k:
             dst = self.sens_all[k:valid]
             if dst.ctypes.data != sd.ctypes.data:
@@ -457,6 +501,16 @@ class DriveRun:
         elif has:
             out["level_filtered"][r] = self.y_hold
 
+    def _trailer_report(self) -> dict[str, Any]:
+        """The semitrailer's level valve pulses and its level at the start and the end."""
+        dt = self.dt
+        return {
+            "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in self.tctl.pulses],
+            "level_start": self.t_level[0],
+            "level_end": self.t_level[1],
+            "level_filtered_end": self.tctl.y,
+        }
+
     def _tyre_force_at_row(self, out: dict[str, np.ndarray], r: slice, rows: slice) -> None:
         """Tyre force at the record instant for RK4, whose ctrl is the mid-step road.
 
@@ -505,7 +559,10 @@ class DriveRun:
                 "seed": self.seed,
                 "scenario": self.scenario,
                 "vehicle": p.to_dict(),
-                "derived": dict(dv.__dict__),
+                "derived": {
+                    **dv.__dict__,
+                    "trailer": None if dv.trailer is None else asdict(dv.trailer),
+                },
                 "sim": {
                     "integrator": mujoco.mjtIntegrator(m.opt.integrator).name,
                     "timestep": dt,
@@ -519,6 +576,7 @@ class DriveRun:
                 },
                 "valve_pulses": [[pl.start * dt, pl.stop * dt, pl.rate] for pl in self.ctl.pulses],
                 **({"air": self._air_report()} if self.ctl.air is not None else {}),
+                **({"trailer": self._trailer_report()} if self.tctl is not None else {}),
                 "provenance": provenance(),
             }
         )

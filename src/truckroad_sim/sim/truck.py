@@ -37,6 +37,7 @@ __all__ = [
     "SimulationDivergedError",
     "VectorLevelController",
     "bellows_pressure",
+    "contact_heights",
     "diverged_rows",
     "road_heights",
     "truck_model",
@@ -85,18 +86,50 @@ def road_heights(
     numpy.ndarray
         Heights of shape ``s + (4,)`` [m].
     """
+    return contact_heights(road, x_front, (0.0, wheelbase), out=out)
+
+
+def contact_heights(
+    road: RoadLike,
+    x_front: np.ndarray,
+    offsets: np.ndarray | tuple[float, ...],
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Road height [m] under a left and a right contact at each longitudinal offset.
+
+    The generic road lookup: axle ``j`` sits ``offsets[j]`` [m] behind the front axle and
+    has a contact on the profile's left and on its right track; linear interpolation on
+    the uniform grid, held constant beyond its ends (:func:`road_heights` is the
+    tractor's two axles, a semitrailer adds its axles' offsets).
+
+    Parameters
+    ----------
+    road : RoadLike
+        The profile.
+    x_front : numpy.ndarray
+        Front-axle positions [m], any shape ``s``.
+    offsets : array_like
+        Distance of each axle behind the front axle [m], length ``a``.
+    out : numpy.ndarray, optional
+        Array of shape ``s + (2 a,)`` (may be a strided view) to write to.
+
+    Returns
+    -------
+    numpy.ndarray
+        Heights of shape ``s + (2 a,)`` [m]: left, right of each axle in turn.
+    """
     left, right = np.asarray(road.left, float), np.asarray(road.right, float)
     n = left.size
     x_front = np.asarray(x_front, dtype=float)
     if out is None:
-        out = np.empty((*x_front.shape, 4))
-    for axle, back in ((0, 0.0), (2, wheelbase)):
+        out = np.empty((*x_front.shape, 2 * len(offsets)))
+    for j, back in enumerate(offsets):
         u = (x_front - back - road.x0) / road.dx
         i = np.clip(np.floor(u), 0, n - 2).astype(np.int64)
         f = np.clip(u - i, 0.0, 1.0)
         g = 1.0 - f
-        out[..., axle] = left[i] * g + left[i + 1] * f
-        out[..., axle + 1] = right[i] * g + right[i + 1] * f
+        out[..., 2 * j] = left[i] * g + left[i + 1] * f
+        out[..., 2 * j + 1] = right[i] * g + right[i + 1] * f
     return out
 
 

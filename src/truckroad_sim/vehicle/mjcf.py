@@ -34,6 +34,7 @@ __all__ = [
     "SIDES",
     "damper_pieces",
     "main",
+    "trailer_axles",
     "truck_xml",
 ]
 
@@ -278,6 +279,8 @@ def truck_xml(vehicle: VehicleParams | str = SHIPPED_PRESET) -> str:
     _chassis(w, p, dv)
     for axle in ("front", "rear"):
         _axle(w, p, dv, axle)
+    for i, name in enumerate(trailer_axles(p)):
+        _trailer_axle(w, p, dv, i, name)
     w.close("</worldbody>")
     w("")
     _tendons(w, p, dv)
@@ -363,7 +366,217 @@ def _chassis(w: _Writer, p: VehicleParams, dv: Derived) -> None:
             f'<geom name="bellows_rear_{side}" class="visual_bellows" '
             f'pos="{_v([-x_ref - 0.3, y, -0.35])}" size="0.13 0.12"/>'
         )
+    if dv.trailer is not None:
+        _semitrailer(w, p, dv, x_ref)
     w.close("</body>")
+
+
+def trailer_axles(p: VehicleParams) -> tuple[str, ...]:
+    """Names of the trailer axles (``trailer1`` ... front to rear); empty without one."""
+    if not p.trailer.enabled:
+        return ()
+    return tuple(f"trailer{i + 1}" for i in range(len(p.trailer.axle_offsets)))
+
+
+def _semitrailer(w: _Writer, p: VehicleParams, dv: Derived, x_ref: float) -> None:
+    t, td = p.trailer, dv.trailer
+    x_kp = p.masses.fifth_wheel_ahead_of_rear
+    w.comment(
+        "Semitrailer body, hinged at the kingpin (pitch free, roll through the fifth-wheel\n"
+        f"roll stiffness): tare {_c(t.tare_sprung)} + payload {_c(t.payload)} = "
+        f"{_c(td.sprung_mass)} kg, CoG {_c(td.x_cg)} m behind the kingpin\n"
+        f"at {_c(td.cog_height)} m; inertia (roll, pitch, yaw) about the CoG = "
+        f"({_c(td.roll_inertia)}, {_c(td.pitch_inertia)}, {_c(td.yaw_inertia)}) kg m^2\n"
+        "(tare + payload block, parallel axis). Static kingpin load "
+        f"{_c(td.kingpin_load)} kg. Pitch at the keyframe: level body."
+    )
+    pos = [x_kp - x_ref, 0, t.kingpin_height - p.geometry.frame_height]
+    w.open(f'<body name="semitrailer" pos="{_v(pos)}">')
+    w(
+        f'<inertial pos="{_v([-td.x_cg, 0, td.cog_height - t.kingpin_height])}" '
+        f'mass="{_n(td.sprung_mass)}" '
+        f'diaginertia="{_v([td.roll_inertia, td.pitch_inertia, td.yaw_inertia])}"/>'
+    )
+    w('<joint name="pitch_semitrailer" type="hinge" axis="0 1 0"/>')
+    w('<joint name="roll_semitrailer" type="hinge" axis="1 0 0"/>')
+    w(
+        f'<site name="cm_semitrailer" pos="{_v([-td.x_cg, 0, td.cog_height - t.kingpin_height])}"'
+        ' size="0.05"/>'
+    )
+    length = t.payload_box[0]
+    w(
+        f'<geom name="deck_semitrailer" class="visual_frame" '
+        f'pos="{_v([-length / 2 + 1.6, 0, t.deck_height - t.kingpin_height - 0.1])}" '
+        f'size="{_v([length / 2, 1.24, 0.1])}"/>'
+    )
+    # always written (hidden in group 3 when empty): every trailer load compiles to one
+    # MjData layout, so laden and empty trailers share a batch
+    bl, bw, bh = t.payload_box
+    z_p = t.payload_cog_height - t.kingpin_height
+    hide = "" if t.payload else ' group="3"'
+    w(
+        f'<geom name="payload_semitrailer" class="visual_body" '
+        f'pos="{_v([-t.payload_cog_behind_kingpin, 0, z_p])}" '
+        f'size="{_v([bl / 2, bw / 2, bh / 2])}"{hide}/>'
+    )
+    w.close("</body>")
+
+
+def _trailer_axle(w: _Writer, p: VehicleParams, dv: Derived, i: int, name: str) -> None:
+    t, td = p.trailer, dv.trailer
+    x_a = float(td.x_axles[i])
+    w.comment(
+        f"Trailer axle {i + 1}: {_c(t.axle_offsets[i])} m behind the kingpin (unsprung "
+        f"{_c(t.unsprung_per_axle)} kg); z = {_c(t.tyre_radius)} - {_c(td.tyre_deflection)} m."
+    )
+    ia = t.axle_roll_inertia
+    w.open(
+        f'<body name="axle_{name}" childclass="truck" '
+        f'pos="{_v([x_a, 0, t.tyre_radius - td.tyre_deflection])}">'
+    )
+    mass = _n(t.unsprung_per_axle)
+    w(f'<inertial pos="0 0 0" mass="{mass}" diaginertia="{_v([ia, ia, 0.1 * ia])}"/>')
+    w(f'<joint name="heave_{name}" type="slide" axis="0 0 1"/>')
+    w(f'<joint name="roll_{name}" type="hinge" axis="1 0 0"/>')
+    half = t.track / 2
+    w(
+        f'<geom name="beam_axle_{name}" class="visual_axle" '
+        f'fromto="{_v([0, half - 0.1, 0, 0, 0.1 - half, 0])}" size="0.07"/>'
+    )
+    for side in SIDES:
+        w(
+            f'<geom name="wheel_{name}_{side}" class="visual_wheel" '
+            f'pos="{_v([0, _lateral(side, half), 0])}" size="{_n(t.tyre_radius)} 0.19"/>'
+        )
+    w.close("</body>")
+
+
+def _trailer_coefs(
+    dv: Derived, p: VehicleParams, i: int, name: str, y: float, scale: float = 1.0
+) -> list[tuple[str, float]]:
+    """Joint coefficients of the suspension extension of trailer axle ``i`` at lateral y."""
+    x_a = float(dv.trailer.x_axles[i])
+    x_kp = p.masses.fifth_wheel_ahead_of_rear
+    return [
+        ("heave_chassis", scale),
+        ("pitch_chassis", -scale * (x_a - dv.x_cm)),
+        ("roll_chassis", scale * y),
+        ("pitch_semitrailer", -scale * (x_a - x_kp)),
+        ("roll_semitrailer", scale * y),
+        (f"heave_{name}", -scale),
+        (f"roll_{name}", -scale * y),
+    ]
+
+
+def _trailer_tendons(w: _Writer, p: VehicleParams, dv: Derived) -> None:
+    t = p.trailer
+    r = t.bellows.lever_ratio
+    w.comment(
+        "Semitrailer: suspension extension at trailer axle a, lateral y: the chassis terms at\n"
+        "x_a, - (x_a - x_kingpin) pitch_semitrailer + y roll_semitrailer - heave_a - y roll_a."
+    )
+    for i, name in enumerate(trailer_axles(p)):
+        for side in SIDES:
+            yb = _lateral(side, t.bellows_spacing / 2)
+            _fixed(w, f"bellows_{name}_{side}", _trailer_coefs(dv, p, i, name, yb, r))
+            _fixed(w, f"damper_{name}_{side}", _trailer_coefs(dv, p, i, name, yb))
+            _fixed(w, f"bumpstop_{name}_{side}", _trailer_coefs(dv, p, i, name, yb))
+            yt = _lateral(side, t.track / 2)
+            _fixed(w, f"tyre_{name}_{side}", [(f"heave_{name}", 1.0), (f"roll_{name}", yt)])
+    mid = trailer_axles(p)[len(t.axle_offsets) // 2]
+    w.comment(f"trailer level sensor: left (y = {_c(t.sensor_y)} m) at axle {mid}")
+    _fixed(w, "level_semitrailer", _trailer_coefs(dv, p, len(t.axle_offsets) // 2, mid, t.sensor_y))
+    for name in trailer_axles(p):
+        w.comment(f"trailing-arm twist [rad] of axle {name}: body roll - axle roll")
+        _fixed(
+            w,
+            f"antiroll_{name}",
+            [("roll_chassis", 1.0), ("roll_semitrailer", 1.0), (f"roll_{name}", -1.0)],
+        )
+    w.comment("fifth-wheel roll: trailer roll relative to the chassis [rad]")
+    _fixed(w, "fifthwheel_semitrailer", [("roll_semitrailer", 1.0)])
+
+
+def _trailer_actuators(w: _Writer, p: VehicleParams, dv: Derived) -> None:
+    t, td = p.trailer, dv.trailer
+    b, stop = t.bellows, t.bumpstop
+    fit = bellows_fit(b)
+    kt, ct, d0 = t.tyre.stiffness, t.tyre.damping, td.tyre_deflection
+    w.comment(
+        f"Semitrailer: tyre kt = {_c(kt)} N/m (d = {_c(d0)} m), damper rebound "
+        f"{_c(t.damper.rebound)} / compression {_c(t.damper.compression)} Ns/m,\n"
+        f"bellows ({b.n_pieces} pieces) with charge {_c(td.charge)} at the static extension "
+        f"{_c(td.extension)} m; one valve feeds all six."
+    )
+    for name in trailer_axles(p):
+        for side in SIDES:
+            w(
+                f'<general name="tyre_{name}_{side}" class="tyre" tendon="tyre_{name}_{side}" '
+                f'gainprm="{_n(kt)}" biasprm="{_v([kt * d0, -kt, -ct])}"/>'
+            )
+            for piece, c, cap in damper_pieces(t.damper):
+                cls = "damper_knee" if cap else f"damper_{piece.split('_')[1]}"
+                rng = f' forcerange="{_v(cap)}"' if cap else ""
+                w(
+                    f'<general name="{piece}_{name}_{side}" class="{cls}" '
+                    f'tendon="damper_{name}_{side}" biasprm="{_v([0, 0, -c])}"{rng}/>'
+                )
+            for j, (onset, rate) in enumerate(zip(stop.onsets, stop.rates, strict=True), start=1):
+                w(
+                    f'<general name="bumpstop_{j}_{name}_{side}" class="bumpstop" '
+                    f'tendon="bumpstop_{name}_{side}" '
+                    f'biasprm="{_v([-rate * (stop.gap + onset), -rate, 0])}"/>'
+                )
+            k = stop.rebound_rate
+            w(
+                f'<general name="rebound_{name}_{side}" class="rebound" '
+                f'tendon="bumpstop_{name}_{side}" biasprm="{_v([k * stop.rebound_limit, -k, 0])}"/>'
+            )
+            for j, (kn, gain) in enumerate(zip(fit.knots, fit.piece_gain, strict=True)):
+                w(
+                    f'<general name="bellows_{j:02d}_{name}_{side}" class="bellows_piece" '
+                    f'tendon="bellows_{name}_{side}" gainprm="{_v([gain * kn, -gain, 0])}"/>'
+                )
+            ga = [fit.affine_gain[0], fit.affine_gain[1], 0]
+            w(
+                f'<general name="bellows_affine_{name}_{side}" class="bellows_affine" '
+                f'tendon="bellows_{name}_{side}" gainprm="{_v(ga)}"/>'
+            )
+            ba = [-b.p_atm * b.area, -b.p_atm * b.area_slope, 0]
+            w(
+                f'<general name="bellows_atm_{name}_{side}" class="bellows_atm" '
+                f'tendon="bellows_{name}_{side}" biasprm="{_v(ba)}"/>'
+            )
+    ka = t.anti_roll_per_axle
+    w.comment(f"trailing-arm roll stiffness per axle: M = -k twist, k = {_c(ka)} N m/rad")
+    for name in trailer_axles(p):
+        w(
+            f'<general name="antiroll_{name}" class="antiroll" tendon="antiroll_{name}" '
+            f'biasprm="{_v([0, -ka, 0])}"/>'
+        )
+    k = t.fifth_wheel_roll_stiffness
+    w.comment(f"fifth-wheel roll stiffness: M = -k roll, k = {_c(k)} N m/rad")
+    w(
+        f'<general name="fifthwheel_semitrailer" class="antiroll" tendon="fifthwheel_semitrailer" '
+        f'biasprm="{_v([0, -k, 0])}"/>'
+    )
+
+
+def _trailer_sensors(w: _Writer, p: VehicleParams) -> None:
+    names = [f"{a}_{s}" for a in trailer_axles(p) for s in SIDES]
+    w.comment("Semitrailer: extensions, level, wheel heights, tyre and bellows forces.")
+    for c in names:
+        w(f'<tendonpos name="extension_{c}" tendon="damper_{c}"/>')
+    w('<tendonpos name="level_semitrailer" tendon="level_semitrailer"/>')
+    for c in names:
+        w(f'<tendonpos name="bellows_extension_{c}" tendon="bellows_{c}"/>')
+    for c in names:
+        w(f'<tendonpos name="wheel_{c}" tendon="tyre_{c}"/>')
+    for c in names:
+        w(f'<tendonactuatorfrc name="tyre_force_{c}" tendon="tyre_{c}"/>')
+    for c in names:
+        w(f'<tendonactuatorfrc name="bellows_force_{c}" tendon="bellows_{c}"/>')
+    w('<framelinacc name="acc_semitrailer" objtype="site" objname="cm_semitrailer"/>')
 
 
 def _axle(w: _Writer, p: VehicleParams, dv: Derived, axle: str) -> None:
@@ -457,6 +670,8 @@ def _tendons(w: _Writer, p: VehicleParams, dv: Derived) -> None:
         for axle in ("front", "rear"):
             w.comment(f"anti-roll bar twist [rad]: chassis roll - {axle} axle roll")
             _fixed(w, f"antiroll_{axle}", [("roll_chassis", 1.0), (f"roll_{axle}", -1.0)])
+    if dv.trailer is not None:
+        _trailer_tendons(w, p, dv)
     w.close("</tendon>")
 
 
@@ -530,6 +745,8 @@ def _actuators(w: _Writer, p: VehicleParams, dv: Derived) -> None:
                 f'<general name="antiroll_{axle}" class="antiroll" tendon="antiroll_{axle}" '
                 f'biasprm="{_v([0, -k, 0])}"/>'
             )
+    if dv.trailer is not None:
+        _trailer_actuators(w, p, dv)
     w.close("</actuator>")
 
 
@@ -616,11 +833,18 @@ def _sensors(w: _Writer, p: VehicleParams) -> None:
     w('<framelinacc name="acc_seat_driver" objtype="site" objname="seat_driver"/>')
     w('<framelinacc name="acc_axle_front" objtype="site" objname="cm_axle_front"/>')
     w('<framelinacc name="acc_axle_rear" objtype="site" objname="cm_axle_rear"/>')
+    if p.trailer.enabled:
+        _trailer_sensors(w, p)
     w.close("</sensor>")
 
 
 def _keyframe(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     na = 2 * (p.bellows.n_pieces + 1)
+    act = [dv.charge] * na
+    if dv.trailer is not None:
+        act += [dv.trailer.charge] * (
+            2 * len(p.trailer.axle_offsets) * (p.trailer.bellows.n_pieces + 1)
+        )
     w.open("<keyframe>")
     w.comment(
         f"Static ride height: rear at design height (bellows charge act = {_c(dv.charge)} "
@@ -630,7 +854,7 @@ def _keyframe(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     )
     w(
         f'<key name="static" qpos="{_v(dv.qpos_static)}" qvel="{_v([0.0] * len(dv.qpos_static))}"'
-        f'\n     act="{_v([dv.charge] * na)}"/>'
+        f'\n     act="{_v(act)}"/>'
     )
     w.close("</keyframe>")
 

@@ -16,13 +16,13 @@ heave and pitch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from truckroad_sim.vehicle.mjcf import CORNERS, INTEGRATOR_STEPS, SIDES, truck_xml
+from truckroad_sim.vehicle.mjcf import CORNERS, INTEGRATOR_STEPS, SIDES, trailer_axles, truck_xml
 from truckroad_sim.vehicle.params import VehicleParams, preset
 from truckroad_sim.vehicle.statics import BIG_FORCE, Derived, bellows_fit, derive
 
@@ -56,6 +56,15 @@ class TruckModel:
         sensordata slice per sensor name.
     key_static : int
         Keyframe id of ``static``.
+    trailer_tyre_ctrl : numpy.ndarray
+        ctrl columns of the semitrailer's tyre actuators (road height input), per axle
+        left, right; empty without a trailer.
+    trailer_valve_ctrl : numpy.ndarray
+        ctrl columns of all trailer bellows integrator actuators (its one level valve).
+    trailer_offsets : numpy.ndarray
+        Distance of each trailer tyre contact behind the front axle [m].
+    trailer_tracks : numpy.ndarray
+        Road track of each trailer tyre contact (0 left, 1 right).
     """
 
     params: VehicleParams
@@ -65,6 +74,15 @@ class TruckModel:
     valve_ctrl: np.ndarray
     sensor: dict[str, slice]
     key_static: int
+    trailer_tyre_ctrl: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    trailer_valve_ctrl: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    trailer_offsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    trailer_tracks: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    @property
+    def road_ctrl(self) -> np.ndarray:
+        """All tyre ctrl columns: the tractor's four, then the trailer's."""
+        return np.concatenate([self.tyre_ctrl, self.trailer_tyre_ctrl])
 
     def static_state(self) -> np.ndarray:
         """Full-physics state (``mjSTATE_FULLPHYSICS``) at the ``static`` keyframe."""
@@ -102,7 +120,30 @@ def _index(model: mujoco.MjModel, p: VehicleParams, dv: Derived) -> TruckModel:
         adr, dim = int(model.sensor_adr[i]), int(model.sensor_dim[i])
         sensors[model.sensor(i).name] = slice(adr, adr + dim)
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "static")
-    return TruckModel(p, dv, model, tyre, valve_a, sensors, key)
+    axles = trailer_axles(p)
+    if not axles:
+        return TruckModel(p, dv, model, tyre, valve_a, sensors, key)
+
+    def ids(names: list[str]) -> np.ndarray:
+        out = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names])
+        if (out < 0).any():
+            raise KeyError("trailer actuators missing from the MJCF")
+        return out
+
+    t_tyre = ids([f"tyre_{a}_{s}" for a in axles for s in SIDES])
+    n = p.trailer.bellows.n_pieces
+    t_valve = ids(
+        [
+            f"bellows_{i:02d}_{a}_{s}" if i < n else f"bellows_affine_{a}_{s}"
+            for a in axles
+            for s in SIDES
+            for i in range(n + 1)
+        ]
+    )
+    # behind the front axle: the wheelbase plus the axle's distance behind the rear axle
+    offsets = np.repeat(p.geometry.wheelbase - dv.trailer.x_axles, 2)
+    tracks = np.tile([0, 1], len(axles))
+    return TruckModel(p, dv, model, tyre, valve_a, sensors, key, t_tyre, t_valve, offsets, tracks)
 
 
 def load_spec(vehicle: VehicleParams | str = "unladen", path: str | None = None) -> mujoco.MjSpec:

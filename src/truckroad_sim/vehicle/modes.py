@@ -29,7 +29,16 @@ _NAMES = {
     "roll_front": "tramp_front",
     "heave_rear": "hop_rear",
     "roll_rear": "tramp_rear",
+    "pitch_semitrailer": "trailer_pitch",
+    "roll_semitrailer": "trailer_roll",
 }
+
+
+def _mode_name(joint: str) -> str:
+    # trailer axles: hop and tramp of the axle group (numbered axles share one name)
+    if joint.startswith(("heave_trailer", "roll_trailer")):
+        return ("hop_" if joint.startswith("heave") else "tramp_") + "trailer"
+    return _NAMES[joint]
 
 
 @dataclass(frozen=True)
@@ -86,7 +95,7 @@ def ride_modes(vehicle: VehicleParams | str | TruckModel) -> dict[str, RideMode]
         v = vec[:, k]
         e = v * (mass @ v)
         e = e / e.sum()
-        name = _NAMES[joints[int(np.argmax(e))]]
+        name = _mode_name(joints[int(np.argmax(e))])
         while name in out:
             name += "_2"
         out[name] = RideMode(

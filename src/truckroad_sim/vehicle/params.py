@@ -33,9 +33,12 @@ __all__ = [
     "LeafSpring",
     "Masses",
     "Roll",
+    "Trailer",
     "Tyre",
     "Valve",
     "VehicleParams",
+    "combination_40t",
+    "empty_trailer",
     "laden_40t",
     "preset",
     "thesis",
@@ -240,6 +243,65 @@ class Roll:
     anti_roll_bars: bool = True  # switch
 
 
+def _trailer_bellows() -> Bellows:
+    # Trailing-arm air suspension: bellows behind the axle, 1.7 x wheel travel [E]; 20 L
+    # (bellows and piston volume) gives about 1.3 Hz laden per axle side [E].
+    return Bellows(volume=0.020, lever_ratio=1.7, n_pieces=6)
+
+
+@dataclass(frozen=True)
+class Trailer:
+    """Tri-axle semitrailer coupled at the tractor's fifth wheel (``enabled``: off by default).
+
+    The trailer is a rigid sprung body hinged to the tractor chassis at the kingpin: pitch
+    free, roll through the fifth wheel's roll stiffness. It carries its tare and a payload
+    block (mass, box size, CoG position; the inertias follow from the layout by the
+    parallel-axis theorem). Each of its three solid axles (heave and roll) has an air
+    bellows, a damper and a bump stop per side and a tyre per side; all six bellows are
+    fed by one level valve, controlled by a second level controller with the tractor ECU's
+    logic (``VehicleParams.ecu``) on the trailer's own level sensor. With the trailer on,
+    it replaces the kingpin point mass (``Masses.kingpin_load`` must be 0).
+
+    Lengths are rearward from the kingpin (x) and above the road (z) [m]; masses [kg].
+    """
+
+    enabled: bool = False  # switch
+    kingpin_height: float = 1.15  # [E] fifth-wheel coupling height above the road
+    axle_offsets: tuple[float, ...] = (6.39, 7.70, 9.01)  # [E] kingpin to each axle, 1.31 m
+    track: float = 2.04  # [E] single wide-base tyres
+    bellows_spacing: float = 1.30  # [E] sets the trailer's suspension roll stiffness
+    sensor_y: float = 0.55  # [E] level sensor on the left, at the middle axle
+    tare_sprung: float = 4750.0  # [E] frame, floor, body, landing gear (7 t tare in all)
+    tare_cog_behind_kingpin: float = 4.8  # [E]
+    tare_cog_height: float = 1.30  # [E]
+    tare_roll_inertia: float = 6000.0  # [E] about the tare CoG [kg m^2]
+    tare_pitch_inertia: float = 60000.0  # [E] ~ 0.8 x m l^2 / 12 of a 13.6 m frame
+    tare_yaw_inertia: float = 62000.0  # [E]
+    unsprung_per_axle: float = 750.0  # [E] axle beam, hubs, drums, two 385/65R22.5 wheels
+    axle_roll_inertia: float = 520.0  # [E] ~ 750 kg x (0.83 m)^2
+    tyre_radius: float = 0.536  # [D] 385/65R22.5
+    tyre: Tyre = field(default_factory=lambda: Tyre(stiffness=1.05e6))  # [E] per side
+    #: Road-friendly at the laden load (``vehicle.roadfriendly``, 96/53/EC Annex II) [E].
+    damper: Damper = field(default_factory=lambda: Damper(rebound=25e3, compression=8.5e3))
+    bumpstop: BumpStop = field(default_factory=BumpStop)
+    bellows: Bellows = field(default_factory=_trailer_bellows)
+    valve: Valve = field(default_factory=lambda: Valve(raise_rate=0.008, lower_rate=0.012))
+    fifth_wheel_roll_stiffness: float = 8e6  # [E] [N m/rad] coupling and kingpin lash taken up
+    #: Roll stiffness of each axle's trailing-arm assembly, which twists like an anti-roll
+    #: bar (body roll minus axle roll) [N m/rad] [E].
+    anti_roll_per_axle: float = 450e3
+    payload: float = 0.0  # [kg]
+    payload_cog_behind_kingpin: float = 5.2  # [E] centre of a 13.6 m deck, kingpin 1.6 m aft
+    #: Payload block length, width, height [m] (its CoG sits at half height on the deck).
+    payload_box: tuple[float, float, float] = (13.2, 2.45, 2.0)  # [E] palletised load
+    deck_height: float = 1.25  # [E] top of the floor above the road [m]
+
+    @property
+    def payload_cog_height(self) -> float:
+        """Payload CoG above the road [m]: half the block height above the deck."""
+        return self.deck_height + self.payload_box[2] / 2
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Complete parameter set of the 4x2 tractor model."""
@@ -269,6 +331,7 @@ class VehicleParams:
     tyre_footprint: TyreFootprint = field(default_factory=TyreFootprint)
     air: AirSupply = field(default_factory=AirSupply)
     longitudinal: Longitudinal = field(default_factory=Longitudinal)
+    trailer: Trailer = field(default_factory=Trailer)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON-serialisable), for provenance."""
@@ -326,7 +389,33 @@ def thesis() -> VehicleParams:
     )
 
 
-PRESETS = {"thesis": thesis, "unladen": unladen, "laden_40t": laden_40t}
+#: Tare of the default trailer [kg]: sprung tare plus three axles.
+_TRAILER_TARE = Trailer().tare_sprung + 3 * Trailer().unsprung_per_axle
+
+
+def empty_trailer() -> VehicleParams:
+    """Tractor with an empty tri-axle semitrailer (7 t tare) [E]."""
+    return VehicleParams(name="empty_trailer", trailer=Trailer(enabled=True))
+
+
+def combination_40t() -> VehicleParams:
+    """Laden 40 t combination (96/53/EC limit): tractor + trailer + 25.4 t payload [E].
+
+    The trailer body replaces the kingpin point mass of ``laden_40t``; the payload is a
+    13.2 x 2.45 x 2.0 m block centred on the deck.
+    """
+    m = Masses()
+    payload = 40000.0 - (m.front_axle_load + m.rear_axle_load) - _TRAILER_TARE
+    return VehicleParams(name="combination_40t", trailer=Trailer(enabled=True, payload=payload))
+
+
+PRESETS = {
+    "thesis": thesis,
+    "unladen": unladen,
+    "laden_40t": laden_40t,
+    "empty_trailer": empty_trailer,
+    "combination_40t": combination_40t,
+}
 
 
 def preset(name: str) -> VehicleParams:

@@ -83,8 +83,12 @@ def drop_test(
     speed: float = 5.0 / 3.6,
     window: float = 3.0,
     timestep: float = 0.001,
+    axle: str = "rear",
 ) -> DropTest:
     """Drive the truck off a ``step`` [m] at ``speed`` [m/s]; analyse the rear transient.
+
+    Every tyre contact drops when it reaches the step (a semitrailer's axles
+    ``offset / speed`` after the front axle).
 
     Parameters
     ----------
@@ -99,6 +103,9 @@ def drop_test(
         Length of the analysed transient after the rear drop [s].
     timestep : float
         RK4 step [s].
+    axle : {"rear", "trailer"}
+        The suspension analysed: the tractor's drive axle, or the semitrailer's axle group
+        (the body height over its middle axle, from the drop of its last axle on).
 
     Returns
     -------
@@ -107,19 +114,34 @@ def drop_test(
     tm = build_model(vehicle, integrator="RK4", timestep=timestep)
     m, p, dv = tm.model, tm.params, tm.derived
     t_front = 0.5
+    if axle not in ("rear", "trailer") or (axle == "trailer" and dv.trailer is None):
+        raise ValueError(f"axle must be 'rear' or (with a trailer) 'trailer', got {axle!r}")
     t_rear = t_front + p.geometry.wheelbase / speed
-    nstep = round((t_rear + window) / timestep)
+    # drop instant of each tyre contact: tractor FL, FR, RL, RR, then the trailer's
+    cols = tm.road_ctrl
+    wb = p.geometry.wheelbase
+    t_drop = t_front + np.concatenate([[0.0, 0.0, wb, wb], tm.trailer_offsets]) / speed
+    # (with a trailer, its axles drop after the drive axle's window at the Annex's crawl)
+    t_from = t_rear if axle == "rear" else float(t_drop.max())
+    nstep = round((t_from + window) / timestep)
     # RK4 holds ctrl over the step: the road is sampled at mid-step.
     t_mid = (np.arange(nstep) + 0.5) * timestep
     ctrl = np.zeros((1, nstep, m.nu))
-    ctrl[0][:, tm.tyre_ctrl[:2]] = np.where(t_mid >= t_front, -step, 0.0)[:, None]
-    ctrl[0][:, tm.tyre_ctrl[2:]] = np.where(t_mid >= t_rear, -step, 0.0)[:, None]
+    ctrl[0][:, cols] = np.where(t_mid[:, None] >= t_drop[None, :], -step, 0.0)
     state, _ = mujoco.rollout.rollout(m, mujoco.MjData(m), tm.static_state()[None], ctrl)
     # state rows: [time, qpos, qvel, act, ...] after each step
     qpos = state[0, :, 1 : 1 + m.nq]
     t = np.arange(1, nstep + 1) * timestep
-    # sprung-mass height over the rear axle (x = 0): heave - (0 - x_cm) pitch
-    z_all = qpos[:, 0] + dv.x_cm * qpos[:, 1]
+    if axle == "rear":
+        # sprung-mass height over the rear axle (x = 0): heave - (0 - x_cm) pitch
+        z_all = qpos[:, 0] + dv.x_cm * qpos[:, 1]
+    else:
+        # trailer body over its middle axle: chassis terms, then the trailer's pitch
+        # about the kingpin (qpos 3, tree order)
+        x_a = float(dv.trailer.x_axles[dv.trailer.x_axles.size // 2])
+        x_kp = p.masses.fifth_wheel_ahead_of_rear
+        z_all = qpos[:, 0] - (x_a - dv.x_cm) * qpos[:, 1] - (x_a - x_kp) * qpos[:, 3]
+    t_rear = t_from
     sel = t >= t_rear
     tt, z = t[sel] - t_rear, z_all[sel]
     # an equal drop at all four wheels moves the static truck rigidly down by ``step``

@@ -14,7 +14,7 @@ import numpy as np
 from truckroad_sim.vehicle.bellows import BellowsFit, fit_bellows
 from truckroad_sim.vehicle.params import GRAVITY, Bellows, VehicleParams
 
-__all__ = ["BIG_FORCE", "Derived", "bellows_fit", "derive"]
+__all__ = ["BIG_FORCE", "Derived", "TrailerDerived", "bellows_fit", "derive"]
 
 #: Stands in for an unbounded side of a one-sided force range [N].
 BIG_FORCE = 1e9
@@ -39,6 +39,105 @@ def bellows_fit(b: Bellows) -> BellowsFit:
     return _fit_cached(
         b.area, b.area_slope, b.volume, b.polytropic_exponent, b.p_atm, b.n_pieces, *b.fit_range
     )
+
+
+@dataclass(frozen=True)
+class TrailerDerived:
+    """Static quantities of the semitrailer (``Trailer.enabled``), SI, per side where stated.
+
+    Attributes
+    ----------
+    sprung_mass : float
+        Tare sprung mass plus payload [kg].
+    x_cg : float
+        Sprung CoG behind the kingpin [m].
+    cog_height : float
+        Sprung CoG above the road [m].
+    roll_inertia, pitch_inertia, yaw_inertia : float
+        About the sprung CoG [kg m^2] (tare and payload block, parallel-axis theorem).
+    kingpin_force : float
+        Vertical load the trailer puts on the fifth wheel [N].
+    axle_spring_force : float
+        Static suspension force per axle side at the wheel [N] (all six equal: one
+        valve, equal charge, equal height).
+    tyre_force : float
+        Static tyre force per axle side [N].
+    tyre_deflection : float
+        Static tyre deflection [m].
+    extension : float
+        Static suspension extension [m]: the kingpin height change the tractor's static
+        pitch gives (the trailer body stays level).
+    bellows_force, bellows_pressure, charge, bellows_rate, wheel_rate : float
+        As in :class:`Derived`, for one trailer bellows at the static extension.
+    charge_rate_raise, charge_rate_lower : float
+        The trailer valve's flow limits as d(act)/dt [1/s].
+    x_axles : numpy.ndarray
+        Axle positions ahead of the tractor's rear axle [m] (negative: behind it).
+    """
+
+    sprung_mass: float
+    x_cg: float
+    cog_height: float
+    roll_inertia: float
+    pitch_inertia: float
+    yaw_inertia: float
+    kingpin_force: float
+    axle_spring_force: float
+    tyre_force: float
+    tyre_deflection: float
+    extension: float
+    bellows_force: float
+    bellows_pressure: float
+    charge: float
+    bellows_rate: float
+    wheel_rate: float
+    charge_rate_raise: float
+    charge_rate_lower: float
+    x_axles: np.ndarray
+
+    @property
+    def axle_loads(self) -> np.ndarray:
+        """Static load of each trailer axle [kg] (both tyres / g)."""
+        return np.full(self.x_axles.size, 2 * self.tyre_force / GRAVITY)
+
+    @property
+    def kingpin_load(self) -> float:
+        """Kingpin load [kg]."""
+        return self.kingpin_force / GRAVITY
+
+
+def _trailer_mass(p: VehicleParams) -> tuple[float, float, float, float, float, float]:
+    """(mass, x behind the kingpin, z, Ixx, Iyy, Izz about the CoG) of the trailer body."""
+    t = p.trailer
+    mt, mp = t.tare_sprung, t.payload
+    ms = mt + mp
+    x = (mt * t.tare_cog_behind_kingpin + mp * t.payload_cog_behind_kingpin) / ms
+    z = (mt * t.tare_cog_height + mp * t.payload_cog_height) / ms
+    bl, bw, bh = t.payload_box
+    dxt, dzt = t.tare_cog_behind_kingpin - x, t.tare_cog_height - z
+    dxp, dzp = t.payload_cog_behind_kingpin - x, t.payload_cog_height - z
+    # tare about its own CoG plus the payload block, both shifted to the common CoG
+    ixx = t.tare_roll_inertia + mt * dzt**2 + mp * ((bw**2 + bh**2) / 12 + dzp**2)
+    iyy = (
+        t.tare_pitch_inertia
+        + mt * (dxt**2 + dzt**2)
+        + mp * ((bl**2 + bh**2) / 12 + dxp**2 + dzp**2)
+    )
+    izz = t.tare_yaw_inertia + mt * dxt**2 + mp * ((bl**2 + bw**2) / 12 + dxp**2)
+    return ms, x, z, ixx, iyy, izz
+
+
+def _bellows_statics(b: Bellows, fb: float, e: float) -> tuple[float, float, float]:
+    """(charge, bellows rate [N/m], d(act)/d(bellows extension)) of force ``fb`` at ``e``."""
+    fit = bellows_fit(b)
+    per_act = float(fit.force_per_act(e))
+    charge = (fb + b.p_atm * (b.area + b.area_slope * e)) / per_act
+    d = 1e-6
+    kb = (
+        -float(charge * (fit.force_per_act(e + d) - fit.force_per_act(e - d)) / (2 * d))
+        + b.p_atm * b.area_slope
+    )
+    return charge, kb, kb / per_act
 
 
 @dataclass(frozen=True)
@@ -104,6 +203,8 @@ class Derived:
     charge_rate_raise: float
     charge_rate_lower: float
     qpos_static: np.ndarray
+    #: The semitrailer's statics (None without a trailer).
+    trailer: TrailerDerived | None = None
 
     @property
     def axle_loads(self) -> tuple[float, float]:
@@ -159,8 +260,26 @@ def derive(p: VehicleParams) -> Derived:
         h_ra = ro.roll_centre_rear + (ro.roll_centre_front - ro.roll_centre_rear) * x_cm / wb
     else:
         h_ra = z_cm
-    f_front = ms * GRAVITY * x_cm / wb / 2
-    f_rear = ms * GRAVITY * (wb - x_cm) / wb / 2
+    tr = p.trailer
+    f_kp, t_mass = 0.0, None
+    if tr.enabled:
+        if m.kingpin_load:
+            raise ValueError(
+                f"{p.name}: Masses.kingpin_load = {m.kingpin_load:g} kg with the trailer on; "
+                "the trailer body replaces the kingpin point mass (set it to 0)"
+            )
+        t_mass = _trailer_mass(p)
+        lg = float(np.mean(tr.axle_offsets))
+        if not 0.0 < t_mass[1] < lg:
+            raise ValueError(
+                f"{p.name}: trailer CoG {t_mass[1]:.2f} m behind the kingpin must lie between "
+                f"the kingpin and the axle-group centre ({lg:.2f} m)"
+            )
+        # Equal axle loads (one valve: equal charge at equal height): the group acts at
+        # its centre; moments about the kingpin give the group and kingpin loads.
+        f_kp = t_mass[0] * GRAVITY * (1.0 - t_mass[1] / lg)
+    f_front = (ms * GRAVITY * x_cm + f_kp * x_kp) / wb / 2
+    f_rear = (ms * GRAVITY * (wb - x_cm) + f_kp * (wb - x_kp)) / wb / 2
     t_front = f_front + m.unsprung_front * GRAVITY / 2
     t_rear = f_rear + m.unsprung_rear * GRAVITY / 2
     sag = -(f_front - p.leaf_front.design_force) / p.leaf_front.rate
@@ -183,6 +302,12 @@ def derive(p: VehicleParams) -> Derived:
     heave = -(x_cm - 0.0) * theta  # rear axle at x = 0: heave - (0 - x_cm) theta = 0
     qpos = np.zeros(7)
     qpos[0], qpos[1] = heave, theta
+    td = None
+    if t_mass is not None:
+        td = _trailer_derived(p, t_mass, f_kp, x_kp * sag / wb)
+        # Tree order: chassis (3), semitrailer pitch and roll (a level body: its pitch
+        # cancels the chassis's), front and rear axle (4), trailer axles (2 each).
+        qpos = np.concatenate([qpos[:3], [-theta, 0.0], qpos[3:], np.zeros(2 * td.x_axles.size)])
     return Derived(
         sprung_mass=ms,
         x_cm=x_cm,
@@ -206,4 +331,43 @@ def derive(p: VehicleParams) -> Derived:
         charge_rate_raise=dact_dz * p.valve.raise_rate,
         charge_rate_lower=-dact_dz * p.valve.lower_rate,
         qpos_static=qpos,
+        trailer=td,
+    )
+
+
+def _trailer_derived(
+    p: VehicleParams, t_mass: tuple[float, ...], f_kp: float, extension: float
+) -> TrailerDerived:
+    """Statics of the trailer: loads, tyre deflection, bellows charge at ``extension``."""
+    tr = p.trailer
+    ms, x, z, ixx, iyy, izz = t_mass
+    n_ax = len(tr.axle_offsets)
+    f_ax = (ms * GRAVITY - f_kp) / (2 * n_ax)
+    t_ax = f_ax + tr.unsprung_per_axle * GRAVITY / 2
+    b = tr.bellows
+    r = b.lever_ratio
+    fb = f_ax / r
+    eb = r * extension
+    charge, kb, dact_de = _bellows_statics(b, fb, eb)
+    dact_dz = dact_de * r
+    return TrailerDerived(
+        sprung_mass=ms,
+        x_cg=x,
+        cog_height=z,
+        roll_inertia=ixx,
+        pitch_inertia=iyy,
+        yaw_inertia=min(max(izz, abs(iyy - ixx)), iyy + ixx),
+        kingpin_force=f_kp,
+        axle_spring_force=f_ax,
+        tyre_force=t_ax,
+        tyre_deflection=t_ax / tr.tyre.stiffness,
+        extension=extension,
+        bellows_force=fb,
+        bellows_pressure=fb / (b.area + b.area_slope * eb),
+        charge=charge,
+        bellows_rate=kb,
+        wheel_rate=kb * r**2,
+        charge_rate_raise=dact_dz * tr.valve.raise_rate,
+        charge_rate_lower=-dact_dz * tr.valve.lower_rate,
+        x_axles=p.masses.fifth_wheel_ahead_of_rear - np.asarray(tr.axle_offsets, float),
     )
