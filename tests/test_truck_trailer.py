@@ -13,6 +13,8 @@ from truckroad_sim.sim.batch import Case, simulate_batch
 from truckroad_sim.sim.equilibrium import static_state_on_road
 from truckroad_sim.sim.truck import contact_heights, road_heights
 from truckroad_sim.vehicle import build_model
+from truckroad_sim.vehicle.air import AirSupply
+from truckroad_sim.vehicle.longitudinal import Longitudinal
 from truckroad_sim.vehicle.mjcf import truck_xml
 from truckroad_sim.vehicle.params import Masses, Trailer, preset
 from truckroad_sim.vehicle.roadfriendly import MAX_FREQUENCY, MIN_DAMPING_RATIO, drop_test
@@ -111,6 +113,11 @@ def test_the_trailer_replaces_the_kingpin_point_mass() -> None:
     p = preset("unladen").with_(masses=Masses(kingpin_load=10500.0), trailer=Trailer(enabled=True))
     with pytest.raises(ValueError, match="replaces the kingpin point mass"):
         derive(p)
+    combo = preset("combination_40t")
+    with pytest.raises(ValueError, match=r"not modelled with longitudinal\.enabled"):
+        derive(combo.with_(longitudinal=Longitudinal(enabled=True)))
+    with pytest.raises(ValueError, match=r"not modelled with air\.enabled"):
+        derive(combo.with_(air=AirSupply(enabled=True)))
     for name in ("thesis", "unladen", "laden_40t"):
         assert not preset(name).trailer.enabled
         assert "semitrailer" not in truck_xml(name)

@@ -1,4 +1,8 @@
-"""Truck parameters as frozen dataclasses, and the presets ``thesis``, ``unladen``, ``laden_40t``.
+"""Truck parameters as frozen dataclasses, and the presets (``PRESETS``).
+
+Presets: ``thesis`` (the oracle), ``unladen`` (solo tractor), ``laden_40t`` (tractor with
+the kingpin load as a point mass), ``empty_trailer`` and ``combination_40t`` (tractor and
+semitrailer body, :class:`Trailer`).
 
 All quantities are SI (m, kg, s, N, Pa) unless a name says otherwise. Tags in comments:
 [S] public source, [D] derived, [E] engineering estimate, [T] thesis (Lundstrom 2009).

@@ -268,6 +268,13 @@ def derive(p: VehicleParams) -> Derived:
                 f"{p.name}: Masses.kingpin_load = {m.kingpin_load:g} kg with the trailer on; "
                 "the trailer body replaces the kingpin point mass (set it to 0)"
             )
+        for switch, what in ((p.longitudinal.enabled, "longitudinal"), (p.air.enabled, "air")):
+            if switch:
+                # the load-transfer forces and the air system know the tractor alone
+                raise ValueError(
+                    f"{p.name}: the semitrailer is not modelled with {what}.enabled yet; "
+                    f"switch one of them off"
+                )
         t_mass = _trailer_mass(p)
         lg = float(np.mean(tr.axle_offsets))
         if not 0.0 < t_mass[1] < lg:
