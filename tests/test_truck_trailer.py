@@ -266,3 +266,20 @@ def test_the_laden_combination_drive_axle_is_road_friendly() -> None:
     r = drop_test("combination_40t")
     assert r.frequency <= MAX_FREQUENCY and r.natural_frequency <= MAX_FREQUENCY
     assert r.damping_ratio >= MIN_DAMPING_RATIO and r.damping_ratio_fit >= MIN_DAMPING_RATIO
+
+
+def test_a_scenario_drives_the_combination_end_to_end(tmp_path) -> None:
+    from truckroad_sim.cli.main import main
+    from truckroad_sim.sim.drive import Drive
+
+    path = tmp_path / "combo.toml"
+    path.write_text(
+        'name = "combo"\nseed = 3\n\n[road]\ndx = 0.05\n\n[[road.segments]]\nlength = 200.0\n'
+        'iso_class = "C"\n\n[vehicle]\npreset = "combination_40t"\n\n[drive]\nspeed = 20.0\n'
+    )
+    assert main(["drive", str(path), "-o", str(tmp_path / "out"), "--duration", "2"]) == 0
+    d = Drive.load(tmp_path / "out" / "combo" / "drive.npz")
+    assert d.meta["vehicle"]["trailer"]["enabled"] and "trailer" in d.meta
+    assert d.meta["derived"]["trailer"]["kingpin_force"] > 9e4
+    # the trailer's rear axle starts on the road: 12.16 m behind the front axle
+    assert d.x[0] == pytest.approx(12.16, abs=1e-9)

@@ -46,8 +46,8 @@ class VehicleScenario:
 
     Parameters
     ----------
-    preset : {"thesis", "unladen", "laden_40t"}
-        Vehicle parameter preset.
+    preset : {"thesis", "unladen", "laden_40t", "empty_trailer", "combination_40t"}
+        Vehicle parameter preset (the last two with the semitrailer body).
     charge_scale : float
         Initial bellows charge relative to the static charge for the load (1 = levelled).
     damper_rear_rebound, damper_rear_compression : float, optional
@@ -62,7 +62,7 @@ class VehicleScenario:
         Tyre enveloping model replacing the preset's (``point``: point contact).
     """
 
-    preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
+    preset: Literal["thesis", "unladen", "laden_40t", "empty_trailer", "combination_40t"] = "thesis"
     charge_scale: float = 1.0
     damper_rear_rebound: float | None = None
     damper_rear_compression: float | None = None
