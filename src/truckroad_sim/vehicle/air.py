@@ -156,6 +156,13 @@ def compressor_work(
     return gas_constant * temperature * (ratio**k - 1.0) / k / efficiency
 
 
+def _work_scalar(p_out: float, p_in: float, temperature: float, efficiency: float) -> float:
+    # compressor_work for one float without numpy (called per ECU period while compressing)
+    k = (_GAMMA - 1.0) / _GAMMA
+    ratio = max(p_out / p_in, 1.0)
+    return GAS_CONSTANT_AIR * temperature * (ratio**k - 1.0) / k / efficiency
+
+
 @dataclass(frozen=True)
 class AirSupply:
     """Switch and parameters of the air supply. Pressures are gauge [Pa] unless stated.
@@ -300,9 +307,7 @@ class AirSystem:
             # Stop exactly at cut-out: the governor switches within the interval.
             room = self.mass_of(s.cut_out) - led.reservoir
             dm = min(s.compressor_flow * dt, max(room, 0.0))
-            w = float(
-                compressor_work(p + self.p_atm, self.p_atm, s.temperature, s.compressor_efficiency)
-            )
+            w = _work_scalar(p + self.p_atm, self.p_atm, s.temperature, s.compressor_efficiency)
             led.reservoir += dm
             led.compressed += dm
             led.compressor_energy += dm * w
@@ -311,6 +316,11 @@ class AirSystem:
 
     def advance(self, t: float) -> None:
         """Run the compressor alone up to time ``t`` [s] (between valve pulses)."""
+        if not self.ledger.compressor_on and self.pressure >= self.s.cut_in:
+            # governor off and no draw: nothing changes (skips long quiet stretches)
+            self.t = max(self.t, t)
+            self.ledger.history.append((self.t, self.pressure))
+            return
         n = math.floor((t - self.t) / self.period + 1e-9)
         for _ in range(max(n, 0)):
             self._compress(self.period)
