@@ -27,7 +27,8 @@ class Drive:
     x : (n,) [m]
         Road coordinate of the front axle; the rear axle is at ``x - wheelbase``.
     road : (n, 4) [m]
-        Road height under each wheel.
+        Road height under each wheel (with a tyre footprint, ``VehicleParams.tyre_footprint``,
+        the effective enveloped profile the tyre follows).
     extension : (n, 4) [m]
         Suspension deflection per corner at the spring/bellows position, positive in
         rebound (the thesis's ``y = x_us - x_s`` is ``-extension``); 0 = design height.
