@@ -65,7 +65,9 @@ class Drive:
         Vertical acceleration of the front and rear axle.
     meta : dict
         Case name, scenario, seed, vehicle parameters, simulator options, valve pulses
-        and provenance (package versions).
+        and provenance (package versions); with ``VehicleParams.air`` on, ``"air"``: air
+        supplied, exhausted and compressed [kg], compressor energy [MJ] and reservoir
+        pressures [Pa gauge] of the drive (``vehicle.air.AirSystem.report``).
     """
 
     t: np.ndarray
