@@ -51,7 +51,22 @@ def test_thesis_modes_are_1_52_and_7_12_hz():
     # thesis 3.1.1 quotes 1.52 and 7.12 Hz (2 decimals): we get 1.5225 and 7.1219 Hz
     np.testing.assert_allclose(f, [1.52, 7.12], atol=0.005)
     p = THESIS.poles()
-    np.testing.assert_allclose(sorted(p.real), [-27.54, -27.54, -5.129, -5.129], atol=0.01)
+    ms, mus, ks, kt, c = THESIS.ms, THESIS.mus, THESIS.ks, THESIS.kt, THESIS.c
+    # Vieta on the characteristic polynomial written out by hand from the equations of
+    # motion (not from the code): its four coefficients fix the four poles
+    e1 = np.sum(p)
+    e2 = sum(p[i] * p[j] for i in range(4) for j in range(i + 1, 4))
+    e3 = sum(p[i] * p[j] * p[k] for i in range(4) for j in range(i + 1, 4) for k in range(j + 1, 4))
+    e4 = np.prod(p)
+    expect = [
+        -c * (ms + mus) / (ms * mus),
+        (ms * ks + ms * kt + mus * ks) / (ms * mus),
+        -c * kt / (ms * mus),
+        ks * kt / (ms * mus),
+    ]
+    for got, want in zip((e1, e2, e3, e4), expect, strict=True):
+        assert got.real == pytest.approx(want, rel=1e-9)
+        assert abs(got.imag) < 1e-9 * abs(want)
 
 
 def test_frequency_response_equals_state_space():
@@ -125,6 +140,11 @@ def test_open_loop_oracle_recovers_class_and_level(iso_class, speed, fs, seed):
     road, sig = drive_open_loop(iso_class, 1000.0, speed, fs, seed)
     r = method1_signal(sig, THESIS)
     truth = classify(road)  # ground truth: ISO octaves over 2^-6.5..2^1.5
+    if iso_class in ("D", "E"):
+        # a real tyre would leave the road here (the model predicts > 0.5 % of the time),
+        # so the guard refuses; the linear oracle itself stays linear
+        assert any("off the ground" in e for e in r.errors)
+        r = method1_signal(sig, THESIS, Method1Config(max_lift_off=None))
     assert r.valid, r.errors
     assert r.iso_class == truth.iso_class == iso_class
     # Estimator error proper (same road, same bands): measured |error| <= 0.06 dB over
@@ -226,8 +246,12 @@ def test_too_few_welch_lines_is_refused():
 def test_varying_speed_is_flagged():
     _road, sig = drive_open_loop("C", 1000.0, 20.0, 50.0, seed=6)
     v = np.linspace(15.0, 25.0, sig.n)
+    # the time domain assumes constant speed: refused, with the reason
+    r = method1(sig.level, 50.0, v, THESIS, Method1Config(domain="time"))
+    assert not r.valid and any("speed varies by 50%" in e for e in r.errors)
+    # the default switches to the distance domain and says so
     r = method1(sig.level, 50.0, v, THESIS)
-    assert any("speed varies" in w for w in r.warnings)
+    assert any("distance-domain Method 1: speed 15-25 m/s" in w for w in r.warnings)
 
 
 # ---------------------------------------------------------------- Method 2

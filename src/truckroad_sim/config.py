@@ -140,7 +140,7 @@ def _convert_tagged(classes: list[Any], value: Any, source: str, where: str) -> 
     if not isinstance(value, dict):
         _fail(source, where, f"value {value!r} should be a table with a 'kind' key")
     kind = value.get("kind")
-    if kind not in by_kind:
+    if not isinstance(kind, str) or kind not in by_kind:
         _fail(
             source,
             f"{where}.kind" if where else "kind",
@@ -220,13 +220,30 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+#: Largest TOML file read [bytes]; scenarios and studies are a few kB.
+MAX_TOML_BYTES = 10_000_000
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file, turning syntax errors into :class:`ConfigError` naming the file."""
     p = Path(path)
     try:
         with p.open("rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_TOML_BYTES + 1)
+        if len(data) > MAX_TOML_BYTES:
+            raise ConfigError(
+                f"{p}: larger than {MAX_TOML_BYTES // 1_000_000} MB; a configuration file is a "
+                "few kB (is it the right file?)"
+            )
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte {exc.object[exc.start : exc.start + 1]!r} at offset "
+            f"{exc.start}); TOML files are UTF-8"
+        ) from None
+    except RecursionError:
+        raise ConfigError(f"{p}: not valid TOML: nested too deeply") from None
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
