@@ -67,6 +67,9 @@ def _convert(tp: Any, value: Any, source: str, where: str) -> Any:
         dcs = [m for m in non_none if dataclasses.is_dataclass(m)]
         if dcs and len(dcs) == len(non_none) and len(dcs) > 1:
             return _convert_tagged(dcs, value, source, where)
+        if len(non_none) == 1:
+            # An optional value: the member's own error names the nested key and value.
+            return _convert(non_none[0], value, source, where)
         errors = []
         for m in non_none:
             try:

@@ -33,11 +33,71 @@ from truckroad_sim.road.spec import RoadSpec
 __all__ = [
     "DriveScenario",
     "EstimatorScenario",
+    "RealismScenario",
     "Scenario",
     "SensorScenario",
     "VehicleScenario",
     "load_scenario",
 ]
+
+
+@dataclass(frozen=True)
+class RealismScenario:
+    """The ``[vehicle.realism]`` table: the issue-11 realism switches (unset = the preset's).
+
+    Parameters
+    ----------
+    tyre_footprint : {"point", "rigid", "tandem"}, optional
+        Tyre enveloping model (``vehicle.tyre.TyreFootprint.model``; "point" = road itself).
+    tyre_damping : bool, optional
+        Tyre damping on (typical heavy-truck rates, ``vehicle.tyre.HEAVY_TRUCK_TYRE_DAMPING``)
+        or off (0, the thesis quarter car).
+    air_supply : bool, optional
+        Valve flow from the pressure difference, reservoir and compressor (``AirSupply``).
+    longitudinal : bool, optional
+        Drive/brake forces of the speed profile pitch the chassis (``Longitudinal``).
+    roll_axis, anti_roll_bars, payload_inertia : bool, optional
+        Roll centre heights, anti-roll bars, inertias and CoG following the payload.
+    """
+
+    tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
+    tyre_damping: bool | None = None
+    air_supply: bool | None = None
+    longitudinal: bool | None = None
+    roll_axis: bool | None = None
+    anti_roll_bars: bool | None = None
+    payload_inertia: bool | None = None
+
+    def apply(self, params):
+        """``params`` (a ``VehicleParams``) with the set switches applied."""
+        from dataclasses import replace
+
+        from truckroad_sim.vehicle.tyre import HEAVY_TRUCK_TYRE_DAMPING
+
+        p = params
+        if self.tyre_footprint is not None:
+            p = replace(p, tyre_footprint=replace(p.tyre_footprint, model=self.tyre_footprint))
+        if self.tyre_damping is not None:
+            c = HEAVY_TRUCK_TYRE_DAMPING if self.tyre_damping else {"front": 0.0, "rear": 0.0}
+            p = replace(
+                p,
+                tyre_front=replace(p.tyre_front, damping=c["front"]),
+                tyre_rear=replace(p.tyre_rear, damping=c["rear"]),
+            )
+        if self.air_supply is not None:
+            p = replace(p, air=replace(p.air, enabled=self.air_supply))
+        if self.longitudinal is not None:
+            p = replace(p, longitudinal=replace(p.longitudinal, enabled=self.longitudinal))
+        roll = {
+            k: v
+            for k, v in (("roll_axis", self.roll_axis), ("anti_roll_bars", self.anti_roll_bars))
+            if v is not None
+        }
+        if roll:
+            p = replace(p, roll=replace(p.roll, **roll))
+        if self.payload_inertia is not None:
+            p = replace(p, masses=replace(p.masses, payload_inertia=self.payload_inertia))
+        return p
 
 
 @dataclass(frozen=True)
@@ -58,6 +118,9 @@ class VehicleScenario:
     roll : bool, optional
         Switch the roll axis and the anti-roll bars on or off (the ``thesis`` preset has
         them off).
+    realism : RealismScenario, optional
+        The ``[vehicle.realism]`` switches (tyre footprint and damping, air supply,
+        longitudinal, roll axis, anti-roll bars, payload inertia), applied after the above.
     """
 
     preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
@@ -66,6 +129,7 @@ class VehicleScenario:
     damper_rear_compression: float | None = None
     dynamic_index: float | None = None
     roll: bool | None = None
+    realism: RealismScenario | None = None
 
     def __post_init__(self) -> None:
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:

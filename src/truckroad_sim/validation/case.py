@@ -79,7 +79,7 @@ def vehicle_params(scenario: Scenario):
         p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=v.dynamic_index))
     if v.roll is not None:
         p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
-    return p
+    return p if v.realism is None else v.realism.apply(p)
 
 
 def matched_quarter_car(params) -> QuarterCar:

@@ -1,0 +1,116 @@
+"""Scenario TOML ``[vehicle.realism]``: the issue-11 realism switches, mapped strictly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from truckroad_sim.config import ConfigError
+from truckroad_sim.road import RoadSpec, generate
+from truckroad_sim.scenario import load_scenario
+from truckroad_sim.sim import simulate
+from truckroad_sim.validation.case import vehicle_params
+from truckroad_sim.vehicle import preset
+from truckroad_sim.vehicle.tyre import HEAVY_TRUCK_TYRE_DAMPING
+
+HEAD = """name = "realism"
+seed = 3
+
+[road]
+dx = 0.05
+
+[[road.segments]]
+length = 200.0
+iso_class = "C"
+
+[vehicle]
+preset = "laden_40t"
+"""
+
+
+def _write(tmp_path: Path, body: str) -> Path:
+    p = tmp_path / "case.toml"
+    p.write_text(HEAD + body, encoding="utf-8")
+    return p
+
+
+def test_no_table_keeps_the_preset(tmp_path) -> None:
+    sc = load_scenario(_write(tmp_path, ""))
+    assert sc.vehicle.realism is None
+    assert vehicle_params(sc) == preset("laden_40t")
+
+
+def test_every_switch_maps_onto_vehicle_params(tmp_path) -> None:
+    body = """
+[vehicle.realism]
+tyre_footprint = "tandem"
+tyre_damping = true
+air_supply = true
+longitudinal = true
+roll_axis = false
+anti_roll_bars = false
+payload_inertia = false
+"""
+    p = vehicle_params(load_scenario(_write(tmp_path, body)))
+    base = preset("laden_40t")
+    assert p.tyre_footprint.model == "tandem"
+    assert p.tyre_front.damping == HEAVY_TRUCK_TYRE_DAMPING["front"]
+    assert p.tyre_rear.damping == HEAVY_TRUCK_TYRE_DAMPING["rear"]
+    assert p.tyre_rear.stiffness == base.tyre_rear.stiffness
+    assert p.air.enabled and p.longitudinal.enabled
+    assert not p.roll.roll_axis and not p.roll.anti_roll_bars
+    assert not p.masses.payload_inertia
+    # Only the switches moved: everything else is the preset's.
+    assert p.masses.kingpin_load == base.masses.kingpin_load
+    assert p.damper_rear == base.damper_rear
+    # Unset switches stay the preset's; a partial table changes only what it names.
+    q = vehicle_params(load_scenario(_write(tmp_path, "[vehicle.realism]\nair_supply = true\n")))
+    assert q == base.with_(air=base.air.__class__(enabled=True))
+
+
+def test_switches_reach_the_drive(tmp_path) -> None:
+    """End to end: the air report exists only with the air supply on, and tyre damping
+    changes the tyre force on the same road (2 s on class C at 22 m/s)."""
+    on = "[vehicle.realism]\nair_supply = true\ntyre_damping = true\n"
+    sc_on = load_scenario(_write(tmp_path, on))
+    sc_off = load_scenario(_write(tmp_path, ""))
+    road = generate(RoadSpec.iso("C", 100.0), 3)
+    d_on = simulate(road, 22.0, vehicle_params(sc_on), duration=2.0, record_every=10)
+    d_off = simulate(road, 22.0, vehicle_params(sc_off), duration=2.0, record_every=10)
+    assert "air" in d_on.meta and "air" not in d_off.meta
+    assert d_on.meta["vehicle"]["tyre_rear"]["damping"] == HEAVY_TRUCK_TYRE_DAMPING["rear"]
+    f_on, f_off = d_on.tyre_force[:, 2], d_off.tyre_force[:, 2]
+    # same static load, different dynamics
+    assert abs(f_on.mean() / f_off.mean() - 1) < 0.02
+    assert not np.allclose(f_on, f_off, rtol=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("body", "match"),
+    [
+        (
+            '[vehicle.realism]\ntyre_fotprint = "tandem"\n',
+            r"vehicle\.realism\.tyre_fotprint.*unknown key",
+        ),
+        (
+            '[vehicle.realism]\ntyre_footprint = "radial"\n',
+            r"vehicle\.realism\.tyre_footprint.*radial.*tandem",
+        ),
+        ("[vehicle.realism]\nair_supply = 1\n", r"vehicle\.realism\.air_supply.*true or false"),
+    ],
+)
+def test_bad_keys_and_values_name_file_and_key(tmp_path, body, match) -> None:
+    p = _write(tmp_path, body)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_scenario(p)
+    assert str(p) in str(exc.value)
+
+
+def test_realism_must_be_a_table(tmp_path) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text(HEAD + "realism = true\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"realism") as exc:
+        load_scenario(p)
+    assert str(p) in str(exc.value)
