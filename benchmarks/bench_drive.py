@@ -13,6 +13,10 @@ decimated to 100 Hz records) against, in the same process and on the same model:
   number of steps (road ctrl and sensordata only) as its ceiling. "vs bare" of the batch
   rows compares total steps/s on 2 threads with single-thread bare ``mj_step``.
 
+Then the bare cost of each vehicle preset (``vehicle.params.PRESETS``, default integrator
+and step): ``mj_step(nstep)`` from the static state with a constant ctrl, CPU seconds per
+simulated second (median of the repeats) and the model's sizes.
+
 Run: ``PYTHONPATH=src python benchmarks/bench_drive.py [--repeats 3] [--km 10]``.
 Timings are medians over round-robin repeats; ratios are the trustworthy part.
 """
@@ -33,6 +37,7 @@ from scipy.integrate import solve_ivp
 
 from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
+from truckroad_sim.vehicle.params import PRESETS
 
 
 def _clock() -> np.ndarray:
@@ -264,6 +269,11 @@ def main() -> None:
         f" CPU {med_c[ro] / med_c['simulate()']:.3f},"
         f" best CPU {min_c[ro] / min_c['simulate()']:.3f}"
     )
+    kb, ks = f"Batch.rollout bare, {nb}, 2 thr", f"simulate_batch, {nb} drives, 2 thr"
+    print(
+        f"simulate_batch / Batch.rollout bare: wall {med_w[kb] / med_w[ks]:.3f},"
+        f" CPU {med_c[kb] / med_c[ks]:.3f}, best CPU {min_c[kb] / min_c[ks]:.3f}"
+    )
     print(
         "(Python loop timed on",
         nl,
@@ -271,6 +281,33 @@ def main() -> None:
         n_ivp,
         "steps, both scaled to the full drive)",
     )
+
+    preset_costs(args.repeats)
+
+
+def preset_costs(repeats: int, seconds: float = 20.0) -> None:
+    """Bare cost of each preset: CPU seconds per simulated second."""
+    print(f"bare mj_step(nstep) per preset, {seconds:g} s simulated, median of {repeats}")
+    print(
+        f"{'preset':12s} {'nq':>3s} {'nu':>3s} {'na':>3s} {'nsens':>5s} {'us/step':>8s} "
+        f"{'CPU-s per sim-s':>15s} {'steps/CPU-s':>12s}"
+    )
+    for name in PRESETS:
+        tm = build_model(name)
+        m = tm.model
+        n = round(seconds / m.opt.timestep)
+        d = mujoco.MjData(m)
+        cpu = []
+        for _ in range(repeats):
+            mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
+            t0 = time.process_time()
+            mujoco.mj_step(m, d, nstep=n)
+            cpu.append(time.process_time() - t0)
+        c = statistics.median(cpu)
+        print(
+            f"{name:12s} {m.nq:3d} {m.nu:3d} {m.na:3d} {m.nsensordata:5d} {c / n * 1e6:8.2f} "
+            f"{c / seconds:15.4f} {n / c:12,.0f}"
+        )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ stages stay numpy-only).
 
 from __future__ import annotations
 
+import functools
 import platform
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
@@ -29,6 +30,13 @@ STACK = (
 
 def versions() -> dict[str, str]:
     """Python and the installed versions of :data:`STACK`."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
+    # Read once per process: scanning the distributions' metadata costs ~0.1 s, as much
+    # as simulating 10 s of driving, and installed versions do not change under a run.
     out = {"python": platform.python_version()}
     for dist in STACK:
         try:

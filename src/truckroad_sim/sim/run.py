@@ -87,6 +87,13 @@ def _meta_json(obj: Any) -> Any:
 
 Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray]
 
+#: With the ECU on, the first chunk after the start and after each new valve pulse is
+#: 1/_RAMP of the full chunk, doubling with each chunk that runs to its end: a pulse found
+#: inside a chunk discards the rest of it, and pulses cluster after the start (the level
+#: filter settling) and after each other. Up to ~10 % of a drive's steps were re-run with
+#: fixed 20 s chunks; a chunk call costs ~0.1 ms, a second of driving ~7 ms.
+_RAMP = 16
+
 #: Drive fields copied straight from sensordata: (field, sensor names).
 _SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("extension", tuple(f"extension_{c}" for c in CORNERS)),
@@ -258,6 +265,8 @@ class DriveRun:
         self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
 
         self.chunk = max(1, round(chunk_duration / dt))
+        self.first_span = max(1, self.chunk // _RAMP) if ecu else self.chunk
+        self.span = self.first_span  # steps of the next chunk (<= chunk)
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         # A batch passes a zeroed view of its own (nsim, chunk, nu) control block.
         if ctrl is None:
@@ -293,7 +302,7 @@ class DriveRun:
     def prepare(self) -> int:
         """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
         k = self.k
-        self.stop = stop = min(self.n, k + self.chunk)
+        self.stop = stop = min(self.n, k + self.span)
         ns = stop - k
         tm = self.tm
         # Kept: the Drive's `road` is these heights (not RK4), copied without a gather.
@@ -377,6 +386,7 @@ class DriveRun:
             n_used, yv = 0, np.zeros(0)
         self._record(sd, valid, n_used, yv)
         self.k = valid
+        self.span = self.first_span if valid < stop else min(self.chunk, 2 * self.span)
         return valid - k
 
     def _bellows_pressure(self, rows: np.ndarray) -> np.ndarray:

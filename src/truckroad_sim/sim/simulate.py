@@ -132,6 +132,8 @@ def simulate(
     # Chunk buffer only when the Drive is decimated (else the rollout writes in place).
     sdata = None if run.direct else np.empty((1, run.chunk, m.nsensordata))
     data = mujoco.MjData(m)
+    # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
+    warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = run.state0[None, :].copy()
@@ -163,10 +165,10 @@ def simulate(
     try:
         while not run.done:
             ns = run.prepare()
-            for w in data.warning:
+            for w in warnings:
                 w.number = 0
             sd = roll(ns)
-            warned = warning_names(np.array([w.number for w in data.warning]))
+            warned = warning_names(np.array([w.number for w in warnings]))
             valid = run.accept(sd, warned)
             # State row i is the state after step i, i.e. at the start of step i + 1.
             state[0] = states[0, valid - 1]
