@@ -87,7 +87,7 @@ def _meta_json(obj: Any) -> Any:
 
 Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray]
 
-#: With the ECU on, the first chunk after the start and after each new valve pulse is
+#: With ``ramp`` and the ECU on, the first chunk after the start and after each new valve pulse is
 #: 1/_RAMP of the full chunk, doubling with each chunk that runs to its end: a pulse found
 #: inside a chunk discards the rest of it, and pulses cluster after the start (the level
 #: filter settling) and after each other. Up to ~10 % of a drive's steps were re-run with
@@ -146,6 +146,7 @@ class DriveRun:
         scenario: Any,
         ctrl: np.ndarray | None = None,
         direct: bool = False,
+        ramp: bool = False,
     ) -> None:
         m, p, dv = tm.model, tm.params, tm.derived
         self.tm, self.road, self.case, self.level = tm, road, case, level
@@ -265,7 +266,9 @@ class DriveRun:
         self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
 
         self.chunk = max(1, round(chunk_duration / dt))
-        self.first_span = max(1, self.chunk // _RAMP) if ecu else self.chunk
+        # A batch keeps fixed chunks: it rolls the runs of equal chunk length in one call,
+        # and ramped runs fall out of step (measured slower there).
+        self.first_span = max(1, self.chunk // _RAMP) if ecu and ramp else self.chunk
         self.span = self.first_span  # steps of the next chunk (<= chunk)
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         # A batch passes a zeroed view of its own (nsim, chunk, nu) control block.

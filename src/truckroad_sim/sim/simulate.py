@@ -127,6 +127,7 @@ def simulate(
         seed=seed,
         scenario=scenario,
         direct=True,
+        ramp=True,
     )
     m = tm.model
     # Chunk buffer only when the Drive is decimated (else the rollout writes in place).
