@@ -114,3 +114,11 @@ def test_realism_must_be_a_table(tmp_path) -> None:
     with pytest.raises(ConfigError, match=r"realism") as exc:
         load_scenario(p)
     assert str(p) in str(exc.value)
+
+
+def test_footprint_given_twice_is_an_error(tmp_path) -> None:
+    body = 'tyre_footprint = "rigid"\n\n[vehicle.realism]\ntyre_footprint = "tandem"\n'
+    p = _write(tmp_path, body)
+    with pytest.raises(ConfigError, match=r"tyre_footprint is given twice") as exc:
+        load_scenario(p)
+    assert str(p) in str(exc.value)

@@ -118,6 +118,8 @@ class VehicleScenario:
     roll : bool, optional
         Switch the roll axis and the anti-roll bars on or off (the ``thesis`` preset has
         them off).
+    tyre_footprint : {"point", "rigid", "tandem"}, optional
+        Tyre enveloping model replacing the preset's (``point``: point contact).
     realism : RealismScenario, optional
         The ``[vehicle.realism]`` switches (tyre footprint and damping, air supply,
         longitudinal, roll axis, anti-roll bars, payload inertia), applied after the above.
@@ -129,9 +131,19 @@ class VehicleScenario:
     damper_rear_compression: float | None = None
     dynamic_index: float | None = None
     roll: bool | None = None
+    tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
     realism: RealismScenario | None = None
 
     def __post_init__(self) -> None:
+        if (
+            self.tyre_footprint is not None
+            and self.realism is not None
+            and self.realism.tyre_footprint is not None
+        ):
+            raise ValueError(
+                "tyre_footprint is given twice (vehicle.tyre_footprint and "
+                "vehicle.realism.tyre_footprint); keep one"
+            )
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
             raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
