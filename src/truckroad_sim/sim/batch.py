@@ -113,7 +113,7 @@ def simulate_batch(
     cases: Sequence[Case],
     nthread: int = 2,
     *,
-    chunk_duration: float = 5.0,
+    chunk_duration: float = 2.0,
     errors: Literal["raise", "return"] = "raise",
     progress: Any = None,
 ) -> list[Drive | SimulationDivergedError]:
@@ -128,7 +128,9 @@ def simulate_batch(
     chunk_duration : float
         Simulated time per batch call [s]. Memory is about
         ``len(cases) * chunk / dt * (nu + nsensordata) * 8`` bytes on top of the Drives
-        (5 s: 4.5 MB per case); results do not depend on it.
+        (2 s at 2 ms: 0.9 MB per case); results do not depend on it. A valve pulse the ECU
+        decides inside a chunk discards that case's rest of it: 2 s re-runs less than 5 s
+        did (simulate_batch / bare Batch.rollout 0.93-0.94 vs 0.91, 8 x 30 s drives).
     errors : {"raise", "return"}
         ``raise``: the first diverging case raises :class:`SimulationDivergedError` naming
         it. ``return``: its list entry is that error and the other cases carry on.
