@@ -87,7 +87,9 @@ def simulate(
     timestep : float, optional
         Physics timestep [s]; default the model's (1 ms).
     chunk_duration : float
-        Longest rollout call [s]; results do not depend on it.
+        Longest rollout call [s]; results do not depend on it. With the ECU on, calls
+        start at 1/16 of it and double up to it, again after each valve pulse (a pulse
+        found inside a call discards the call's rest).
     record_every : int
         Keep every k-th physics step in the Drive.
     case : str
