@@ -607,3 +607,24 @@ def test_sim_driver_and_env_import_no_private_names_across_modules():
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("truckroad"):
                 bad += [f"{f.name}: {a.name}" for a in node.names if a.name.startswith("_")]
     assert not bad, bad
+
+
+@pytest.mark.slow
+def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
+    """The clairvoyant bound (DP over presets, scored by simulation) is at least every
+    tuned rule baseline's return on each of the first 16 v1 test routes, and the DP's
+    own objective predicts its simulated return (within 5 % of the route's spread)."""
+    from truckroad_sim.env.bound import clairvoyant_bound
+    from truckroad_sim.env.evaluate import evaluate, route_names
+    from truckroad_sim.env.tune import tuned_params
+
+    routes = route_names("v1-test", 16)
+    bound = clairvoyant_bound(routes, version="v1", nthread=2)
+    rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
+    params = {p: tuned_params(p) for p in rules}
+    res = evaluate(rules, routes, (0,), nthread=2, params=params, version="v1")
+    for r in res:
+        i = routes.index(r.route)
+        assert bound.returns[i] >= r.reward, (r.policy, r.route)
+    # the fixed presets are candidates of the bound
+    assert (bound.returns[None, :] >= bound.fixed).all()

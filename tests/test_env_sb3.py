@@ -118,3 +118,26 @@ def test_ppo_runs_on_the_batch_vec_env():
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256
+
+
+def test_shipped_agents_load_and_step():
+    from truckroad_sim.env.agents import load_agent, shipped_agents
+    from truckroad_sim.env.evaluate import run_policy
+
+    names = shipped_agents()
+    assert names, "no agent shipped in truckroad_sim/env/policies"
+    for name in names:
+        agent = load_agent(name)
+        env = RideHeightEnv(**{**agent.env_kwargs, "max_episode_steps": 20})
+        obs, _ = env.reset(seed=0, options={"route": "v1-validation-000"})
+        assert agent.norm is not None and agent.norm["mean"].shape == obs.shape
+        for _ in range(20):
+            a = agent(obs[None], {}, np.zeros(1, dtype=bool))
+            assert env.action_space.contains(a[0])
+            obs, r, _, trunc, _ = env.step(a[0])
+            assert np.isfinite(r)
+        assert trunc
+        (res,) = run_policy(
+            agent, ["v1-validation-000"], 0, nthread=1, max_episode_steps=30, **agent.env_kwargs
+        )
+        assert res.policy == agent.name and np.isfinite(res.reward)

@@ -44,8 +44,18 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
     "level_roughness_rule": _grid(smooth=(1.5, 3.0), rough=(6.0, 12.0)),
 }
 
-#: Result of ``truckroad env tune`` on the first 8 v1 validation routes (seed 0).
-TUNED: dict[str, dict[str, Any]] = {}
+#: Result of ``truckroad env tune`` (first 8 v1 validation routes, seed 0, default v1
+#: weights; measured 2026-12-15): mean return per route -17.29 (speed rule), -18.87
+#: (inhibited speed rule), -21.18 (level roughness rule).
+TUNED: dict[str, dict[str, Any]] = {
+    "speed_rule": {"lower_above": 80.0, "raise_below": 70.0, "dwell": 10.0, "lower_level": -0.025},
+    "speed_rule_inhibited": {
+        "anchors": ((1.0, 2.25), (4.0, 4.5), (7.4, 5.25)),
+        "lower_above": 70.0,
+        "raise_below": 60.0,
+    },
+    "level_roughness_rule": {"smooth": 1.5, "rough": 12.0},
+}
 
 
 def tuned_params(name: str) -> dict[str, Any]:
