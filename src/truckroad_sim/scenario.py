@@ -50,14 +50,29 @@ class VehicleScenario:
         Vehicle parameter preset.
     charge_scale : float
         Initial bellows charge relative to the static charge for the load (1 = levelled).
+    damper_rear_rebound, damper_rear_compression : float, optional
+        Rear damping rates [N s/m] replacing the preset's.
+    dynamic_index : float, optional
+        Pitch dynamic index replacing the preset's (1 decouples the axles; the
+        ``thesis`` preset has 1).
+    roll : bool, optional
+        Switch the roll axis and the anti-roll bars on or off (the ``thesis`` preset has
+        them off).
+    tyre_footprint : {"point", "rigid", "tandem"}, optional
+        Tyre enveloping model replacing the preset's (``point``: point contact).
     """
 
     preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
     charge_scale: float = 1.0
     damper_rear_rebound: float | None = None
     damper_rear_compression: float | None = None
+    dynamic_index: float | None = None
+    roll: bool | None = None
+    tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
 
     def __post_init__(self) -> None:
+        if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
+            raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
             raise ValueError(f"charge_scale {self.charge_scale!r} is outside 0.3..2.0")
         for name in ("damper_rear_rebound", "damper_rear_compression"):
@@ -90,6 +105,11 @@ class SensorScenario:
         White sensor noise per ADC sample [m].
     can_log : bool
         Route the signal through a J1939 BLF log and decode it (as from a real truck).
+    speed_radius_error : float
+        Relative error of the rolling radius behind the wheel-based speed (CCVS1): 0.02
+        makes the bus speed read 2 % high (worn or under-inflated tyres).
+    load_error : float
+        Relative error of the on-board weighing behind the VW axle weight.
     """
 
     level_chain: Literal["analog", "spec", "thesis_observed", "decimated"] = "spec"
@@ -100,8 +120,13 @@ class SensorScenario:
     ecu_order: Literal[1, 2] = 1
     noise_std: float | None = None
     can_log: bool = False
+    speed_radius_error: float = 0.0
+    load_error: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in ("speed_radius_error", "load_error"):
+            if not -0.5 < getattr(self, name) < 0.5:
+                raise ValueError(f"{name} = {getattr(self, name)!r} is not plausible (-0.5..0.5)")
         if not self.decimate_to > 0:
             raise ValueError(f"decimate_to must be a positive rate in Hz, got {self.decimate_to!r}")
         for name in ("resolution", "broadcast_period", "noise_std", "ecu_cutoff"):
@@ -125,8 +150,17 @@ class EstimatorScenario:
     procedure : {"thesis", "iso"}
         ``"thesis"``: third-octaves over 0.02 .. 1/(2 pi) cycles/m (eq. 4.1);
         ``"iso"``: octaves over the ISO band.
-    model : {"corner", "identified", "thesis_table"}
-        ``"corner"``: the quarter-car of the simulated truck's rear-corner parameters
+    information : {"bus", "oracle"}
+        ``"bus"`` (default): the estimator knows only what a real truck's bus tells --
+        speed from CCVS1 (10 Hz, 1/256 km/h, rolling-radius error), axle load from VW
+        (1 s, 0.5 kg, weighing error), distance integrated from that speed, and model
+        parameters from the declared prior; ``"oracle"``: the simulator's true speed at
+        full rate and true positions.
+    model : {"prior", "corner", "identified", "thesis_table"}
+        ``"prior"`` (default): the data sheet (table 3.1 nominal values with tolerances)
+        with the sprung mass from the VW axle load and an air-spring rate scaled with it;
+        ``"corner"`` (reads the simulator's truth; rows say so in ``reads_truth``): the
+        quarter-car of the simulated truck's rear-corner parameters
         (static corner load, unsprung mass, wheel rate, tyre rate, mean damping) -- the
         exact model of the ``thesis`` preset, whose rear end is decoupled and linear;
         ``"identified"``: the road-to-level gain identified from an independent drive of
@@ -136,6 +170,9 @@ class EstimatorScenario:
     ms_error, mus_error, ks_error, kt_error, c_error, speed_error : float
         Relative errors applied to the model's parameters and to the speed the
         estimator is told (0.1 = 10 % too high).
+    prior_error : float
+        Scale of a seeded draw of the data-sheet values within their tolerances (0: the
+        nominal values; 1: a truck anywhere within the data sheet's tolerances).
     distance : float, optional
         Analyse only the first ``distance`` metres of the drive [m].
     skip : float
@@ -150,7 +187,8 @@ class EstimatorScenario:
     """
 
     procedure: Literal["thesis", "iso"] = "thesis"
-    model: Literal["corner", "identified", "thesis_table"] = "corner"
+    information: Literal["bus", "oracle"] = "bus"
+    model: Literal["prior", "corner", "identified", "thesis_table"] = "prior"
     ms_error: float = 0.0
     mus_error: float = 0.0
     ks_error: float = 0.0
@@ -162,8 +200,11 @@ class EstimatorScenario:
     smooth: bool = False
     method2_band: tuple[float, float] = (0.5, 5.0)
     declare_chain: bool = False
+    prior_error: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.prior_error <= 3:
+            raise ValueError(f"prior_error = {self.prior_error!r}: a tolerance scale in 0..3")
         for name in ("ms_error", "mus_error", "ks_error", "kt_error", "c_error", "speed_error"):
             v = getattr(self, name)
             if not -0.9 < v < 10:
@@ -175,6 +216,12 @@ class EstimatorScenario:
         lo, hi = self.method2_band
         if not 0 < lo < hi:
             raise ValueError(f"method2_band must satisfy 0 < lo < hi Hz, got {self.method2_band!r}")
+
+
+#: The model's physics step when a scenario gives none [s].
+DEFAULT_TIMESTEP = 1e-3
+#: Longest record interval of a Drive [s]: 20 Hz, twice the wheel-hop frequency.
+MAX_RECORD_INTERVAL = 0.05
 
 
 @dataclass(frozen=True)
@@ -196,7 +243,8 @@ class DriveScenario:
     timestep : float, optional
         Physics time step [s]; default the model's 1 ms.
     record_every : int
-        Keep every k-th physics step in the Drive.
+        Keep every k-th physics step in the Drive; the record interval
+        ``record_every * timestep`` may be at most :data:`MAX_RECORD_INTERVAL`.
     """
 
     speed: float = 22.0
@@ -226,6 +274,14 @@ class DriveScenario:
             raise ValueError(f"timestep {self.timestep!r} s is outside 0.1..5 ms")
         if self.record_every < 1:
             raise ValueError(f"record_every must be >= 1, got {self.record_every!r}")
+        interval = self.record_every * (self.timestep or DEFAULT_TIMESTEP)
+        if interval > MAX_RECORD_INTERVAL:
+            raise ValueError(
+                f"record_every {self.record_every!r} records every {interval:g} s; at most "
+                f"{MAX_RECORD_INTERVAL:g} s (record_every <= "
+                f"{int(MAX_RECORD_INTERVAL / (self.timestep or DEFAULT_TIMESTEP) + 1e-9)} here) "
+                "resolves the wheel hop (about 10 Hz) the level signal and the estimator see"
+            )
 
 
 @dataclass(frozen=True)
@@ -288,3 +344,37 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             "with length and iso_class (or gd_n0)"
         )
     return from_dict(Scenario, data, source=str(path))
+
+
+def check_road_length(scenario: Scenario, distance: float, purpose: str) -> None:
+    """Refuse a scenario whose road cannot hold a drive of ``distance`` metres.
+
+    A drive starts with the rear axle at the road's start and ends when the front
+    axle reaches its end, so the road must be at least the wheelbase plus the distance
+    the stage analyses.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The case.
+    distance : float
+        Distance the stage needs driven [m].
+    purpose : str
+        What needs it, for the message (``"truckroad run's 500 m estimate windows"``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario, the road's length, the minimum and why.
+    """
+    from truckroad_sim.vehicle.params import preset
+
+    wb = preset(scenario.vehicle.preset).geometry.wheelbase
+    need = wb + distance
+    if scenario.road.length < need:
+        raise ConfigError(
+            f"scenario {scenario.name!r}: key 'road.segments': the road is "
+            f"{scenario.road.length:g} m long; {purpose} need(s) at least {need:g} m: the "
+            f"wheelbase ({wb:g} m, the drive starts with the rear axle at the road's start) "
+            f"plus {distance:g} m driven"
+        )

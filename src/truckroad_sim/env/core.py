@@ -192,7 +192,9 @@ def truck_model(payload: str) -> TruckModel:
     """Compiled truck of a payload preset (cached per process; models are read-only)."""
     if payload not in PAYLOADS:
         raise ValueError(f"unknown payload {payload!r}; use one of {', '.join(PAYLOADS)}")
-    return build_model(_params(payload))
+    # Pinned to the environment's historical mode (implicitfast 1 ms): its observation
+    # features and baselines were tuned at 1 kHz; the MJCF default is RK4 2 ms.
+    return build_model(_params(payload), integrator="implicitfast", timestep=0.001)
 
 
 @lru_cache(maxsize=64)
@@ -434,7 +436,7 @@ class TruckCore:
         ctrl[:, :, self.tyre_ctrl] = road
         vrate = self.ctl.valve_rate(ids, self.k[ids], nsub)
         ctrl[:, :, self.valve_ctrl] = vrate[:, :, None]
-        warn0 = self.batch.warning[ids, :, 0].sum(axis=1)
+        warn0 = self.batch.warning[ids, :, 1].sum(axis=1)
         sd = self.sd[:n] if n < self.n else self.sd
         self.batch.rollout(
             nsub,
@@ -444,7 +446,7 @@ class TruckCore:
             ids=None if n == self.n else ids,
             out={"sensordata": sd},
         )
-        warned = self.batch.warning[ids, :, 0].sum(axis=1) > warn0
+        warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
         ext = sd[:, :, self.c_ext]
         bad = warned | diverged_rows(sd, self.c_ext).any(axis=1)
         self.diverged[ids] |= bad

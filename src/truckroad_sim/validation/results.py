@@ -4,6 +4,8 @@
 nothing that finished and ``--resume`` skips exactly the cases whose file exists;
 ``RESULTS/results.parquet`` is the consolidated table, rewritten (atomically) at the end
 of every run; ``RESULTS/sweep.json`` records the sweep and its provenance.
+Rows set aside because the study changed (a forced resume) go to
+``RESULTS/stale/<UTC time>/`` (kept, never deleted).
 """
 
 from __future__ import annotations
@@ -11,12 +13,14 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_bytes, atomic_write_json
+from truckroad_sim.io import atomic_write_bytes, atomic_write_json, ensure_output_dir
 
 __all__ = ["ResultStore", "Table", "load_results"]
 
@@ -85,9 +89,8 @@ class ResultStore:
     """
 
     def __init__(self, root: str | Path) -> None:
-        self.root = Path(root)
-        self.parts = self.root / "parts"
-        self.parts.mkdir(parents=True, exist_ok=True)
+        self.root = ensure_output_dir(root, "output folder")
+        self.parts = ensure_output_dir(self.root / "parts", "results folder")
 
     def done(self) -> set[str]:
         """Case ids that have a result file."""
@@ -100,6 +103,29 @@ class ResultStore:
         buf = io.BytesIO()
         pq.write_table(_to_arrow([row]), buf)
         return atomic_write_bytes(self.parts / f"{row['case_id']}.parquet", buf.getvalue())
+
+    def set_aside(self, case_ids: set[str]) -> Path | None:
+        """Move these cases' rows to ``stale/<UTC time>/`` (out of the table, kept)."""
+        if not case_ids:
+            return None
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+        dest = self.root / "stale" / stamp
+        dest.mkdir(parents=True, exist_ok=True)
+        for cid in sorted(case_ids):
+            src = self.parts / f"{cid}.parquet"
+            if src.exists():
+                os.replace(src, dest / src.name)
+        old = self.root / "sweep.json"
+        if old.is_file():
+            os.replace(old, dest / "sweep.json")
+        return dest
+
+    def manifest(self) -> dict[str, Any] | None:
+        """The recorded ``sweep.json`` (None if there is none or it is unreadable)."""
+        try:
+            return json.loads((self.root / "sweep.json").read_text())
+        except (OSError, ValueError):
+            return None
 
     def write_manifest(self, info: dict[str, Any]) -> Path:
         """Record the sweep (name, source, grid, seeds, provenance) beside the results."""
