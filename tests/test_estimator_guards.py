@@ -1,13 +1,14 @@
 """Guards from the signal itself (issue 12): undeclared low-pass, quantisation, non-linearity.
 
-Measured on the MuJoCo thesis truck, spec chain at 20 Hz with an undeclared first-order
-ECU low-pass (0.2-5 Hz), 10 seeds of class C at 20 m/s and 3 seeds each of classes A,
-B, D at 15 and 25 m/s: every case more than 1.5 dB off is refused (the waviness check
-below about 0.7 Hz, the roll-off guard above), 2 of the 77 cases within 1 dB are
-refused by the roll-off guard (limit 1.6 dB of predicted fit bias). The lift-off
-prediction (quarter-car, Gaussian tyre force) gives 1.7 % and 4.8 % on class D at 15
-and 25 m/s where the MuJoCo truck's rear tyres are off the ground 0.9-1.4 % and
-3.9-5.2 % of the time.
+Measured on the bundled ``ecu_cutoff`` study (MuJoCo thesis truck, class C at 20 m/s,
+spec chain at 20 Hz, an undeclared first-order ECU low-pass of 0.2-5 Hz, 10 seeds):
+all 69 cases more than 1.5 dB off are refused (the waviness check below about 0.7 Hz,
+the roll-off guard above: limit 1.45 dB of predicted fit bias), none of the 29 cases
+within 1 dB. On 3 seeds each of classes A, B, D at 15 and 25 m/s (other seeds) 5 of 77
+cases within 1 dB are refused (6 %: a 2 Hz low-pass at 15 m/s gives -1.0 dB, at the
+edge). The lift-off prediction (quarter-car, Gaussian tyre force) gives 1.7 % and
+4.8 % on class D at 15 and 25 m/s where the MuJoCo truck's rear tyres are off the
+ground 0.9-1.4 % and 3.9-5.2 % of the time.
 """
 
 import dataclasses

@@ -172,7 +172,7 @@ class Method1Config:
     max_speed_variation: float = 0.1
     domain: Literal["auto", "time", "distance"] = "auto"
     min_speed: float = 1.0
-    max_rolloff_db: float | None = 1.6
+    max_rolloff_db: float | None = 1.45
     detect_quantisation: bool = True
     max_kurtosis: float | None = 1.0
     travel: tuple[float, float] | None = None
