@@ -111,6 +111,14 @@ def test_t1_counts_a_clamped_class_a_estimate_as_wrong():
     assert judge("T1", table(rows)).status == "refuted"
 
 
+def test_t1_takes_the_data_sheet_prior_as_matched_and_table_3_1_not():
+    rows = [row(seed_index=k, model="prior") for k in range(3)]
+    v = judge("T1", table(rows))
+    assert v.status == "confirmed" and "model prior)" in v.text
+    rows = [row(seed_index=k, model="thesis_table") for k in range(3)]
+    assert judge("T1", table(rows)).status == "not tested"
+
+
 def test_t1_not_tested_without_faithful_matched_cases():
     rows = [
         row(level_chain="spec"),

@@ -73,6 +73,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="with --readme: do not write, exit 1 if the README's table differs",
     )
+    f.add_argument(
+        "--rejudge",
+        action="store_true",
+        help="rewrite the verdicts in every results/STUDY/summary.json with the current "
+        "judges (after a change of a judge; rows are not rerun)",
+    )
     f.set_defaults(func=_findings)
 
 
@@ -164,6 +170,11 @@ def _findings(args: argparse.Namespace) -> int:
         replace_findings,
     )
 
+    if args.rejudge:
+        from truckroad_sim.validation.summary import rejudge
+
+        for path in rejudge(args.results):
+            print(f"rejudged {path}")
     block = findings_markdown(args.results)
     if args.readme is None:
         if args.check:

@@ -125,13 +125,19 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def t1(t: Table) -> Verdict:
-    """Accuracy of Method 1 on analog/decimated signals with the matched model, all classes.
+    """Accuracy of Method 1 on analog/decimated signals with a matched model, all classes.
 
-    Confirmed if >= 80 % of cases give the true class, partly if >= 50 %.
+    Matched: the truck's own rear-corner quarter-car (``corner``, the oracle), a response
+    identified from another drive of the same truck (``identified``) or the declared
+    data-sheet prior of the same truck with its load from the bus (``prior``), without
+    deliberate parameter errors; the table 3.1 model whatever the truck
+    (``thesis_table``) is not. Confirmed if >= 80 % of cases give the true class,
+    partly if >= 50 %.
     """
     chain, model = _str(t, "level_chain"), _str(t, "model")
     errs = _str(t, "model_errors")
-    sel = np.isin(chain, ["analog", "decimated"]) & np.isin(model, ["corner", "identified"])
+    matched = ["corner", "identified", "prior"]
+    sel = np.isin(chain, ["analog", "decimated"]) & np.isin(model, matched)
     sel &= errs == "{}"
     sub = t.where(sel)
     if len(sub) == 0:
@@ -143,8 +149,9 @@ def t1(t: Table) -> Verdict:
     return Verdict(
         "T1",
         status,
-        f"{100 * acc:.0f} % of {n} cases (classes {classes}) classified as the true "
-        f"class; Gd(n0) error against the same bands on the driven road "
+        f"{100 * acc:.0f} % of {n} cases (classes {classes}; model "
+        f"{', '.join(sorted(set(_str(sub, 'model'))))}) classified as the true class; "
+        "Gd(n0) error against the same bands on the driven road "
         f"{np.nanmean(err):+.2f} dB mean, {np.nanstd(err):.2f} dB spread, "
         f"max |error| {np.nanmax(np.abs(err)):.2f} dB (threshold: 80 %)",
     )

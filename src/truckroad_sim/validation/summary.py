@@ -47,6 +47,7 @@ __all__ = [
     "findings_markdown",
     "read_provenance",
     "read_summary",
+    "rejudge",
     "replace_findings",
     "summary_rows",
     "summary_table",
@@ -313,6 +314,24 @@ def write_summary(
     }
     json_path = atomic_write_json(folder / "summary.json", info)
     return csv_path, json_path
+
+
+def rejudge(root: str | Path = "results") -> list[Path]:
+    """Judge every committed summary afresh and rewrite the verdicts in its sidecar.
+
+    For a change of a claim judge, which changes no row: the sidecar then records the
+    commit of the judges (``verdicts_commit``) beside the commit of the run.
+    """
+    written = []
+    for folder in sorted(p for p in Path(root).iterdir() if _is_case_summary(p)):
+        info = read_provenance(folder)
+        verdicts = judge_all(read_summary(folder), list(info.get("claims") or []))
+        info["verdicts"] = [
+            {"claim": v.claim, "status": v.status, "text": v.text} for v in verdicts
+        ]
+        info["verdicts_commit"] = code_commit()["commit"]
+        written.append(atomic_write_json(folder / "summary.json", info))
+    return written
 
 
 def _close(kind: str, a: Any, b: Any) -> bool:
