@@ -28,7 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 #: Studies too long for `truckroad reproduce` (20-30 min on 2 cores): their own benchmark
 #: script runs them and writes a different, per-factor summary into results/.
-BENCHMARKED = {"error_budget": "benchmarks/error_budget.py"}
+BENCHMARKED = {
+    "error_budget": "benchmarks/error_budget.py",
+    "error_budget_footprint": "benchmarks/error_budget.py",
+}
 STUDIES = sorted(
     p.stem for p in (scenarios_dir() / "studies").glob("*.toml") if p.stem not in BENCHMARKED
 )
