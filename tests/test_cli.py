@@ -1,5 +1,6 @@
 """The command line: help everywhere, the main job, road subcommands, clear errors."""
 
+import itertools
 import json
 import subprocess
 import sys
@@ -88,14 +89,48 @@ def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
     # much again for the sidecar, float32 but t/speed/x gives 45 MB each.
     assert (out / "drive.npz").stat().st_size < 50e6
     assert (out / "drive.blf.truth.npz").stat().st_size < 50e6
-    windows = [w for w in summary["windows"] if w["valid"]]
-    assert len(windows) >= 15  # 500 m windows every 250 m over 6 km
-    right = np.mean([w["m1_class"] == w["true_class"] for w in windows])
-    assert right >= 0.8  # measured 21/22: only a window straddling A -> B was off
+    every = summary["windows"]
+    assert len(every) >= 20  # 500 m windows every 250 m over 6 km
+    for w in every:
+        assert (w["status"] == "valid") == w["valid"]
+        assert bool(w["reason"]) == (not w["valid"]), w  # every refusal says why
+    # The class D stretch: the thesis truck's rear tyres leave the ground there, and the
+    # estimator's lift-off guard refuses every window on it, saying so.
+    d = [w for w in every if w["true_class"] == "D"]
+    assert d and all(w["status"] == "refused" and "lift-off" in w["reason"] for w in d), d
+    # Windows wholly inside one segment of class A-C are not refused (no false alarm).
+    bounds = np.asarray(load_scenario("country_route").road.boundaries)  # segment limits [m]
+    inside = [
+        w
+        for w in every
+        if w["true_class"] != "D"
+        and np.searchsorted(bounds, w["start_m"], "right") == np.searchsorted(bounds, w["stop_m"])
+    ]
+    assert len(inside) >= 10 and all(w["valid"] for w in inside), inside
+    # Valid means trustworthy: within 1.5 dB of the road driven (issue 12's guard target:
+    # every estimate more than 1.5 dB off is flagged).
+    for w in every:
+        if w["valid"]:
+            assert abs(w["error_db"]) <= 1.5, w
+    # Accuracy on the independent (non-overlapping, 500 m apart) windows only.
+    indep = [w for w in every if w["independent"]]
+    assert all(b["start_m"] >= a["stop_m"] - 1e-6 for a, b in itertools.pairwise(indep))
+    assert len(indep) == (len(every) + 1) // 2  # every second of the half-overlapping windows
+    acc = summary["along_road"]
+    valid = [w for w in indep if w["valid"]]
+    assert acc["independent"] == len(indep) and acc["independent_valid"] == len(valid)
+    assert acc["text"] == summary["windows_right"]
+    assert acc["text"].startswith(f"{acc['independent_right']} of {len(valid)} valid independent")
+    # A valid window within 1.5 dB can be in the wrong class only if its road lies within
+    # 1.5 dB of a class limit (A/B 32e-6, B/C 128e-6, C/D 512e-6 m^3).
+    limits_db = 10 * np.log10([32e-6, 128e-6, 512e-6, 2048e-6])
+    for w in valid:
+        if w["m1_class"] != w["true_class"]:
+            true_db = 10 * np.log10(w["true_gd_n0_m3"])
+            assert np.min(np.abs(true_db - limits_db)) <= 1.5, w
+    assert acc["right_share"] >= 0.8
     # Method 2 follows the route's roughness: the class D stretch is the roughest (all
     # windows: Method 1's guards refuse class D, where the rear tyres lift off)
-    every = summary["windows"]
-    assert not any(w["valid"] for w in every if w["true_class"] == "D")
     d = [w["m2_index_m"] for w in every if w["true_class"] == "D"]
     a = [w["m2_index_m"] for w in every if w["true_class"] == "A"]
     assert min(d) > 3 * max(a)

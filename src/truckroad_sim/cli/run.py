@@ -9,18 +9,30 @@
    along the road (500 m windows every 250 m) and over the whole drive, against the
    true class of every segment; plots and ``run_summary.json``.
 
+Each window is reported as valid or refused, with the estimator's reason (for example the
+lift-off guard on a rough stretch). The windows overlap by half, so neighbours share
+data and are not independent trials: the along-road accuracy is counted only over the
+valid windows of one non-overlapping set (every second window, starting at the first).
+
 ``--road-only`` stops after step 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
 from truckroad_sim.io import atomic_write_json
 
-__all__ = ["rear_axle_position", "register", "run_closed_loop", "run_road_stage"]
+__all__ = [
+    "along_road_accuracy",
+    "rear_axle_position",
+    "register",
+    "run_closed_loop",
+    "run_road_stage",
+]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -148,6 +160,12 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     # Truth: the left track the rear-left wheel drove over, segment by segment.
     x0 = rear_axle_position(drive, t_l[0] + frames.t[0])
     bounds = scenario.road.boundaries
+    # windows per window length: every stride-th window starts where the last one ended
+    stride = max(1, math.ceil(ALONG_WINDOW / ALONG_STEP - 1e-9))
+    print(
+        f"      {ALONG_WINDOW:g} m windows every {ALONG_STEP:g} m "
+        f"(* = the non-overlapping set the accuracy is counted on)"
+    )
     rows = []
     for k in range(len(along)):
         a, b = x0 + along.start[k], x0 + along.stop[k]
@@ -156,6 +174,11 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
             road.slice(a, b), track="left", fit_range=cfg.fit_range, fit_bands=cfg.fit_bands
         )
         gd = float(along.gd_n0[k])
+        valid = bool(along.valid[k])
+        r1 = along.results[k]
+        # why refused: every guard that fired, or the outright refusal, or the missing class
+        reason = "" if valid else ("; ".join(r1.errors) if r1 is not None else "")
+        reason = reason or ("" if valid else along.messages[k] or "Method 1 gave no class")
         rows.append(
             {
                 "start_m": round(a, 1),
@@ -167,13 +190,19 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
                 "m1_gd_n0_m3": gd if gd == gd else None,
                 "error_db": 10 * np.log10(gd / truth.gd_n0) if gd == gd else None,
                 "m2_index_m": float(along.index[k]),
-                "valid": bool(along.valid[k]),
+                "valid": valid,
+                "status": "valid" if valid else "refused",
+                "reason": reason,
+                "independent": k % stride == 0,
             }
         )
+        err_db = rows[-1]["error_db"]
         print(
-            f"      {a:6.0f}-{b:6.0f} m  true {truth.iso_class}  Method 1 "
-            f"{along.iso_class[k] or '-'}  ({rows[-1]['error_db'] or float('nan'):+.2f} dB)  "
-            f"Method 2 {1e3 * along.index[k]:.2f} mm"
+            f"      {a:6.0f}-{b:6.0f} m {'*' if k % stride == 0 else ' '} true {truth.iso_class}  "
+            f"Method 1 {along.iso_class[k] or '-'} "
+            f"({'n/a' if err_db is None else f'{err_db:+.2f} dB'}, "
+            f"{'valid' if valid else 'REFUSED'})  Method 2 {1e3 * along.index[k]:.2f} mm"
+            + ("" if valid else f"\n               refused: {reason}")
         )
     truth_all = classify(road.slice(x0, x0 + signal.length), track="left")
     if whole.method1 is not None:
@@ -192,14 +221,17 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         ax.legend(fontsize=7)
 
     save_figure(along_plot, out / "estimate_along.png", size=(10.0, 3.5))
-    right = [r["m1_class"] == r["true_class"] for r in rows if r["valid"]]
+    acc = along_road_accuracy(rows)
     summary = {
         "scenario": scenario.name,
         "seed": seed,
         "level_chain": chain.name,
         "drive_health": drive_summary["health"],
+        "window_m": ALONG_WINDOW,
+        "step_m": ALONG_STEP,
         "windows": rows,
-        "windows_right": f"{sum(right)}/{len(right)} valid windows",
+        "along_road": acc,
+        "windows_right": acc["text"],
         "whole_drive": {
             "method1_class": whole.method1.iso_class if whole.method1 else None,
             "true_class": truth_all.iso_class,
@@ -210,10 +242,49 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     }
     atomic_write_json(out / "run_summary.json", summary)
     print(
-        f"== done: {summary['windows_right']} right; wrote {out}/run_summary.json, "
+        f"== done: {acc['text']}; wrote {out}/run_summary.json, "
         "estimate_psd.png, estimate_along.png =="
     )
     return summary
+
+
+def along_road_accuracy(rows: list[dict]) -> dict:
+    """Method 1's class accuracy along the road, on independent windows only.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The window rows of ``run_summary.json``: ``status`` ("valid" or "refused"),
+        ``independent`` (member of the non-overlapping set), ``m1_class``, ``true_class``.
+
+    Returns
+    -------
+    dict
+        Counts over all windows (``windows``, ``valid``, ``refused``) and over the
+        independent ones (``independent``, ``independent_valid``, ``independent_refused``,
+        ``independent_right``), ``right_share`` (right / valid independent windows; None
+        when none is valid) and ``text``, the line the command prints.
+    """
+    indep = [r for r in rows if r["independent"]]
+    valid = [r for r in indep if r["status"] == "valid"]
+    right = sum(r["m1_class"] == r["true_class"] for r in valid)
+    n_ref = sum(r["status"] != "valid" for r in rows)
+    text = (
+        f"{right} of {len(valid)} valid independent windows right "
+        f"({len(indep) - len(valid)} of {len(indep)} independent windows refused; "
+        f"{n_ref} of {len(rows)} overlapping windows refused)"
+    )
+    return {
+        "windows": len(rows),
+        "valid": len(rows) - n_ref,
+        "refused": n_ref,
+        "independent": len(indep),
+        "independent_valid": len(valid),
+        "independent_refused": len(indep) - len(valid),
+        "independent_right": int(right),
+        "right_share": right / len(valid) if valid else None,
+        "text": text,
+    }
 
 
 def rear_axle_position(drive, t: float) -> float:
