@@ -56,14 +56,25 @@ print(f"ran {run.ran} cases in {run.wall:.1f} s, {run.failed} failed")
 # %% [markdown]
 # ## The rows
 # One row per case: inputs, the true class of the driven road, both methods' estimates.
+# Method 1 is either valid or refused by one of its guards (an undeclared ECU low-pass,
+# the quantisation floor, the non-linear regime, too much speed variation); a refused
+# estimate has no trustworthy class and its row says why (`m1_errors`).
+
 
 # %%
+def db(x) -> str:
+    """An error in dB, or 'n/a' where Method 1 gave none (refused outright)."""
+    return "   n/a" if x is None or x != x else f"{x:+6.1f}"
+
+
 for r in table.rows()[:8]:
     print(
         f"{r['level_chain']:16s} {r['speed']:5.1f} m/s  true {r['true_class']}  "
-        f"Method 1 {r['m1_class'] or '-'} ({r['m1_error_db']:+6.1f} dB, valid "
-        f"{r['m1_valid']})  Method 2 {1e3 * r['m2_rms']:6.3f} mm"
+        f"Method 1 {r['m1_class'] or '-'} ({db(r['m1_error_db'])} dB, "
+        f"{'valid' if r['m1_valid'] else 'REFUSED'})  Method 2 {1e3 * r['m2_rms']:6.3f} mm"
     )
+    if not r["m1_valid"]:
+        print(f"    refused: {r['m1_errors'] or 'no class'}")
 
 # %% [markdown]
 # ## Confusion and ranking

@@ -7,7 +7,7 @@ import argparse
 import json
 import math
 import os
-import time
+import tracemalloc
 from pathlib import Path
 
 import pytest
@@ -92,20 +92,22 @@ def test_bundled_study_names_do_not_walk_paths(capsys):
 
 @pytest.mark.parametrize("sub", ["", "sub", "sub/deeper"])
 def test_an_output_folder_that_is_or_lies_under_a_file_fails_before_simulating(
-    tmp_path, capsys, sub
+    tmp_path, capsys, sub, monkeypatch
 ):
+    import truckroad_sim.validation.runner as runner
+
     afile = tmp_path / "afile"
     afile.write_text("not a folder")
     study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
     out = afile / sub if sub else afile
-    t0 = time.perf_counter()
+    started = []  # refused up front: the 4 simulations are never started
+    monkeypatch.setattr(runner, "run_sweep", lambda *a, **k: started.append(a))
     assert main(["sweep", str(study), "-o", str(out), "--workers", "1"]) == 2
-    elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert f"output folder {out}" in err and "file, not a folder" in err
     assert "Traceback" not in err
     assert afile.read_text() == "not a folder"
-    assert elapsed < 10  # refused up front, not after the 4 simulations
+    assert not started
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder")
@@ -126,10 +128,15 @@ def test_an_unwritable_output_folder_fails_before_simulating(tmp_path, capsys):
 def test_a_hundred_million_seeds_are_refused_at_once(tmp_path):
     study = _write(tmp_path)
     study.write_text(study.read_text().replace("seeds = 1", "seeds = 100000000"))
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"100000000 seeds .* limit of 100000 .*--max-cases"):
-        load_sweep(study)
-    assert time.perf_counter() - t0 < 5  # refused before building anything
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=r"100000000 seeds .* limit of 100000 .*--max-cases"):
+            load_sweep(study)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # refused before building anything: 1e8 seed indices would take over 800 MB
+    assert peak < 20e6, peak
 
 
 def test_too_many_cases_name_the_count_and_the_limit(tmp_path, capsys):
