@@ -122,6 +122,38 @@ def test_zip_bomb_is_refused_before_inflating(tmp_path) -> None:
     assert peak < 20e6  # nothing was inflated
 
 
+def test_ground_truth_sidecar_goes_through_the_guarded_reader(tmp_path) -> None:
+    from truckroad_sim.can.truth import read_ground_truth
+
+    # zip bomb: refused from the directory, before anything inflates
+    _bomb(tmp_path / "drive.blf.truth.npz", 300 << 20)
+    tracemalloc.start()
+    try:
+        with pytest.raises(FileFormatError, match=r"truth\.npz: .*ground-truth sidecar.*zip bomb"):
+            read_ground_truth(tmp_path / "drive.blf")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6  # nothing was inflated
+    # pickled arrays are never loaded, the missing header and a non-object header named
+    cases = {
+        "pickle": (
+            {"header": np.array("{}"), "drive.t": np.array([{"a": 1}], dtype=object)},
+            r"'drive\.t' holds Python objects; they are never unpickled",
+        ),
+        "no_header": ({"drive.t": np.zeros(3)}, r"missing array\(s\) header"),
+        "list_header": ({"header": np.array("[1, 2]")}, r"'header' should be a JSON object"),
+        "bad_json": ({"header": np.array("{oops")}, r"'header' is not valid JSON"),
+    }
+    for name, (arrays, match) in cases.items():
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        side = _write(tmp_path, f"{name}.blf.truth.npz", buf.getvalue())
+        with pytest.raises(FileFormatError, match=match) as exc:
+            read_ground_truth(side)
+        assert str(side) in str(exc.value)
+
+
 def test_npz_larger_than_the_memory_limit_is_refused(files, tmp_path, monkeypatch) -> None:
     p = _write(tmp_path, "road.npz", files["road.npz"])
     monkeypatch.setenv(MEMORY_ENV, "1e-5")  # 10 kB

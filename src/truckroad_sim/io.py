@@ -40,6 +40,7 @@ __all__ = [
     "atomic_write_text",
     "ensure_output_dir",
     "npz_json",
+    "npz_names",
     "read_npz",
 ]
 
@@ -216,6 +217,37 @@ def ensure_output_dir(path: str | Path, what: str = "output folder") -> Path:
     return p
 
 
+def _npz_directory(p: Path, what: str) -> dict[str, zipfile.ZipInfo]:
+    """Array name -> zip entry of an ``.npz`` (the directory only, nothing inflated)."""
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such file (expected a {what})")
+    try:
+        with zipfile.ZipFile(p) as zf:
+            return {
+                (i.filename[:-4] if i.filename.endswith(".npy") else i.filename): i
+                for i in zf.infolist()
+            }
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError) as exc:
+        raise FileFormatError(
+            f"{p}: not a readable .npz ({what}): {exc}; the file is truncated, corrupt or of "
+            "another type"
+        ) from None
+
+
+def npz_names(path: str | Path, *, what: str = "NPZ file") -> list[str]:
+    """The array names of an ``.npz`` file, from its zip directory (nothing is inflated).
+
+    For files whose arrays are named at write time (a sidecar holds one per Drive field and
+    ECU signal): pass them as ``optional`` to :func:`read_npz`, which then checks sizes.
+
+    Raises
+    ------
+    FileNotFoundError, FileFormatError
+        As :func:`read_npz`.
+    """
+    return list(_npz_directory(Path(path), what))
+
+
 def read_npz(
     path: str | Path,
     required: Sequence[str],
@@ -248,19 +280,7 @@ def read_npz(
         too large; the message names the file.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{p}: no such file (expected a {what})")
-    try:
-        with zipfile.ZipFile(p) as zf:
-            infos = {
-                (i.filename[:-4] if i.filename.endswith(".npy") else i.filename): i
-                for i in zf.infolist()
-            }
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError) as exc:
-        raise FileFormatError(
-            f"{p}: not a readable .npz ({what}): {exc}; the file is truncated, corrupt or of "
-            "another type"
-        ) from None
+    infos = _npz_directory(p, what)
     missing = [k for k in required if k not in infos]
     if missing:
         raise FileFormatError(

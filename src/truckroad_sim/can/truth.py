@@ -31,6 +31,7 @@ from truckroad_sim.can.frames import (
     write_log,
 )
 from truckroad_sim.config import to_dict
+from truckroad_sim.io import FileFormatError, npz_json, npz_names, read_npz
 from truckroad_sim.provenance import versions
 from truckroad_sim.sensors.bus import BusSignals
 
@@ -158,9 +159,18 @@ def read_ground_truth(path: str | Path) -> tuple[dict[str, Any], dict[str, np.nd
         p = truth_path(p)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no ground-truth sidecar (it is written beside the log)")
-    with np.load(p, allow_pickle=False) as z:
-        header = json.loads(str(z["header"]))
-        arrays = {k: z[k] for k in z.files if k != "header"}
+    # The guarded reader: sizes checked before inflating (zip bombs), no pickles, the
+    # header required; the other arrays are named at write time, so list them first.
+    what = "ground-truth sidecar"
+    names = [k for k in npz_names(p, what=what) if k != "header"]
+    arrays = read_npz(p, ("header",), names, what=what)
+    header = npz_json(arrays, "header", p)
+    if not isinstance(header, dict):
+        raise FileFormatError(
+            f"{p}: array 'header' should be a JSON object, got {type(header).__name__}; "
+            "not a sidecar written by write_ground_truth"
+        )
+    del arrays["header"]
     return header, arrays
 
 
