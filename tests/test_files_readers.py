@@ -183,6 +183,35 @@ def test_road_size_guard_refuses_before_allocating(monkeypatch) -> None:
         generate(RoadSpec.iso("C", 6000.0), 1)
 
 
+def test_drive_size_guard_refuses_with_the_estimate_before_allocating(monkeypatch) -> None:
+    from truckroad_sim.limits import drive_bytes, format_bytes
+
+    monkeypatch.setenv(MEMORY_ENV, "8")  # not the machine's default: the test allocates nothing
+    road = generate(RoadSpec.iso("C", 60.0), 4)
+    # A truck standing for 1e7 s at the 1 ms step: 1e10 steps, 11 TB of records; without
+    # the guard the per-step kinematics alone would ask numpy for 80 GB per array.
+    n = 10**10
+    expect = format_bytes(drive_bytes(n, 1, 20_000))
+    tracemalloc.start()
+    try:
+        with pytest.raises(ResourceLimitError) as exc:
+            simulate(road, 0.0, "thesis", duration=1e7, timestep=1e-3, case="standing")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    msg = str(exc.value)
+    assert msg.startswith("standing: a 1e+07 s drive (10000000000 steps of 0.001 s"), msg
+    assert f"needs about {expect}" in msg and "limit of 8 GB" in msg and MEMORY_ENV in msg
+    assert "record_every" in msg  # the hint says how to make it smaller
+    assert peak < 50e6  # refused before any per-step array (road and model only)
+    # The same guard lets through what fits: 0.5 s decimated 10x under a 10 MB limit.
+    monkeypatch.setenv(MEMORY_ENV, "0.01")
+    d = simulate(road, 20.0, "thesis", duration=0.5, timestep=1e-3, record_every=10)
+    assert d.t.size == 50
+    with pytest.raises(ResourceLimitError, match=r"a 20 s drive .*limit of 10 MB"):
+        simulate(road, 0.0, "thesis", duration=20.0, timestep=1e-3)  # 20,000 records: 52 MB
+
+
 def test_invalid_utf8_toml_names_the_file(tmp_path) -> None:
     p = _write(tmp_path, "bad.toml", b'name = "caf\xe9"\n')
     with pytest.raises(ConfigError, match=rf"{p}: not UTF-8 text .*offset 11"):

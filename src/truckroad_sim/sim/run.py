@@ -17,6 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from truckroad_sim.limits import check_memory, drive_bytes
 from truckroad_sim.provenance import provenance
 from truckroad_sim.sim.drive import Drive
 from truckroad_sim.sim.equilibrium import level_of_state, static_state_on_road
@@ -161,6 +162,14 @@ class DriveRun:
         self.n = n = round(duration / dt)
         if n < 1:
             raise ValueError(f"{case}: duration {duration} s is shorter than one step")
+        # Refuse before the first per-step array (kinematics, controls, records) exists:
+        # callers other than the CLI (scripts, simulate_batch) get the same guard.
+        check_memory(
+            drive_bytes(n, record_every, max(1, round(chunk_duration / dt))),
+            f"{case}: a {duration:g} s drive ({n} steps of {dt:g} s, every "
+            f"{record_every}. recorded)",
+            "shorten the drive (duration or road) or record fewer rows (record_every)",
+        )
         self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
         if kin.x_row[0] - wb < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
             raise ValueError(
