@@ -230,3 +230,29 @@ def test_road_generate_checks_its_outputs_first(tmp_path, capsys, monkeypatch) -
     assert "unknown road file type '.txt'" in _err(capsys)[1]
     assert main([*argv, "-o", str(tmp_path / "r.npz")]) == 2
     assert "2e+07 m road at dx = 0.05 m (400000000 samples) needs about 40 GB" in _err(capsys)[1]
+
+
+def test_along_road_accuracy_counts_valid_independent_windows_only() -> None:
+    from truckroad_sim.cli.run import along_road_accuracy
+
+    def row(k, status, m1, true):
+        return {"independent": k % 2 == 0, "status": status, "m1_class": m1, "true_class": true}
+
+    # 7 half-overlapping windows: 4 independent (0, 2, 4, 6), of which 6 is refused; the
+    # wrong class of window 1 and the refused window 3 are overlapping neighbours only.
+    rows = [
+        row(0, "valid", "A", "A"),
+        row(1, "valid", "B", "A"),
+        row(2, "valid", "B", "A"),
+        row(3, "refused", "D", "D"),
+        row(4, "valid", "C", "C"),
+        row(5, "valid", "C", "C"),
+        row(6, "refused", "D", "D"),
+    ]
+    acc = along_road_accuracy(rows)
+    assert (acc["independent"], acc["independent_valid"], acc["independent_right"]) == (4, 3, 2)
+    assert (acc["windows"], acc["valid"], acc["refused"]) == (7, 5, 2)
+    assert acc["right_share"] == pytest.approx(2 / 3)
+    assert acc["text"].startswith("2 of 3 valid independent windows right (1 of 4 independent")
+    # a refused window's class does not count, right or wrong; nothing valid: no share
+    assert along_road_accuracy([row(0, "refused", "A", "A")])["right_share"] is None
