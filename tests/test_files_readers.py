@@ -122,6 +122,38 @@ def test_zip_bomb_is_refused_before_inflating(tmp_path) -> None:
     assert peak < 20e6  # nothing was inflated
 
 
+def test_ground_truth_sidecar_goes_through_the_guarded_reader(tmp_path) -> None:
+    from truckroad_sim.can.truth import read_ground_truth
+
+    # zip bomb: refused from the directory, before anything inflates
+    _bomb(tmp_path / "drive.blf.truth.npz", 300 << 20)
+    tracemalloc.start()
+    try:
+        with pytest.raises(FileFormatError, match=r"truth\.npz: .*ground-truth sidecar.*zip bomb"):
+            read_ground_truth(tmp_path / "drive.blf")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6  # nothing was inflated
+    # pickled arrays are never loaded, the missing header and a non-object header named
+    cases = {
+        "pickle": (
+            {"header": np.array("{}"), "drive.t": np.array([{"a": 1}], dtype=object)},
+            r"'drive\.t' holds Python objects; they are never unpickled",
+        ),
+        "no_header": ({"drive.t": np.zeros(3)}, r"missing array\(s\) header"),
+        "list_header": ({"header": np.array("[1, 2]")}, r"'header' should be a JSON object"),
+        "bad_json": ({"header": np.array("{oops")}, r"'header' is not valid JSON"),
+    }
+    for name, (arrays, match) in cases.items():
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        side = _write(tmp_path, f"{name}.blf.truth.npz", buf.getvalue())
+        with pytest.raises(FileFormatError, match=match) as exc:
+            read_ground_truth(side)
+        assert str(side) in str(exc.value)
+
+
 def test_npz_larger_than_the_memory_limit_is_refused(files, tmp_path, monkeypatch) -> None:
     p = _write(tmp_path, "road.npz", files["road.npz"])
     monkeypatch.setenv(MEMORY_ENV, "1e-5")  # 10 kB
@@ -149,6 +181,35 @@ def test_road_size_guard_refuses_before_allocating(monkeypatch) -> None:
     generate(RoadSpec.iso("C", 4000.0), 1)  # 80,000 samples fit
     with pytest.raises(ResourceLimitError, match="limit of 10 MB"):
         generate(RoadSpec.iso("C", 6000.0), 1)
+
+
+def test_drive_size_guard_refuses_with_the_estimate_before_allocating(monkeypatch) -> None:
+    from truckroad_sim.limits import drive_bytes, format_bytes
+
+    monkeypatch.setenv(MEMORY_ENV, "8")  # not the machine's default: the test allocates nothing
+    road = generate(RoadSpec.iso("C", 60.0), 4)
+    # A truck standing for 1e7 s at the 1 ms step: 1e10 steps, 11 TB of records; without
+    # the guard the per-step kinematics alone would ask numpy for 80 GB per array.
+    n = 10**10
+    expect = format_bytes(drive_bytes(n, 1, 20_000))
+    tracemalloc.start()
+    try:
+        with pytest.raises(ResourceLimitError) as exc:
+            simulate(road, 0.0, "thesis", duration=1e7, timestep=1e-3, case="standing")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    msg = str(exc.value)
+    assert msg.startswith("standing: a 1e+07 s drive (10000000000 steps of 0.001 s"), msg
+    assert f"needs about {expect}" in msg and "limit of 8 GB" in msg and MEMORY_ENV in msg
+    assert "record_every" in msg  # the hint says how to make it smaller
+    assert peak < 50e6  # refused before any per-step array (road and model only)
+    # The same guard lets through what fits: 0.5 s decimated 10x under a 10 MB limit.
+    monkeypatch.setenv(MEMORY_ENV, "0.01")
+    d = simulate(road, 20.0, "thesis", duration=0.5, timestep=1e-3, record_every=10)
+    assert d.t.size == 50
+    with pytest.raises(ResourceLimitError, match=r"a 20 s drive .*limit of 10 MB"):
+        simulate(road, 0.0, "thesis", duration=20.0, timestep=1e-3)  # 20,000 records: 52 MB
 
 
 def test_invalid_utf8_toml_names_the_file(tmp_path) -> None:
