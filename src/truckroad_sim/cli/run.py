@@ -94,8 +94,8 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
     """
     import numpy as np
 
-    from truckroad_sim.can import decode, encode, read_log, write_log
-    from truckroad_sim.can.truth import write_ground_truth
+    from truckroad_sim.can import decode, encode, read_log
+    from truckroad_sim.can.truth import export_log
     from truckroad_sim.cli.drive import run_drive_stage
     from truckroad_sim.estimator import LevelSignal, Method1Config, estimate, estimate_along
     from truckroad_sim.estimator.plot import plot_along, plot_estimate
@@ -116,12 +116,12 @@ def run_closed_loop(scenario, out: Path, seed: int) -> dict:
         chain = chain_preset("spec")
     bus = bus_signals_from_drive(drive, rng, chain, "spec")
     frames = encode(bus, rng)
-    log_path = write_log(frames, out / "drive.blf")
     # The sidecar embeds the drive as drive.npz stores it (float32 but t, speed, x):
     # half the size, and nothing the truth is compared at is lost (Drive.save).
-    write_ground_truth(
-        log_path,
+    # export_log: a killed rerun never leaves this run's log beside another run's truth.
+    log_path, _ = export_log(
         frames,
+        out / "drive.blf",
         bus,
         drive.stored("float32"),
         extra={"seed": seed, "scenario": scenario.name},

@@ -230,7 +230,13 @@ def level_chain(sensors: SensorScenario) -> SignalChain:
     if sensors.noise_std is not None:
         changes["noise_std"] = sensors.noise_std
     if sensors.broadcast_period is not None:
-        changes["broadcast"] = Broadcast(sensors.broadcast_period)
+        # only the period changes: a polled preset stays polled (on_request), as do its
+        # latency, jitter and drops
+        changes["broadcast"] = (
+            Broadcast(sensors.broadcast_period)
+            if chain.broadcast is None
+            else dataclasses.replace(chain.broadcast, period=sensors.broadcast_period)
+        )
     if sensors.ecu_cutoff is not None:
         changes["ecu_filter"] = (
             None if sensors.ecu_cutoff == 0 else LowPass(sensors.ecu_order, sensors.ecu_cutoff)
