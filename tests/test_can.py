@@ -452,7 +452,8 @@ def test_frames_are_filtered_by_type_channel_and_source_with_counts(tmp_path, su
     out = capsys.readouterr().out
     assert "left out: 4 ASC3 from source 0x30 frames" in out
     assert "left out: 2 CAN FD frames" in out and "left out: 3 channel 2 frames" in out
-    assert "17 frames read, 10 decoded on channel 1" in out
+    # 23 frames in the file: 6 set aside by the reader, 7 by the decoder
+    assert "23 frames read, 17 J1939 data frames, 10 decoded on channel 1" in out
 
 
 def test_csv_logs_have_no_channels_and_still_count_skipped_kinds(tmp_path):

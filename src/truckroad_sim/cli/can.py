@@ -152,9 +152,11 @@ def _decode(args: argparse.Namespace) -> int:
     )
     kept = log.meta["frames_decoded"]
     channel = "" if log.meta.get("channel") is None else f" on channel {log.meta['channel']}"
+    # the reader already set aside error, remote, 11-bit and FD frames: count them in
+    total = len(frames) + sum(frames.skipped.values())
     print(
-        f"{args.log}: {len(frames)} frames read, {kept} decoded{channel} "
-        "(times relative to the first frame)"
+        f"{args.log}: {total} frames read, {len(frames)} J1939 data frames, {kept} decoded"
+        f"{channel} (times relative to the first frame)"
     )
     print(log.summary(warnings=False))
     for w in log.warnings:
