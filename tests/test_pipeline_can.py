@@ -1,9 +1,11 @@
 """Road -> MuJoCo truck -> ECU signal -> J1939 log -> decode, end to end, and the CLI."""
 
+import warnings
+
 import numpy as np
 import pytest
 
-from truckroad_sim.can import decode, encode, read_log, write_log
+from truckroad_sim.can import CanLogWarning, decode, encode, read_log, write_log
 from truckroad_sim.can.truth import read_ground_truth
 from truckroad_sim.cli.main import main
 from truckroad_sim.constants import GRAVITY
@@ -145,3 +147,41 @@ def test_estimate_reports_a_truncated_log(drive, tmp_path, capsys):
     with pytest.warns(UserWarning, match=r"truncated BLF: \d+ of \d+ bytes, \d+ of the \d+"):
         assert main(["estimate", str(tmp_path / "cut.blf")]) == 0
     assert "Method 1" in capsys.readouterr().out
+
+
+def test_can_export_of_a_drive_with_nan_levels_says_what_it_sent_as_not_available(
+    drive, tmp_path, capsys
+):
+    import dataclasses
+
+    # 3 s of NaN in the rear-left level (a diverged or gapped record): the spec chain
+    # has no filter, so exactly the 10 Hz frames inside the gap go out as not available
+    gap = (drive.t >= 5.0) & (drive.t < 8.0)
+    level = np.where(gap, np.nan, drive.level)
+    ext = drive.extension.copy()
+    ext[gap, 2] = np.nan
+    bad = dataclasses.replace(drive, level=level, extension=ext)
+    path = bad.save(tmp_path / "nan.npz")
+    assert main(["can", "export", str(path), "-o", str(tmp_path / "n.blf")]) == 0
+    err = capsys.readouterr().err
+    header, _ = read_ground_truth(tmp_path / "n.blf")
+    log = decode(read_log(tmp_path / "n.blf"))
+    rl = log["ASC3.RelativeLevelRearAxleLeft"]
+    n_na = int(np.count_nonzero(np.isnan(rl.value)))
+    assert 29 <= n_na <= 31  # 3 s at 10 Hz, give or take the frame at each edge
+    msg = f"ASC3.RelativeLevelRearAxleLeft: {n_na} of {rl.value.size} frames"
+    assert msg in err and "not available" in err
+    assert any(msg in w for w in header["encode_warnings"])  # recorded with the truth
+    rng = np.random.default_rng(0)
+    with pytest.warns(CanLogWarning) as record:
+        frames = encode(bus_signals_from_drive(bad, rng, "spec", "spec"), rng)
+    # rear left and its mirror on the right (both read the left extension), nothing else
+    assert [str(w.message).split(":")[0] for w in record] == [
+        "ASC3.RelativeLevelRearAxleLeft",
+        "ASC3.RelativeLevelRearAxleRight",
+    ]
+    assert frames.warnings == tuple(str(w.message) for w in record)
+    # the clean drive sends everything it has
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert encode(bus_signals_from_drive(drive, rng, "spec", "spec"), rng).warnings == ()

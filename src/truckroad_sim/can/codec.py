@@ -16,6 +16,7 @@ rest is counted in :attr:`DecodedLog.excluded`.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -23,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from truckroad_sim.can.dbc import declared_schedule, load_database, pack, unpack
-from truckroad_sim.can.frames import Frames, pgn_of
+from truckroad_sim.can.frames import CanLogWarning, Frames, pgn_of
 from truckroad_sim.sensors.bus import BusSignals
 
 __all__ = ["FRAME_TIME", "RESPONSE_TIME", "DecodedLog", "DecodedSignal", "decode", "encode"]
@@ -97,16 +98,25 @@ def encode(
         Strictly increasing time stamps: frames that would overlap on the bus are
         delayed behind each other by :data:`FRAME_TIME`. An on-request message's frames
         are each preceded by the logger's RQST frame, :data:`RESPONSE_TIME` earlier.
+        Its ``warnings`` say which signals went out as "not available" after their
+        first valid value (the ECU value was not finite: NaN in the drive) and how many
+        values were outside the DBC's range (sent saturated).
 
     Raises
     ------
     ValueError
         For a schedule the DBC does not declare (with ``declared_rates``).
+
+    Warns
+    -----
+    CanLogWarning
+        Once per entry of the result's ``warnings``.
     """
     db = load_database()
     names = tuple(bus.broadcast) if messages is None else messages
     rqst = db.get_message_by_name("RQST").frame_id
     t_parts, id_parts, data_parts = [], [], []
+    notes: list[str] = []
     for name in names:
         b = bus.broadcast[name]
         if declared_rates:
@@ -114,7 +124,14 @@ def encode(
         nominal, stamps, sent = b.schedule(bus.t_start, bus.t_end, rng)
         ts = (nominal - b.latency)[sent]
         frame_id = db.get_message_by_name(name).frame_id
-        data, _ = pack(name, _message_values(name, bus, ts), int(sent.sum()))
+        values = _message_values(name, bus, ts)
+        notes += _gaps(name, values)
+        data, saturated = pack(name, values, int(sent.sum()))
+        if saturated:
+            notes.append(
+                f"{name}: {saturated} values outside the DBC's range were sent saturated "
+                "(at the range's end)"
+            )
         t_parts.append(stamps[sent])
         id_parts.append(np.full(data.shape[0], frame_id, np.uint32))
         data_parts.append(data)
@@ -134,7 +151,33 @@ def encode(
     if t.size:
         k = np.arange(t.size) * FRAME_TIME
         t = k + np.maximum.accumulate(t - k)
-    return Frames(t, ids, data)
+    for note in notes:
+        warnings.warn(note, CanLogWarning, stacklevel=2)
+    return Frames(t, ids, data, warnings=tuple(notes))
+
+
+def _gaps(name: str, values: dict[str, NDArray]) -> list[str]:
+    """Signals of message ``name`` that are not finite after their first valid value.
+
+    Before its first sample a signal is legitimately not available (the ECU has no value
+    yet); a gap later means the ECU's value was NaN or infinite, which the frame can only
+    carry as "not available"."""
+    notes = []
+    for sig, v in values.items():
+        finite = np.isfinite(np.asarray(v, dtype=float))
+        if finite.size == 0:
+            continue
+        if not finite.any():
+            notes.append(f"{name}.{sig}: all {finite.size} frames sent as not available")
+            continue
+        gaps = int(np.count_nonzero(~finite[int(np.argmax(finite)) :]))
+        if gaps:
+            notes.append(
+                f"{name}.{sig}: {gaps} of {finite.size} frames ({100 * gaps / finite.size:.1f} %)"
+                " sent as not available after its first valid value: the ECU value is not "
+                "finite there (NaN in the drive? an ECU filter carries a NaN on)"
+            )
+    return notes
 
 
 def _check_declared(name: str, b) -> None:

@@ -43,7 +43,8 @@ __all__ = [
 
 
 class CanLogWarning(UserWarning):
-    """A CAN log was read, but not all of it, or it does not match its sidecar."""
+    """A CAN log was read, but not all of it, or it does not match its sidecar; or frames
+    were encoded with values they cannot carry (sent as not available, or saturated)."""
 
 
 #: Log types python-can writes and reads by suffix (``.mf4`` needs asammdf).
@@ -91,7 +92,8 @@ class Frames:
         ``"11-bit frames"``, ``"CAN FD frames"``, and from damaged records ``"frames with
         an invalid identifier"``, ``"frames without a valid time"``).
     warnings : tuple of str
-        What the reader found wrong with the log (truncation, damage, sidecar mismatch).
+        What the reader found wrong with the log (truncation, damage, sidecar mismatch),
+        or, for encoded frames, what the encoder could not send as it was.
     start_epoch : float, optional
         Absolute time of ``t = 0`` [s since the epoch], where the log stores it.
     """

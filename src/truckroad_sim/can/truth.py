@@ -139,6 +139,7 @@ def _sidecar_bytes(
         "first_frame_t": float(frames.t[0]) if len(frames) else None,
         "start_time_epoch_s": start_time,
         "frames": len(frames),
+        "encode_warnings": list(frames.warnings),
         "dbc": dbc_path().name,
         "dbc_sha256": hashlib.sha256(dbc_path().read_bytes()).hexdigest(),
         "broadcast": {k: to_dict(v) for k, v in bus.broadcast.items()},

@@ -97,9 +97,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    import sys
+    import warnings
+
     import numpy as np
 
-    from truckroad_sim.can import encode
+    from truckroad_sim.can import CanLogWarning, encode
     from truckroad_sim.can.frames import DEFAULT_START, LOG_SUFFIXES
     from truckroad_sim.can.truth import export_log
     from truckroad_sim.sensors import bus_signals_from_drive
@@ -119,7 +122,11 @@ def _export(args: argparse.Namespace) -> int:
     bus = bus_signals_from_drive(
         drive, rng, args.level_chain, args.pressure_chain, jitter=args.jitter
     )
-    frames = encode(bus, rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
+        frames = encode(bus, rng)
+    for w in frames.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     for out in args.output:
         _, truth = export_log(
             frames,
