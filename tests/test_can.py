@@ -793,3 +793,20 @@ def test_truncated_or_corrupted_logs_never_give_a_traceback(small_logs, tmp_path
                 assert "warning:" in err.getvalue() or cut >= len(blob) - 1
 
     check()
+
+
+def test_can_cli_checks_output_paths_before_reading_anything(tmp_path, capsys):
+    from truckroad_sim.cli.main import main
+
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a drive")  # would fail to load: the path check must come first
+    assert main(["can", "export", str(junk), "-o", str(afile / "x.blf")]) == 2
+    assert f"{afile} is a file, not a folder" in capsys.readouterr().err
+    log = tmp_path / "junk.blf"
+    log.write_bytes(b"not a log")
+    assert main(["can", "decode", str(log), "--npz", str(afile / "x.npz")]) == 2
+    assert f"{afile} is a file, not a folder" in capsys.readouterr().err
+    assert main(["can", "decode", str(log), "--npz", str(tmp_path)]) == 2
+    assert "is a folder; give an .npz file name" in capsys.readouterr().err

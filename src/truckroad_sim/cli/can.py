@@ -105,6 +105,7 @@ def _export(args: argparse.Namespace) -> int:
     from truckroad_sim.can import CanLogWarning, encode
     from truckroad_sim.can.frames import DEFAULT_START, LOG_SUFFIXES
     from truckroad_sim.can.truth import export_log
+    from truckroad_sim.io import ensure_output_dir
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.sim.drive import Drive
 
@@ -117,6 +118,7 @@ def _export(args: argparse.Namespace) -> int:
             )
         if out.is_dir():
             raise ValueError(f"{out}: is a folder; give a log file name")
+        ensure_output_dir(out.parent, "log folder")
     drive = Drive.load(args.drive)
     rng = np.random.default_rng(args.seed)
     bus = bus_signals_from_drive(
@@ -149,8 +151,12 @@ def _decode(args: argparse.Namespace) -> int:
     import numpy as np
 
     from truckroad_sim.can import CanLogWarning, decode, read_log
-    from truckroad_sim.io import atomic_write_bytes
+    from truckroad_sim.io import atomic_write_bytes, ensure_output_dir
 
+    if args.npz:  # before reading the log
+        if args.npz.is_dir():
+            raise ValueError(f"{args.npz}: is a folder; give an .npz file name")
+        ensure_output_dir(args.npz.parent, "--npz folder")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
         frames = read_log(args.log)
