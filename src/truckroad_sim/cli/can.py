@@ -97,11 +97,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    import sys
+    import warnings
+
     import numpy as np
 
-    from truckroad_sim.can import encode
+    from truckroad_sim.can import CanLogWarning, encode
     from truckroad_sim.can.frames import DEFAULT_START, LOG_SUFFIXES
     from truckroad_sim.can.truth import export_log
+    from truckroad_sim.io import ensure_output_dir
     from truckroad_sim.sensors import bus_signals_from_drive
     from truckroad_sim.sim.drive import Drive
 
@@ -114,12 +118,17 @@ def _export(args: argparse.Namespace) -> int:
             )
         if out.is_dir():
             raise ValueError(f"{out}: is a folder; give a log file name")
+        ensure_output_dir(out.parent, "log folder")
     drive = Drive.load(args.drive)
     rng = np.random.default_rng(args.seed)
     bus = bus_signals_from_drive(
         drive, rng, args.level_chain, args.pressure_chain, jitter=args.jitter
     )
-    frames = encode(bus, rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
+        frames = encode(bus, rng)
+    for w in frames.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     for out in args.output:
         _, truth = export_log(
             frames,
@@ -142,8 +151,12 @@ def _decode(args: argparse.Namespace) -> int:
     import numpy as np
 
     from truckroad_sim.can import CanLogWarning, decode, read_log
-    from truckroad_sim.io import atomic_write_bytes
+    from truckroad_sim.io import atomic_write_bytes, ensure_output_dir
 
+    if args.npz:  # before reading the log
+        if args.npz.is_dir():
+            raise ValueError(f"{args.npz}: is a folder; give an .npz file name")
+        ensure_output_dir(args.npz.parent, "--npz folder")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
         frames = read_log(args.log)
@@ -152,9 +165,11 @@ def _decode(args: argparse.Namespace) -> int:
     )
     kept = log.meta["frames_decoded"]
     channel = "" if log.meta.get("channel") is None else f" on channel {log.meta['channel']}"
+    # the reader already set aside error, remote, 11-bit and FD frames: count them in
+    total = len(frames) + sum(frames.skipped.values())
     print(
-        f"{args.log}: {len(frames)} frames read, {kept} decoded{channel} "
-        "(times relative to the first frame)"
+        f"{args.log}: {total} frames read, {len(frames)} J1939 data frames, {kept} decoded"
+        f"{channel} (times relative to the first frame)"
     )
     print(log.summary(warnings=False))
     for w in log.warnings:
