@@ -150,6 +150,76 @@ def test_too_many_cases_name_the_count_and_the_limit(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("length", [5.0, 24.0])
+def test_a_road_too_short_for_one_evaluation_is_refused_at_load(tmp_path, capsys, length):
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("[100.0]", f"[{length}]"))
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(study)
+    msg = str(exc.value)
+    # file, key, value, the minimum and why (thesis fit: the 0.125 cycles/m third-octave)
+    assert str(study) in msg and "key 'road.segments'" in msg
+    assert f"the road is {length:g} m long" in msg and "need(s) at least" in msg
+    assert "finest band (centre 0.125 cycles/m)" in msg and "wheelbase (3.7 m" in msg
+    assert main(["sweep", str(study), "-o", str(tmp_path / "o")]) == 2
+    assert "need(s) at least" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_short_road_minimum_is_enough_and_not_far_too_much(tmp_path, monkeypatch):
+    """Just above the minimum a case runs end to end; 6 m below it the evaluation itself
+    fails (the guard bypassed), so the minimum is neither arbitrary nor loose."""
+    from truckroad_sim.validation import sweep as sweep_module
+    from truckroad_sim.validation.case import run_group
+
+    sc = load_sweep(_write(tmp_path)).cases()[0].scenario
+    need, _ = sweep_module.analysed_minimum(sc)
+    # thesis band: 1 / (0.125 * (2^(1/6) - 2^(-1/6))) = 34.5 m per Welch segment, two of
+    # them, 2 dx of rounding, and a 2.5 m level-sample spacing (25 m/s, 10 Hz) at each end
+    width = 0.125 * (2 ** (1 / 6) - 2 ** (-1 / 6))
+    assert need == pytest.approx(2 / width + 2 * 0.05 + 2 * 2.5, abs=1e-9)
+    minimum = 3.7 + 5.0 + need
+    study = _write(tmp_path)
+    study.write_text(study.read_text().replace("[100.0]", f"[{minimum + 0.5:.3f}]"))
+    row = run_group(load_sweep(study).cases())[0]
+    assert row["distance"] > 2 / width and math.isfinite(row["true_gd_n0_band"])
+    study.write_text(study.read_text().replace(f"[{minimum + 0.5:.3f}]", f"[{minimum - 6:.3f}]"))
+    with pytest.raises(ConfigError, match="need"):
+        load_sweep(study)
+    monkeypatch.setattr(sweep_module.Sweep, "check_road_length", lambda self: None)
+    with pytest.raises(ValueError, match="no usable frequency band"):
+        run_group(load_sweep(study).cases())
+
+
+def test_package_versions_are_read_once_per_process(monkeypatch):
+    from truckroad_sim import provenance
+
+    calls = []
+    real = provenance.version
+    monkeypatch.setattr(provenance, "version", lambda d: calls.append(d) or real(d))
+    provenance._versions.cache_clear()
+    try:
+        first = provenance.versions()
+        assert calls == list(provenance.STACK)  # one metadata read per distribution
+        first["numpy"] = "tampered"  # a caller's copy, not the cache
+        for _ in range(5):
+            assert provenance.versions()["numpy"] == real("numpy")
+            provenance.provenance(seed=1)
+        assert len(calls) == len(provenance.STACK)
+    finally:
+        provenance._versions.cache_clear()
+
+
+def test_a_study_file_that_is_not_utf8_names_the_file(tmp_path, capsys):
+    study = tmp_path / "latin1.toml"
+    study.write_bytes(_write(tmp_path).read_bytes().replace(b'"guarded"', b'"caf\xe9"'))
+    with pytest.raises(ConfigError, match=r"not UTF-8 text .*offset") as exc:
+        load_sweep(study)
+    assert str(study) in str(exc.value)
+    assert main(["sweep", str(study), "-o", str(tmp_path / "o")]) == 2
+    assert str(study) in capsys.readouterr().err
+
+
 def test_the_memory_estimate_counts_road_and_drive_samples(tmp_path):
     sc = load_sweep(_write(tmp_path)).cases()[0].scenario
     n_road, n_drive, nbytes = case_memory(sc)

@@ -66,6 +66,7 @@ __all__ = [
     "Case",
     "SizeLimits",
     "Sweep",
+    "analysed_minimum",
     "case_memory",
     "code_version",
     "expected_work",
@@ -114,6 +115,60 @@ class SizeLimits:
         if limits.max_cases < 1 or limits.memory < 1:
             raise ConfigError(f"size limits must be positive, got {limits}")
         return limits
+
+
+#: Level samples the estimator needs in its window (see ``case.estimator_input``).
+MIN_LEVEL_SAMPLES = 8
+
+
+def analysed_minimum(scenario: Scenario) -> tuple[float, str]:
+    """The shortest analysed distance a case of ``scenario`` can evaluate [m], and why.
+
+    Two things bound it from below: the ground truth classifies the driven road with
+    Welch segments of half the record, which resolve the finest band of the estimator's
+    fit range only when a segment spans at least one PSD line of that band's width; and
+    the estimator needs :data:`MIN_LEVEL_SAMPLES` level samples at the chain's output
+    rate and the highest speed. A requested ``estimator.distance`` counts too. The window
+    starts and ends on level samples, so each end can lose one sample spacing of road.
+
+    Returns
+    -------
+    distance : float
+        Metres the rear axle must drive after ``estimator.skip`` [m].
+    why : str
+        The binding reason, for the message.
+    """
+    from truckroad_sim.estimator import Method1Config
+    from truckroad_sim.road.iso8608 import frequency_bands
+    from truckroad_sim.validation.case import level_chain
+
+    e, s, d = scenario.estimator, scenario.sensors, scenario.drive
+    cfg = Method1Config.iso() if e.procedure == "iso" else Method1Config.thesis()
+    bands = frequency_bands(1 if cfg.fit_bands == "octave" else 3, *cfg.fit_range)
+    width = float(bands.upper[-1] - bands.lower[-1])
+    # two segments of 1 / width (one line in the band) plus a sample of rounding each
+    band_need = 2.0 / width + 2.0 * scenario.road.dx
+    fs = s.decimate_to if s.level_chain == "decimated" else level_chain(s).output_rate
+    v_max = max([d.speed] if not d.speed_profile else [v for _, v in d.speed_profile])
+    spacing = v_max / fs  # road between level samples [m]
+    reasons = [
+        (
+            band_need,
+            f"the {e.procedure} fit's finest band (centre {bands.centres[-1]:.3g} cycles/m) "
+            f"needs {band_need:.3g} m of record for the ground truth's Welch segments",
+        ),
+        (
+            MIN_LEVEL_SAMPLES * spacing,
+            f"the estimator needs {MIN_LEVEL_SAMPLES} level samples, "
+            f"{MIN_LEVEL_SAMPLES * spacing:.3g} m at {v_max:g} m/s and {fs:g} Hz",
+        ),
+    ]
+    if e.distance is not None:
+        reasons.append((e.distance, f"estimator.distance is {e.distance:g} m"))
+    need, why = max(reasons)
+    return need + 2.0 * spacing, (
+        f"{why}, plus {2.0 * spacing:.3g} m for the window's ends on the level samples"
+    )
 
 
 def case_memory(scenario: Scenario) -> tuple[int, int, int]:
@@ -295,6 +350,31 @@ class Sweep:
                 cid = hashlib.sha256(key.encode()).hexdigest()[:16]
                 out.append(Case(cid, len(out), k, seed, point, scenario, self.name))
         return out
+
+    def check_road_length(self) -> None:
+        """Refuse a grid point whose road is too short for one evaluation.
+
+        Raises
+        ------
+        ConfigError
+            Naming the study, the grid point, the road's length, the minimum and why
+            (see :func:`analysed_minimum`).
+        """
+        from truckroad_sim.scenario import check_road_length
+
+        base = to_dict(self.base)
+        for point in self.points():
+            scenario = _apply(base, point, self.source)
+            need, why = analysed_minimum(scenario)
+            try:
+                check_road_length(
+                    scenario,
+                    scenario.estimator.skip + need,
+                    f"a case (estimator.skip = {scenario.estimator.skip:g} m, then {why})",
+                )
+            except ConfigError as exc:
+                label = ", ".join(f"{k}={v!r}" for k, v in point.items()) or "base scenario"
+                raise ConfigError(f"{self.source} (grid point {label}): {exc}") from None
 
     def check_size(self, limits: SizeLimits | None = None) -> None:
         """Refuse a sweep whose cases or per-case memory exceed ``limits``.
@@ -489,10 +569,7 @@ def load_sweep(
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such sweep file")
     limits = limits or SizeLimits.from_env()
-    try:
-        data = load_toml(p)
-    except UnicodeDecodeError as exc:  # tomllib's own error names no file
-        raise ConfigError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    data = load_toml(p)  # names the file on bad TOML, bad UTF-8 or a read error
     allowed = {"name", "scenario", "seeds", "seed", "grid", "zip", "description", "claims"}
     unknown = sorted(set(data) - allowed)
     if unknown:
@@ -565,5 +642,6 @@ def load_sweep(
         tuple(claims),
     )
     sweep.check_size(limits)  # before expanding anything
+    sweep.check_road_length()
     sweep.cases()  # validate every grid point now, before anything runs
     return sweep
