@@ -115,6 +115,25 @@ def _sweep_cmd(study: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "truckroad_sim", "sweep", str(study), "-o", str(out), *extra]
 
 
+def _start_two_workers(study: Path, out: Path, stdout=subprocess.PIPE) -> subprocess.Popen:
+    """Start a 2-worker sweep in its own session (a kill there reaches no test runner) and
+    wait for its first finished cases: both workers are then busy."""
+    proc = subprocess.Popen(
+        _sweep_cmd(study, out, "--workers", "2"),
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        _wait_for(lambda: len(_parts(out)) >= 2, 120, "the first finished cases")
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)  # the workers too
+        proc.communicate()
+        raise
+    return proc
+
+
 def _workers_of(pid: int) -> set[int]:
     """The sweep's worker processes (spawned: their command line names multiprocessing)."""
     found = set()
@@ -134,15 +153,8 @@ def _workers_of(pid: int) -> set[int]:
 def test_a_killed_worker_is_replaced_and_no_case_is_lost_or_duplicated(tmp_path):
     study = _study(tmp_path, seeds=16)
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        _sweep_cmd(study, out, "--workers", "2"),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    proc = _start_two_workers(study, out)
     try:
-        _wait_for(lambda: len(_parts(out)) >= 2, 120, "the first finished cases")
         victims = _workers_of(proc.pid)
         assert len(victims) == 2
         os.kill(min(victims), signal.SIGKILL)
@@ -204,15 +216,8 @@ def test_a_case_that_always_kills_its_worker_becomes_a_failed_row(tmp_path):
 def test_a_killed_parent_leaves_no_orphans_and_resume_completes(tmp_path, sig):
     study = _study(tmp_path, seeds=8)
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        _sweep_cmd(study, out, "--workers", "2"),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    proc = _start_two_workers(study, out, subprocess.DEVNULL)
     try:
-        _wait_for(lambda: len(_parts(out)) >= 2, 120, "the first finished cases")
         family = _descendants(proc.pid)  # workers and multiprocessing's resource tracker
         assert len(_workers_of(proc.pid)) == 2
         if sig == signal.SIGINT:

@@ -166,6 +166,12 @@ def test_a_road_too_short_for_one_evaluation_is_refused_at_load(tmp_path, capsys
     assert not (tmp_path / "o").exists()
 
 
+def test_an_analysed_distance_too_short_for_one_evaluation_is_refused_at_load(tmp_path):
+    study = _write(tmp_path, extra='"estimator.distance" = [30.0]\n')
+    with pytest.raises(ConfigError, match=r"key 'estimator.distance': value 30 m is shorter"):
+        load_sweep(study)
+
+
 def test_the_short_road_minimum_is_enough_and_not_far_too_much(tmp_path, monkeypatch):
     """Just above the minimum a case runs end to end; 6 m below it the evaluation itself
     fails (the guard bypassed), so the minimum is neither arbitrary nor loose."""

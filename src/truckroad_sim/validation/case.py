@@ -653,12 +653,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         10 * math.log10(m1_gd / truth_band.gd_n0) if np.isfinite(m1_gd) and m1_gd > 0 else math.nan
     )
     row: dict[str, Any] = {
-        "case_id": case.case_id,
-        "sweep": case.sweep,
-        "index": case.index,
-        "seed_index": case.seed_index,
-        "seed": case.seed,
-        "overrides": json.dumps(case.overrides, sort_keys=True),
+        **case.columns(),
         "scenario": sc.name,
         "speed": float(np.mean(drive.speed)),
         "preset": sc.vehicle.preset,

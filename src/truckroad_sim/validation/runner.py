@@ -126,12 +126,7 @@ class SweepRun:
 def _failed_row(case: Case, exc: BaseException | str, tb: str | None = None) -> dict[str, Any]:
     error = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
     return {
-        "case_id": case.case_id,
-        "sweep": case.sweep,
-        "index": case.index,
-        "seed_index": case.seed_index,
-        "seed": case.seed,
-        "overrides": json.dumps(case.overrides, sort_keys=True),
+        **case.columns(),
         "failed": True,
         "error": error,
         "traceback": tb if tb is not None else traceback.format_exc(limit=8),

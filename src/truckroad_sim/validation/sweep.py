@@ -128,8 +128,8 @@ def analysed_minimum(scenario: Scenario) -> tuple[float, str]:
     Welch segments of half the record, which resolve the finest band of the estimator's
     fit range only when a segment spans at least one PSD line of that band's width; and
     the estimator needs :data:`MIN_LEVEL_SAMPLES` level samples at the chain's output
-    rate and the highest speed. A requested ``estimator.distance`` counts too. The window
-    starts and ends on level samples, so each end can lose one sample spacing of road.
+    rate and the highest speed. The window starts and ends on level samples, so each end
+    can lose one sample spacing of road.
 
     Returns
     -------
@@ -163,8 +163,6 @@ def analysed_minimum(scenario: Scenario) -> tuple[float, str]:
             f"{MIN_LEVEL_SAMPLES * spacing:.3g} m at {v_max:g} m/s and {fs:g} Hz",
         ),
     ]
-    if e.distance is not None:
-        reasons.append((e.distance, f"estimator.distance is {e.distance:g} m"))
     need, why = max(reasons)
     return need + 2.0 * spacing, (
         f"{why}, plus {2.0 * spacing:.3g} m for the window's ends on the level samples"
@@ -277,6 +275,17 @@ class Case:
     scenario: Scenario
     sweep: str
 
+    def columns(self) -> dict[str, Any]:
+        """The columns that identify the case in its result row (finished or failed)."""
+        return {
+            "case_id": self.case_id,
+            "sweep": self.sweep,
+            "index": self.index,
+            "seed_index": self.seed_index,
+            "seed": self.seed,
+            "overrides": json.dumps(self.overrides, sort_keys=True),
+        }
+
 
 @dataclass(frozen=True)
 class Sweep:
@@ -357,8 +366,10 @@ class Sweep:
         Raises
         ------
         ConfigError
-            Naming the study, the grid point, the road's length, the minimum and why
-            (see :func:`analysed_minimum`).
+            Naming the study, the grid point, the road's length (or a shorter
+            ``estimator.distance``), the minimum and why (see :func:`analysed_minimum`).
+            An ``estimator.distance`` longer than the drive stays a failed row of its own
+            (it says "lengthen the road"), so one such grid value does not stop the rest.
         """
         from truckroad_sim.scenario import check_road_length
 
@@ -366,7 +377,14 @@ class Sweep:
         for point in self.points():
             scenario = _apply(base, point, self.source)
             need, why = analysed_minimum(scenario)
+            distance = scenario.estimator.distance
             try:
+                if distance is not None and distance < need:
+                    raise ConfigError(
+                        f"scenario {scenario.name!r}: key 'estimator.distance': value "
+                        f"{distance:g} m is shorter than one evaluation needs, {need:.4g} m "
+                        f"({why})"
+                    )
                 check_road_length(
                     scenario,
                     scenario.estimator.skip + need,
