@@ -145,9 +145,14 @@ def test_drive_size_guard_gives_estimate_and_limit(tmp_path, capsys, monkeypatch
     sc = _scenario(tmp_path, 1e6, "A", "[drive]\nspeed = 20.0\n")
     assert main(["drive", str(sc), "-o", str(tmp_path / "out")]) == 2
     out, err = _err(capsys)
-    # 50,000 s at 1 ms: 5e7 records of about 1.1 kB, and a 2e7-sample road
-    assert "a 1e+06 m road and a 49999.8 s drive at 1 ms steps" in err
-    assert "needs about 57 GB of memory, more than the limit of 2 GB" in err
+    # 50,000 s at the default model step: records of about 1.1 kB, and a 2e7-sample road
+    from truckroad_sim.limits import drive_bytes, format_bytes, road_bytes
+    from truckroad_sim.scenario import DriveScenario
+
+    dt = DriveScenario().step
+    need = road_bytes(round(1e6 / 0.05) + 1) + drive_bytes(round(49999.8 / dt), 1)
+    assert f"a 1e+06 m road and a 49999.8 s drive at {dt * 1e3:g} ms steps" in err
+    assert f"needs about {format_bytes(need)} of memory, more than the limit of 2 GB" in err
     assert MEMORY_ENV in err and "[1/4]" not in out
 
 
