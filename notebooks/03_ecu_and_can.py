@@ -46,7 +46,9 @@ rng = np.random.default_rng(2009)
 
 # %%
 road = generate(RoadSpec.iso("C", LENGTH), seed=rng)
-drive = simulate(road, SPEED, "thesis", case="notebook_03")
+# 1 ms steps (the model's default is 2 ms): the analog chain's 300 Hz anti-alias filter
+# acts on the physics-rate truth, which must be sampled above 600 Hz for it.
+drive = simulate(road, SPEED, "thesis", case="notebook_03", timestep=1e-3)
 print(f"{drive.t[-1]:.1f} s simulated, {drive.t.size} records at {1 / drive.dt:.0f} Hz")
 
 # %% [markdown]
