@@ -122,3 +122,20 @@ def test_footprint_given_twice_is_an_error(tmp_path) -> None:
     with pytest.raises(ConfigError, match=r"tyre_footprint is given twice") as exc:
         load_scenario(p)
     assert str(p) in str(exc.value)
+
+
+def test_trailer_switch(tmp_path) -> None:
+    """trailer = true adds the (empty) semitrailer to the solo tractor, false drops it from
+    a combination; with the laden tractor's kingpin point mass it is an error."""
+    solo = HEAD.replace('preset = "laden_40t"', 'preset = "unladen"')
+    p = tmp_path / "solo.toml"
+    p.write_text(solo + "[vehicle.realism]\ntrailer = true\n", encoding="utf-8")
+    assert vehicle_params(load_scenario(p)).trailer == preset("empty_trailer").trailer
+    comb = HEAD.replace('preset = "laden_40t"', 'preset = "combination_40t"')
+    p.write_text(comb + "[vehicle.realism]\ntrailer = false\n", encoding="utf-8")
+    q = vehicle_params(load_scenario(p))
+    assert not q.trailer.enabled and q.masses.kingpin_load == 0
+    bad = _write(tmp_path, "[vehicle.realism]\ntrailer = true\n")
+    with pytest.raises(ConfigError, match=r"combination_40t") as exc:
+        load_scenario(bad)
+    assert str(bad) in str(exc.value)

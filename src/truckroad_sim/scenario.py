@@ -58,6 +58,11 @@ class RealismScenario:
         Drive/brake forces of the speed profile pitch the chassis (``Longitudinal``).
     roll_axis, anti_roll_bars, payload_inertia : bool, optional
         Roll centre heights, anti-roll bars, inertias and CoG following the payload.
+    trailer : bool, optional
+        The articulated semitrailer (``Trailer.enabled``): true adds the preset's trailer
+        (empty unless the preset loads it) to a solo tractor; false drops it and its
+        payload (the tractor alone). Not with a kingpin point mass (``laden_40t``: use
+        ``combination_40t``).
     """
 
     tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
@@ -67,6 +72,7 @@ class RealismScenario:
     roll_axis: bool | None = None
     anti_roll_bars: bool | None = None
     payload_inertia: bool | None = None
+    trailer: bool | None = None
 
     def apply(self, params):
         """``params`` (a ``VehicleParams``) with the set switches applied."""
@@ -97,6 +103,8 @@ class RealismScenario:
             p = replace(p, roll=replace(p.roll, **roll))
         if self.payload_inertia is not None:
             p = replace(p, masses=replace(p.masses, payload_inertia=self.payload_inertia))
+        if self.trailer is not None:
+            p = replace(p, trailer=replace(p.trailer, enabled=self.trailer))
         return p
 
 
@@ -144,6 +152,14 @@ class VehicleScenario:
                 "tyre_footprint is given twice (vehicle.tyre_footprint and "
                 "vehicle.realism.tyre_footprint); keep one"
             )
+        if self.realism is not None and self.realism.trailer:
+            from truckroad_sim.vehicle.params import preset
+
+            if preset(self.preset).masses.kingpin_load:
+                raise ValueError(
+                    f"realism.trailer = true with preset {self.preset!r}, whose payload is a "
+                    "kingpin point mass; use preset 'combination_40t' (or 'empty_trailer')"
+                )
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
             raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
