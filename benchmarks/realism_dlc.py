@@ -14,7 +14,10 @@ and with the tandem-cam footprint plus tyre damping (``[vehicle.realism]``), and
 per-wheel and per-axle DLC of the drive (rear) axle to a CSV (default
 ``results/realism/dlc_drive_axle.csv``). The first 5 s (static start) are discarded.
 
-Run: ``PYTHONPATH=src python benchmarks/realism_dlc.py [--km 2] [--seeds 3] [--out PATH]``.
+Run: ``PYTHONPATH=src python benchmarks/realism_dlc.py [--km 2] [--seeds 3] [--out PATH]
+[--presets laden_40t unladen]`` (the committed files: the default, and ``--presets
+combination_40t --out results/realism/dlc_drive_axle_combination.csv``, the tractor with
+its articulated semitrailer).
 """
 
 from __future__ import annotations
@@ -53,11 +56,12 @@ def main() -> None:
     ap.add_argument("--km", type=float, default=2.0, help="road length per drive [km]")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", type=Path, default=Path("results/realism/dlc_drive_axle.csv"))
+    ap.add_argument("--presets", nargs="+", default=["laden_40t", "unladen"])
     args = ap.parse_args()
     rows = []
     t0 = time.perf_counter()
     length = args.km * 1000.0
-    for load in ("laden_40t", "unladen"):
+    for load in args.presets:
         for tyre, sw in TYRES.items():
             tm = build_model(sw.apply(preset(load)))
             for cls in CLASSES:
@@ -105,7 +109,7 @@ def main() -> None:
     print(f"wrote {args.out}")
     # Summary: mean over seeds.
     print(f"{'preset':9s} {'tyres':15s} " + " ".join(f"{c:>13s}" for c in CLASSES))
-    for load in ("laden_40t", "unladen"):
+    for load in args.presets:
         for tyre in TYRES:
             cells = []
             for cls in CLASSES:
