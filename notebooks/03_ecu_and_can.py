@@ -33,6 +33,7 @@ from scipy import signal
 
 from truckroad_sim.can import decode, encode, read_log, write_log
 from truckroad_sim.road import RoadSpec, generate
+from truckroad_sim.scenario import ANALOG_TIMESTEP
 from truckroad_sim.sensors import bus_signals_from_drive, chain_preset
 from truckroad_sim.sim import simulate
 
@@ -46,7 +47,10 @@ rng = np.random.default_rng(2009)
 
 # %%
 road = generate(RoadSpec.iso("C", LENGTH), seed=rng)
-drive = simulate(road, SPEED, "thesis", case="notebook_03")
+# RK4 at 1 ms: the analog chain's 300 Hz anti-alias filter needs an input above 600 Hz
+drive = simulate(
+    road, SPEED, "thesis", integrator="RK4", timestep=ANALOG_TIMESTEP, case="notebook_03"
+)
 print(f"{drive.t[-1]:.1f} s simulated, {drive.t.size} records at {1 / drive.dt:.0f} Hz")
 
 # %% [markdown]

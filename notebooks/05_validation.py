@@ -59,9 +59,11 @@ print(f"ran {run.ran} cases in {run.wall:.1f} s, {run.failed} failed")
 
 # %%
 for r in table.rows()[:8]:
+    # Method 1 gives no class (and no error) when no band of the signal can be read
+    err = "   -   " if r["m1_error_db"] is None else f"{r['m1_error_db']:+6.1f} dB"
     print(
         f"{r['level_chain']:16s} {r['speed']:5.1f} m/s  true {r['true_class']}  "
-        f"Method 1 {r['m1_class'] or '-'} ({r['m1_error_db']:+6.1f} dB, valid "
+        f"Method 1 {r['m1_class'] or '-'} ({err}, valid "
         f"{r['m1_valid']})  Method 2 {1e3 * r['m2_rms']:6.3f} mm"
     )
 

@@ -15,10 +15,14 @@ import pytest
 
 from truckroad_sim.cli import road as road_cli
 from truckroad_sim.cli.main import build_parser, main
-from truckroad_sim.limits import MEMORY_ENV
+from truckroad_sim.limits import MEMORY_ENV, drive_bytes, format_bytes, road_bytes
 from truckroad_sim.road import RoadSpec, generate
+from truckroad_sim.scenario import DriveScenario
 from truckroad_sim.sim import Drive
 from truckroad_sim.sim.render import gl_available
+
+#: The physics step of a scenario that names no integrator (the model's own, RK4 2 ms).
+STEP = DriveScenario().step
 
 #: Options known to lack help, skipped (none left: every option of every command has it).
 OTHERS_WITHOUT_HELP: set[tuple[tuple[str, ...], str]] = set()
@@ -128,7 +132,12 @@ def test_too_short_roads_say_the_minimum_and_why(tmp_path, capsys, argv, length,
 @pytest.mark.parametrize(
     ("value", "match"),
     [
-        ("1000000000", r"record_every 1000000000 records every 1e\+06 s; at most 0\.05 s"),
+        (
+            "1000000000",
+            rf"record_every 1000000000 records every {1e9 * STEP:g} s; at most 0\.05 s".replace(
+                "+", r"\+"
+            ),
+        ),
         ("1e9", "should be an integer"),
     ],
 )
@@ -145,9 +154,10 @@ def test_drive_size_guard_gives_estimate_and_limit(tmp_path, capsys, monkeypatch
     sc = _scenario(tmp_path, 1e6, "A", "[drive]\nspeed = 20.0\n")
     assert main(["drive", str(sc), "-o", str(tmp_path / "out")]) == 2
     out, err = _err(capsys)
-    # 50,000 s at 1 ms: 5e7 records of about 1.1 kB, and a 2e7-sample road
-    assert "a 1e+06 m road and a 49999.8 s drive at 1 ms steps" in err
-    assert "needs about 57 GB of memory, more than the limit of 2 GB" in err
+    # 50,000 s at the model's step (2 ms: 2.5e7 records of about 1.1 kB) and a 2e7-sample road
+    assert f"a 1e+06 m road and a 49999.8 s drive at {STEP * 1e3:g} ms steps" in err
+    need = road_bytes(round(1e6 / 0.05) + 1) + drive_bytes(round(49999.8 / STEP), 1)
+    assert f"needs about {format_bytes(need)} of memory, more than the limit of 2 GB" in err
     assert MEMORY_ENV in err and "[1/4]" not in out
 
 
@@ -171,7 +181,8 @@ def test_implausible_drive_is_flagged_and_exits_1(tmp_path, capsys) -> None:
     # Outputs are still written (to look at), in float32 by default, with their size.
     d = Drive.load(tmp_path / "out" / "case" / "drive.npz")
     assert d.meta["storage"]["precision"] == "float32"
-    assert f"drive.npz: {summary['drive_npz_bytes'] / 1e6:.1f} MB (1000 records" in out
+    n = round(1.0 / STEP)  # 1 s at the model's step
+    assert f"drive.npz: {summary['drive_npz_bytes'] / 1e6:.1f} MB ({n} records" in out
 
 
 def test_full_precision_option(tmp_path, capsys) -> None:
@@ -179,8 +190,8 @@ def test_full_precision_option(tmp_path, capsys) -> None:
     argv = ["drive", str(sc), "-o", str(tmp_path / "out"), "--duration", "0.5"]
     assert main([*argv, "--full-precision", "--record-every", "2"]) == 0
     d = Drive.load(tmp_path / "out" / "case" / "drive.npz")
-    assert "storage" not in d.meta and d.t.size == 250
-    assert np.all(np.diff(d.t) == pytest.approx(0.002))
+    assert "storage" not in d.meta and d.t.size == round(0.5 / STEP / 2)
+    assert np.all(np.diff(d.t) == pytest.approx(2 * STEP))
     assert "plausible: lift-off at most 0.0%" in _err(capsys)[0]
 
 

@@ -29,7 +29,7 @@ def test_qpos_from_drive_reproduces_tendons(drive_and_road) -> None:
     tm = build_model("laden_40t")
     q = drive_qpos(d, tm.model)
     data = mujoco.MjData(tm.model)
-    for i in (0, 500, 999):
+    for i in (0, d.t.size // 2, d.t.size - 1):  # first, middle, last record (any step)
         data.qpos[:] = q[i]
         mujoco.mj_kinematics(tm.model, data)
         mujoco.mj_tendon(tm.model, data)
