@@ -810,3 +810,24 @@ def test_can_cli_checks_output_paths_before_reading_anything(tmp_path, capsys):
     assert f"{afile} is a file, not a folder" in capsys.readouterr().err
     assert main(["can", "decode", str(log), "--npz", str(tmp_path)]) == 2
     assert "is a folder; give an .npz file name" in capsys.readouterr().err
+
+
+def test_one_gravity_constant_across_the_package():
+    # VW read 4 LSB high when the bus divided by 9.80665 and the model used 9.81: no
+    # module may carry its own value of g (MJCF, statics, bus, estimator all import it)
+    import pathlib
+
+    import truckroad_sim
+    from truckroad_sim.constants import GRAVITY
+
+    assert GRAVITY == 9.80665  # standard gravity (CGPM 1901)
+    root = pathlib.Path(truckroad_sim.__file__).parent
+    own = re.compile(r"(?<![\d.])9\.8\d*(?![\d])")
+    offenders = [
+        f"{p.relative_to(root)}:{i}: {line.strip()}"
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.suffix in (".py", ".xml", ".toml", ".dbc") and p.name != "constants.py"
+        for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+        if own.search(line)
+    ]
+    assert offenders == []
