@@ -831,3 +831,58 @@ def test_one_gravity_constant_across_the_package():
         if own.search(line)
     ]
     assert offenders == []
+
+
+def _blf_bomb(path, inflated):
+    """A BLF whose one container holds ``inflated`` zero bytes, deflated (about 1000:1)."""
+    import struct
+    import zlib
+
+    from can.io import blf
+
+    log = write_log(
+        Frames(np.zeros(1), np.full(1, 0x18FE592F, np.uint32), np.zeros((1, 8), np.uint8)),
+        path,
+    )
+    raw = log.read_bytes()
+    header = raw[: struct.unpack_from("<4sL", raw)[1]]
+    z = zlib.compressobj(9)
+    body = b"".join(z.compress(bytes(2**20)) for _ in range(inflated // 2**20)) + z.flush()
+    body = blf.LOG_CONTAINER_STRUCT.pack(blf.ZLIB_DEFLATE, 131072) + body
+    size = blf.OBJ_HEADER_BASE_STRUCT.size + len(body)
+    obj = blf.OBJ_HEADER_BASE_STRUCT.pack(b"LOBJ", 16, 1, size, blf.LOG_CONTAINER) + body
+    path.write_bytes(header + obj + bytes(size % 4))
+    return path
+
+
+def test_a_blf_zip_bomb_is_refused_before_python_can_inflates_it(tmp_path):
+    import tracemalloc
+
+    from truckroad_sim.can.frames import BLF_CONTAINER_LIMIT
+
+    bomb = _blf_bomb(tmp_path / "bomb.blf", 2 * BLF_CONTAINER_LIMIT)
+    assert bomb.stat().st_size < BLF_CONTAINER_LIMIT / 500  # a small file
+    tracemalloc.start()
+    with pytest.raises(ValueError, match=r"bomb\.blf: a BLF container .* likely zip bomb"):
+        read_log(bomb)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < BLF_CONTAINER_LIMIT / 4  # counted in 1 MiB pieces, never held whole
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".csv"])
+def test_a_log_too_large_for_memory_is_refused_with_estimate_and_limit(
+    encoded, tmp_path, monkeypatch, suffix
+):
+    from truckroad_sim.can.frames import READ_BYTES_PER_FRAME
+    from truckroad_sim.limits import ResourceLimitError
+
+    _, _, frames = encoded
+    path = write_log(frames, tmp_path / f"d{suffix}")
+    assert len(read_log(path)) == len(frames)
+    # a limit below what this log's frames need (at most 1.6 x as many for text lines)
+    monkeypatch.setenv(
+        "TRUCKROAD_MAX_MEMORY_GB", f"{0.9 * len(frames) * READ_BYTES_PER_FRAME / 1e9}"
+    )
+    with pytest.raises(ResourceLimitError, match=rf"d\{suffix}: reading a log of up to \d+ frames"):
+        read_log(path)

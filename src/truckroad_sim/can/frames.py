@@ -532,6 +532,90 @@ def _blf_header_counts(path: Path) -> tuple[int, int] | None:
     return None
 
 
+#: Peak memory of :func:`read_log` per frame [bytes] (python-can ``Message`` objects,
+#: then the arrays; measured 423-430 B for BLF, ASC and CSV).
+READ_BYTES_PER_FRAME = 500
+#: Bytes of the smallest frame object in an inflated BLF container (CAN_MESSAGE: 16 + 16
+#: header bytes, 16 of message).
+_BLF_FRAME_BYTES = 48
+#: Bytes of the shortest text line of one frame (ASC about 63, CSV 47, TRC and candump
+#: similar).
+_TEXT_FRAME_BYTES = 40
+#: Largest inflated BLF container [bytes]: loggers write containers of about 128 kB
+#: (python-can 128 KiB); one that inflates beyond this is a zip bomb, not a log.
+BLF_CONTAINER_LIMIT = 64 * 2**20
+
+
+def _check_log_size(p: Path, suffix: str) -> None:
+    """Refuse a log whose frames would not fit in memory, before python-can reads it."""
+    from truckroad_sim.limits import check_memory
+
+    if suffix == ".blf":
+        n = _blf_inflated_bytes(p) // _BLF_FRAME_BYTES
+    elif suffix == ".mf4":  # asammdf reads its own way
+        return
+    else:
+        n = p.stat().st_size // _TEXT_FRAME_BYTES
+    check_memory(
+        n * READ_BYTES_PER_FRAME,
+        f"{p}: reading a log of up to {n} frames",
+        "read a shorter log (split it with python-can's can.logconvert, or by time)",
+    )
+
+
+def _blf_inflated_bytes(path: Path) -> int:
+    """Total size of a BLF's objects with every container inflated [bytes], counted in
+    1 MiB pieces without keeping them: python-can inflates a container whole, so a
+    container that claims 128 kB and inflates to gigabytes must be refused first.
+
+    Raises
+    ------
+    ValueError
+        For a container that inflates beyond :data:`BLF_CONTAINER_LIMIT`.
+    """
+    import struct
+    import zlib
+
+    from can.io.blf import LOG_CONTAINER, OBJ_HEADER_BASE_STRUCT, ZLIB_DEFLATE
+
+    total = 0
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+        if head[:4] != b"LOGG":
+            return 0
+        fh.seek(struct.unpack_from("<L", head, 4)[0])
+        while True:
+            base = fh.read(OBJ_HEADER_BASE_STRUCT.size)
+            if len(base) < OBJ_HEADER_BASE_STRUCT.size:
+                break
+            signature, _, _, obj_size, obj_type = OBJ_HEADER_BASE_STRUCT.unpack(base)
+            if signature != b"LOBJ" or obj_size < OBJ_HEADER_BASE_STRUCT.size:
+                break  # damaged: the reader reports it
+            body = fh.read(obj_size - OBJ_HEADER_BASE_STRUCT.size)
+            fh.read(obj_size % 4)
+            if obj_type != LOG_CONTAINER or len(body) < 16:
+                total += obj_size
+                continue
+            if struct.unpack_from("<H", body)[0] != ZLIB_DEFLATE:
+                total += len(body) - 16
+                continue
+            inflater, rest, size = zlib.decompressobj(), body[16:], 0
+            try:
+                while rest:
+                    size += len(inflater.decompress(rest, 2**20))
+                    rest = inflater.unconsumed_tail
+                    if size > BLF_CONTAINER_LIMIT:
+                        raise ValueError(
+                            f"{path}: a BLF container of {len(body)} bytes inflates beyond "
+                            f"{BLF_CONTAINER_LIMIT // 2**20} MiB (loggers write about 128 kB); "
+                            "refused as a likely zip bomb"
+                        )
+            except zlib.error:
+                pass  # damaged: the reader reports it
+            total += size
+    return total
+
+
 def _collect(reader) -> tuple[Frames, int, str | None]:
     """Frames of a python-can reader, the number of objects it yielded, and the error that
     ended the read early (None if it read to the end)."""
@@ -570,7 +654,11 @@ def read_log(path: str | Path) -> Frames:
         If there is no file at ``path``.
     ValueError
         If the file cannot be read as a CAN log at all, or holds no J1939 data frames;
-        the message names the file.
+        the message names the file. Also for a BLF container that inflates beyond
+        :data:`BLF_CONTAINER_LIMIT` (a zip bomb).
+    ResourceLimitError
+        If the log's frames would need more memory than
+        :func:`truckroad_sim.limits.max_memory_bytes` (:data:`READ_BYTES_PER_FRAME` each).
     """
     import can
 
@@ -578,6 +666,7 @@ def read_log(path: str | Path) -> Frames:
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such CAN log")
     suffix = p.suffix.lower()
+    _check_log_size(p, suffix)
     try:
         reader = can.LogReader(str(p))
     except Exception as exc:
