@@ -7,7 +7,7 @@ import argparse
 import json
 import math
 import os
-import time
+import tracemalloc
 from pathlib import Path
 
 import pytest
@@ -16,9 +16,11 @@ from hypothesis import strategies as st
 
 from truckroad_sim.cli.main import build_parser, main
 from truckroad_sim.config import ConfigError
-from truckroad_sim.limits import drive_bytes, road_bytes
+from truckroad_sim.limits import drive_bytes, format_bytes, road_bytes
 from truckroad_sim.resources import scenarios_dir
+from truckroad_sim.scenario import DEFAULT_TIMESTEP, INTEGRATOR_STEPS, DriveScenario
 from truckroad_sim.validation.sweep import SizeLimits, case_memory, load_sweep
+from truckroad_sim.vehicle import build_model, mjcf
 
 STUDY = """
 name = "{name}"
@@ -92,20 +94,22 @@ def test_bundled_study_names_do_not_walk_paths(capsys):
 
 @pytest.mark.parametrize("sub", ["", "sub", "sub/deeper"])
 def test_an_output_folder_that_is_or_lies_under_a_file_fails_before_simulating(
-    tmp_path, capsys, sub
+    tmp_path, capsys, sub, monkeypatch
 ):
+    import truckroad_sim.validation.runner as runner
+
     afile = tmp_path / "afile"
     afile.write_text("not a folder")
     study = _write(tmp_path, extra='"road.segments.0.iso_class" = ["A", "B", "C", "D"]\n')
     out = afile / sub if sub else afile
-    t0 = time.perf_counter()
+    started = []  # refused up front: the 4 simulations are never started
+    monkeypatch.setattr(runner, "run_sweep", lambda *a, **k: started.append(a))
     assert main(["sweep", str(study), "-o", str(out), "--workers", "1"]) == 2
-    elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert f"output folder {out}" in err and "file, not a folder" in err
     assert "Traceback" not in err
     assert afile.read_text() == "not a folder"
-    assert elapsed < 10  # refused up front, not after the 4 simulations
+    assert not started
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder")
@@ -126,10 +130,15 @@ def test_an_unwritable_output_folder_fails_before_simulating(tmp_path, capsys):
 def test_a_hundred_million_seeds_are_refused_at_once(tmp_path):
     study = _write(tmp_path)
     study.write_text(study.read_text().replace("seeds = 1", "seeds = 100000000"))
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"100000000 seeds .* limit of 100000 .*--max-cases"):
-        load_sweep(study)
-    assert time.perf_counter() - t0 < 5  # refused before building anything
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=r"100000000 seeds .* limit of 100000 .*--max-cases"):
+            load_sweep(study)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # refused before building anything: 1e8 seed indices would take over 800 MB
+    assert peak < 20e6, peak
 
 
 def test_too_many_cases_name_the_count_and_the_limit(tmp_path, capsys):
@@ -145,10 +154,22 @@ def test_the_memory_estimate_counts_road_and_drive_samples(tmp_path):
     sc = load_sweep(_write(tmp_path)).cases()[0].scenario
     n_road, n_drive, nbytes = case_memory(sc)
     assert n_road == round(100.0 / 0.05) + 1
-    assert n_drive == round(100.0 / 25.0 / 1e-3)  # 4 s of driving at the 1 ms step
+    # 4 s of driving at the step of the compiled default model (no integrator in the study)
+    assert sc.drive.integrator is None and sc.drive.timestep is None
+    dt = build_model(sc.vehicle.preset).model.opt.timestep
+    assert n_drive == round(100.0 / 25.0 / dt)
     assert nbytes == road_bytes(n_road) + drive_bytes(n_drive)
     slow = load_sweep(_write(tmp_path, extra='"drive.record_every" = [10]\n')).cases()[0]
     assert case_memory(slow.scenario)[1] == n_drive // 10
+
+
+def test_the_scenario_step_table_matches_the_model():
+    """The scenario's step of each integrator is the step the model is compiled with."""
+    assert DriveScenario().step == build_model("unladen").model.opt.timestep == DEFAULT_TIMESTEP
+    for name, dt in INTEGRATOR_STEPS.items():
+        assert DriveScenario(integrator=name).step == dt == mjcf.INTEGRATOR_STEPS[name]
+        assert build_model("unladen", integrator=name).model.opt.timestep == dt
+    assert DriveScenario(integrator="implicitfast", timestep=5e-4).step == 5e-4
 
 
 def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path, monkeypatch):
@@ -158,10 +179,13 @@ def test_a_twenty_thousand_km_road_is_refused_with_estimate_and_limit(tmp_path, 
     with pytest.raises(ConfigError) as exc:
         load_sweep(study)
     msg = str(exc.value)
-    # 4e8 road samples x 100 B + 8e8 drive records (25 m/s, 1 ms) x 1100 B (+ 30 MB of
-    # chunk buffers) = 920 GB
-    assert "4e+08 road samples" in msg and "8e+08 recorded drive samples" in msg
-    assert "about 920 GB" in msg and "limit of 4 GB" in msg and "length=20000000.0" in msg
+    # 4e8 road samples x 100 B + 8e5 s (25 m/s) / model step drive records x 1100 B (+ 30
+    # MB of chunk buffers): at 2 ms (RK4) 4e8 records; at 1 ms it would be 920 GB
+    n_drive = round(2e7 / 25.0 / DriveScenario().step)
+    nbytes = road_bytes(round(2e7 / 0.05) + 1) + drive_bytes(n_drive)
+    assert "4e+08 road samples" in msg and f"{n_drive:.3g} recorded drive samples" in msg
+    assert f"about {format_bytes(nbytes)}" in msg and "limit of 4 GB" in msg
+    assert "length=20000000.0" in msg
     assert "TRUCKROAD_MAX_MEMORY_GB" in msg
 
 

@@ -33,6 +33,7 @@ from truckroad_sim.road.spec import RoadSpec
 __all__ = [
     "DriveScenario",
     "EstimatorScenario",
+    "RealismScenario",
     "Scenario",
     "SensorScenario",
     "VehicleScenario",
@@ -41,13 +42,72 @@ __all__ = [
 
 
 @dataclass(frozen=True)
+class RealismScenario:
+    """The ``[vehicle.realism]`` table: the issue-11 realism switches (unset = the preset's).
+
+    Parameters
+    ----------
+    tyre_footprint : {"point", "rigid", "tandem"}, optional
+        Tyre enveloping model (``vehicle.tyre.TyreFootprint.model``; "point" = road itself).
+    tyre_damping : bool, optional
+        Tyre damping on (typical heavy-truck rates, ``vehicle.tyre.HEAVY_TRUCK_TYRE_DAMPING``)
+        or off (0, the thesis quarter car).
+    air_supply : bool, optional
+        Valve flow from the pressure difference, reservoir and compressor (``AirSupply``).
+    longitudinal : bool, optional
+        Drive/brake forces of the speed profile pitch the chassis (``Longitudinal``).
+    roll_axis, anti_roll_bars, payload_inertia : bool, optional
+        Roll centre heights, anti-roll bars, inertias and CoG following the payload.
+    """
+
+    tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
+    tyre_damping: bool | None = None
+    air_supply: bool | None = None
+    longitudinal: bool | None = None
+    roll_axis: bool | None = None
+    anti_roll_bars: bool | None = None
+    payload_inertia: bool | None = None
+
+    def apply(self, params):
+        """``params`` (a ``VehicleParams``) with the set switches applied."""
+        from dataclasses import replace
+
+        from truckroad_sim.vehicle.tyre import HEAVY_TRUCK_TYRE_DAMPING
+
+        p = params
+        if self.tyre_footprint is not None:
+            p = replace(p, tyre_footprint=replace(p.tyre_footprint, model=self.tyre_footprint))
+        if self.tyre_damping is not None:
+            c = HEAVY_TRUCK_TYRE_DAMPING if self.tyre_damping else {"front": 0.0, "rear": 0.0}
+            p = replace(
+                p,
+                tyre_front=replace(p.tyre_front, damping=c["front"]),
+                tyre_rear=replace(p.tyre_rear, damping=c["rear"]),
+            )
+        if self.air_supply is not None:
+            p = replace(p, air=replace(p.air, enabled=self.air_supply))
+        if self.longitudinal is not None:
+            p = replace(p, longitudinal=replace(p.longitudinal, enabled=self.longitudinal))
+        roll = {
+            k: v
+            for k, v in (("roll_axis", self.roll_axis), ("anti_roll_bars", self.anti_roll_bars))
+            if v is not None
+        }
+        if roll:
+            p = replace(p, roll=replace(p.roll, **roll))
+        if self.payload_inertia is not None:
+            p = replace(p, masses=replace(p.masses, payload_inertia=self.payload_inertia))
+        return p
+
+
+@dataclass(frozen=True)
 class VehicleScenario:
     """Which truck drives (the parameters live in :mod:`truckroad_sim.vehicle`).
 
     Parameters
     ----------
-    preset : {"thesis", "unladen", "laden_40t"}
-        Vehicle parameter preset.
+    preset : {"thesis", "unladen", "laden_40t", "empty_trailer", "combination_40t"}
+        Vehicle parameter preset (the last two with the semitrailer body).
     charge_scale : float
         Initial bellows charge relative to the static charge for the load (1 = levelled).
     damper_rear_rebound, damper_rear_compression : float, optional
@@ -60,17 +120,30 @@ class VehicleScenario:
         them off).
     tyre_footprint : {"point", "rigid", "tandem"}, optional
         Tyre enveloping model replacing the preset's (``point``: point contact).
+    realism : RealismScenario, optional
+        The ``[vehicle.realism]`` switches (tyre footprint and damping, air supply,
+        longitudinal, roll axis, anti-roll bars, payload inertia), applied after the above.
     """
 
-    preset: Literal["thesis", "unladen", "laden_40t"] = "thesis"
+    preset: Literal["thesis", "unladen", "laden_40t", "empty_trailer", "combination_40t"] = "thesis"
     charge_scale: float = 1.0
     damper_rear_rebound: float | None = None
     damper_rear_compression: float | None = None
     dynamic_index: float | None = None
     roll: bool | None = None
     tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
+    realism: RealismScenario | None = None
 
     def __post_init__(self) -> None:
+        if (
+            self.tyre_footprint is not None
+            and self.realism is not None
+            and self.realism.tyre_footprint is not None
+        ):
+            raise ValueError(
+                "tyre_footprint is given twice (vehicle.tyre_footprint and "
+                "vehicle.realism.tyre_footprint); keep one"
+            )
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
             raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
@@ -218,8 +291,13 @@ class EstimatorScenario:
             raise ValueError(f"method2_band must satisfy 0 < lo < hi Hz, got {self.method2_band!r}")
 
 
-#: The model's physics step when a scenario gives none [s].
-DEFAULT_TIMESTEP = 1e-3
+#: The model's physics step when a scenario gives neither integrator nor step [s] (the
+#: MJCF's RK4 step, ``truckroad_sim.vehicle.mjcf.DEFAULT_TIMESTEP``; a test checks it).
+DEFAULT_TIMESTEP = 2e-3
+#: Step of the analog level chains when the drive names no integrator or step [s].
+ANALOG_TIMESTEP = 1e-3
+#: Step of an integrator named without a step [s] (``vehicle.mjcf.INTEGRATOR_STEPS``).
+INTEGRATOR_STEPS = {"implicitfast": 1e-3, "RK4": 2e-3}
 #: Longest record interval of a Drive [s]: 20 Hz, twice the wheel-hop frequency.
 MAX_RECORD_INTERVAL = 0.05
 
@@ -238,10 +316,11 @@ class DriveScenario:
         Simulated time [s]; default: until the rear axle reaches the road's end.
     level : str
         Commanded level: ``"normal"``, ``"NL2"``, ``"NL3"`` or ``"<n> mm"``.
-    integrator : {"implicitfast", "RK4"}
-        Physics integrator (RK4 with ``timestep = 0.002`` is the reference mode).
+    integrator : {"implicitfast", "RK4"}, optional
+        Physics integrator; default the model's own (RK4 at 2 ms, the cheapest mode within
+        1 % of the converged level PSD). ``implicitfast`` runs at 1 ms unless ``timestep``.
     timestep : float, optional
-        Physics time step [s]; default the model's 1 ms.
+        Physics time step [s]; default the integrator's (see :attr:`step`).
     record_every : int
         Keep every k-th physics step in the Drive; the record interval
         ``record_every * timestep`` may be at most :data:`MAX_RECORD_INTERVAL`.
@@ -251,7 +330,7 @@ class DriveScenario:
     speed_profile: tuple[tuple[float, float], ...] = ()
     duration: float | None = None
     level: str = "normal"
-    integrator: Literal["implicitfast", "RK4"] = "implicitfast"
+    integrator: Literal["implicitfast", "RK4"] | None = None
     timestep: float | None = None
     record_every: int = 1
 
@@ -274,14 +353,23 @@ class DriveScenario:
             raise ValueError(f"timestep {self.timestep!r} s is outside 0.1..5 ms")
         if self.record_every < 1:
             raise ValueError(f"record_every must be >= 1, got {self.record_every!r}")
-        interval = self.record_every * (self.timestep or DEFAULT_TIMESTEP)
+        interval = self.record_every * self.step
         if interval > MAX_RECORD_INTERVAL:
             raise ValueError(
                 f"record_every {self.record_every!r} records every {interval:g} s; at most "
                 f"{MAX_RECORD_INTERVAL:g} s (record_every <= "
-                f"{int(MAX_RECORD_INTERVAL / (self.timestep or DEFAULT_TIMESTEP) + 1e-9)} here) "
+                f"{int(MAX_RECORD_INTERVAL / self.step + 1e-9)} here) "
                 "resolves the wheel hop (about 10 Hz) the level signal and the estimator see"
             )
+
+    @property
+    def step(self) -> float:
+        """The physics step this drive runs at [s]: ``timestep``, else the integrator's."""
+        if self.timestep is not None:
+            return float(self.timestep)
+        if self.integrator is None:
+            return DEFAULT_TIMESTEP
+        return INTEGRATOR_STEPS[self.integrator]
 
 
 @dataclass(frozen=True)
@@ -324,6 +412,34 @@ class Scenario:
             )
         if self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+
+    @property
+    def timestep(self) -> float | None:
+        """The physics step to simulate with [s], or None for the model's own.
+
+        ``drive.timestep`` if given. Level chains behind the thesis's 300 Hz analog
+        anti-alias filter (``analog``, ``decimated``) need an input rate above 600 Hz,
+        which the model's 2 ms step does not give: without an integrator or step they run
+        at :data:`ANALOG_TIMESTEP` (RK4 at 1 ms, more accurate than the default).
+        """
+        d = self.drive
+        if (
+            d.timestep is None
+            and d.integrator is None
+            and self.sensors.level_chain
+            in (
+                "analog",
+                "decimated",
+            )
+        ):
+            return ANALOG_TIMESTEP
+        return d.timestep
+
+    @property
+    def step(self) -> float:
+        """The physics step this scenario's drive runs at [s]."""
+        ts = self.timestep
+        return self.drive.step if ts is None else ts
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

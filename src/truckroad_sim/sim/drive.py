@@ -102,7 +102,8 @@ class Drive:
     x : (n,) [m]
         Road coordinate of the front axle; the rear axle is at ``x - wheelbase``.
     road : (n, 4) [m]
-        Road height under each wheel.
+        Road height under each wheel (with a tyre footprint, ``VehicleParams.tyre_footprint``,
+        the effective enveloped profile the tyre follows).
     extension : (n, 4) [m]
         Suspension deflection per corner at the spring/bellows position, positive in
         rebound (the thesis's ``y = x_us - x_s`` is ``-extension``); 0 = design height.
@@ -139,7 +140,9 @@ class Drive:
         Vertical acceleration of the front and rear axle.
     meta : dict
         Case name, scenario, seed, vehicle parameters, simulator options, valve pulses
-        and provenance (package versions).
+        and provenance (package versions); with ``VehicleParams.air`` on, ``"air"``: air
+        supplied, exhausted and compressed [kg], compressor energy [MJ] and reservoir
+        pressures [Pa gauge] of the drive (``vehicle.air.AirSystem.report``).
     """
 
     t: np.ndarray

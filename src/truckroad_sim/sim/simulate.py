@@ -44,7 +44,7 @@ def simulate(
     level: LevelCommand = "normal",
     ecu: bool = True,
     charge_scale: float = 1.0,
-    integrator: str = "implicitfast",
+    integrator: str | None = None,
     timestep: float | None = None,
     chunk_duration: float = 20.0,
     record_every: int = 1,
@@ -78,16 +78,20 @@ def simulate(
     charge_scale : float
         Initial bellows charge relative to the static charge of this load (e.g. 0.8: the
         truck starts low, as after loading, and the ECU has to raise it).
-    integrator : str
-        ``implicitfast`` (default, 1 ms) or ``RK4`` (reference: use ``timestep=0.002``;
-        the road is then sampled at mid-step, since MuJoCo holds ctrl over the RK4 stages).
-        With RK4 the recorded tyre forces are re-evaluated at the record instant, but the
-        accelerations and the other force channels are MuJoCo's, computed with the
-        mid-step road.
+    integrator : str, optional
+        Default: the model's own (``RK4`` at 2 ms from the MJCF, or whatever a passed
+        ``TruckModel`` was built with). ``implicitfast`` (1 ms unless ``timestep``) keeps
+        the historical mode. With RK4 the road is sampled at mid-step, since MuJoCo holds
+        ctrl over the RK4 stages; the recorded tyre forces are re-evaluated at the record
+        instant, but the accelerations and the other force channels are MuJoCo's,
+        computed with the mid-step road.
     timestep : float, optional
-        Physics timestep [s]; default the model's (1 ms).
+        Physics timestep [s]; default the model's (2 ms; 1 ms for a first-order
+        ``integrator`` named without a step).
     chunk_duration : float
-        Longest rollout call [s]; results do not depend on it.
+        Longest rollout call [s]; results do not depend on it. With the ECU on, calls
+        start at 1/16 of it and double up to it, again after each valve pulse (a pulse
+        found inside a call discards the call's rest).
     record_every : int
         Keep every k-th physics step in the Drive.
     case : str
@@ -127,11 +131,14 @@ def simulate(
         seed=seed,
         scenario=scenario,
         direct=True,
+        ramp=True,
     )
     m = tm.model
     # Chunk buffer only when the Drive is decimated (else the rollout writes in place).
     sdata = None if run.direct else np.empty((1, run.chunk, m.nsensordata))
     data = mujoco.MjData(m)
+    # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
+    warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = run.state0[None, :].copy()
@@ -163,10 +170,10 @@ def simulate(
     try:
         while not run.done:
             ns = run.prepare()
-            for w in data.warning:
+            for w in warnings:
                 w.number = 0
             sd = roll(ns)
-            warned = warning_names(np.array([w.number for w in data.warning]))
+            warned = warning_names(np.array([w.number for w in warnings]))
             valid = run.accept(sd, warned)
             # State row i is the state after step i, i.e. at the start of step i + 1.
             state[0] = states[0, valid - 1]

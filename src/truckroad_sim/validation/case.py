@@ -81,7 +81,7 @@ def vehicle_params(scenario: Scenario):
         p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
     if v.tyre_footprint is not None:
         p = p.with_(tyre_footprint=dataclasses.replace(p.tyre_footprint, model=v.tyre_footprint))
-    return p
+    return p if v.realism is None else v.realism.apply(p)
 
 
 def matched_quarter_car(params) -> QuarterCar:
@@ -556,7 +556,7 @@ def simulate_case(case: Case) -> tuple[Any, Any, Any, float, float]:
         level=d.level,
         charge_scale=sc.vehicle.charge_scale,
         integrator=d.integrator,
-        timestep=d.timestep,
+        timestep=sc.timestep,
         record_every=d.record_every,
         case=f"{case.sweep}/{case.case_id}",
         seed=case.seed,

@@ -73,8 +73,6 @@ __all__ = [
     "load_sweep",
 ]
 
-_DEFAULT_TIMESTEP = 1e-3  # the model's own step [s] (DriveScenario.timestep default)
-
 
 @dataclass(frozen=True)
 class SizeLimits:
@@ -134,7 +132,7 @@ def case_memory(scenario: Scenario) -> tuple[int, int, int]:
         duration = float(d.duration)
     else:
         duration = length / d.speed if d.speed > 0 else float("inf")
-    steps = duration / (d.timestep or _DEFAULT_TIMESTEP)
+    steps = duration / scenario.step
     n_steps = int(steps) if math.isfinite(steps) else 2**62
     n_records = -(-n_steps // d.record_every)
     return n_road, n_records, road_bytes(n_road) + drive_bytes(n_steps, d.record_every)
