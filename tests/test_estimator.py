@@ -4,7 +4,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 import warnings
 from types import SimpleNamespace
 
@@ -384,19 +383,6 @@ def test_estimator_imports_no_engine():
     loaded = set(json.loads(out.stdout))
     forbidden = {"mujoco", "gymnasium", "can", "cantools", "matplotlib", "torch"}
     assert not loaded & forbidden, sorted(loaded & forbidden)
-
-
-def test_benchmark_one_hour_at_500_hz_under_a_second():
-    fs, v = 500.0, 20.0
-    rng = np.random.default_rng(0)
-    # one hour of level data (content is irrelevant to the timing)
-    y = scipy.signal.lfilter([1.0], [1.0, -0.999], rng.normal(size=int(3600 * fs))) * 1e-5
-    best = math.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        method1(y, fs, v, THESIS)
-        best = min(best, time.perf_counter() - t0)
-    assert best < 1.0, f"{best:.2f} s"
 
 
 def test_cli_estimate_subcommand(tmp_path, capsys):

@@ -111,6 +111,9 @@ def quantisation_step(level: ArrayLike, min_share: float = 0.999) -> float | Non
     the step) and it has fewer distinct values than half its samples.
     """
     y = np.asarray(level, dtype=float)
+    # a quick look at the first samples settles most unquantised signals (long records)
+    if y.size > 40000 and np.unique(y[:20000]).size > 10000:
+        return None
     u = np.unique(y)
     if u.size < 3 or u.size > y.size / 2:
         return None
