@@ -81,7 +81,7 @@ def vehicle_params(scenario: Scenario):
         p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
     if v.tyre_footprint is not None:
         p = p.with_(tyre_footprint=dataclasses.replace(p.tyre_footprint, model=v.tyre_footprint))
-    return p
+    return p if v.realism is None else v.realism.apply(p)
 
 
 def matched_quarter_car(params) -> QuarterCar:
@@ -232,7 +232,13 @@ def level_chain(sensors: SensorScenario) -> SignalChain:
     if sensors.noise_std is not None:
         changes["noise_std"] = sensors.noise_std
     if sensors.broadcast_period is not None:
-        changes["broadcast"] = Broadcast(sensors.broadcast_period)
+        # only the period changes: a polled preset stays polled (on_request), as do its
+        # latency, jitter and drops
+        changes["broadcast"] = (
+            Broadcast(sensors.broadcast_period)
+            if chain.broadcast is None
+            else dataclasses.replace(chain.broadcast, period=sensors.broadcast_period)
+        )
     if sensors.ecu_cutoff is not None:
         changes["ecu_filter"] = (
             None if sensors.ecu_cutoff == 0 else LowPass(sensors.ecu_order, sensors.ecu_cutoff)
@@ -550,7 +556,7 @@ def simulate_case(case: Case) -> tuple[Any, Any, Any, float, float]:
         level=d.level,
         charge_scale=sc.vehicle.charge_scale,
         integrator=d.integrator,
-        timestep=d.timestep,
+        timestep=sc.timestep,
         record_every=d.record_every,
         case=f"{case.sweep}/{case.case_id}",
         seed=case.seed,

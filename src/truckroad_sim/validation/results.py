@@ -14,54 +14,20 @@ import io
 import json
 import math
 import os
-import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_bytes, atomic_write_json
+from truckroad_sim.io import (
+    atomic_write_bytes,
+    atomic_write_json,
+    clean_stale_temporaries,
+    ensure_output_dir,
+)
 
-__all__ = ["OutputFolderError", "ResultStore", "Table", "check_output_folder", "load_results"]
-
-
-class OutputFolderError(ValueError):
-    """A results folder that cannot be created or written (raised before any work)."""
-
-
-def check_output_folder(path: str | Path) -> Path:
-    """Make sure ``path`` is (or can become) a writable folder, before any simulation.
-
-    Creates it when missing and writes and removes a probe file in it, so a folder that
-    is a file, lies under a file, or is not writable fails now with a clear message
-    instead of after hours of simulation.
-
-    Raises
-    ------
-    OutputFolderError
-        Naming the folder and what is wrong.
-    """
-    p = Path(path)
-    for anc in (p, *p.parents):
-        if anc.exists() or anc.is_symlink():
-            if not anc.is_dir():
-                what = "is a file" if anc == p else f"lies under {anc}, which is a file"
-                raise OutputFolderError(
-                    f"output folder {p}: {what}, not a folder; choose another -o/--output"
-                )
-            break
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", suffix=".tmp", dir=p)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise OutputFolderError(
-            f"output folder {p}: cannot write there ({reason}); choose another -o/--output"
-        ) from None
-    return p
+__all__ = ["ResultStore", "Table", "load_results"]
 
 
 class Table:
@@ -128,12 +94,22 @@ class ResultStore:
     """
 
     def __init__(self, root: str | Path) -> None:
-        self.root = check_output_folder(root)
-        self.parts = check_output_folder(self.root / "parts")
+        self.root = ensure_output_dir(root, "output folder")
+        self.parts = ensure_output_dir(self.root / "parts", "results folder")
+
+    def _files(self) -> list[Path]:
+        """The finished rows' files; hidden ones are temporaries of unfinished writes
+        (pathlib's glob, unlike a shell's, matches them)."""
+        return sorted(p for p in self.parts.glob("*.parquet") if not p.name.startswith("."))
+
+    def clean(self) -> int:
+        """Remove temporaries left by killed writes (of processes no longer alive)."""
+        names = {q.name[1:].split(".parquet.", 1)[0] for q in self.parts.glob(".*.parquet.*")}
+        return sum(len(clean_stale_temporaries(self.parts / f"{n}.parquet")) for n in names)
 
     def done(self) -> set[str]:
         """Case ids that have a result file."""
-        return {p.stem for p in self.parts.glob("*.parquet")}
+        return {p.stem for p in self._files()}
 
     def write(self, row: dict[str, Any]) -> Path:
         """Write one case's row atomically."""
@@ -186,7 +162,7 @@ class ResultStore:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        files = sorted(self.parts.glob("*.parquet"))
+        files = self._files()
         if not files:
             return None
         tables = [pq.read_table(f) for f in files]
