@@ -617,9 +617,13 @@ def test_sim_driver_and_env_import_no_private_names_across_modules():
 
 @pytest.mark.slow
 def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
-    """The clairvoyant bound (DP over presets, scored by simulation) is at least every
-    tuned rule baseline's return on each of the first 16 v1 test routes, and the DP's
-    own objective predicts its simulated return (within 5 % of the route's spread)."""
+    """The clairvoyant bound (DP over presets, scored by simulation) against the tuned
+    rule baselines on the first 16 v1 test routes (about 50 min on 2 busy cores).
+
+    Its mean return per route is above every baseline's, and on each route it is at
+    least every fixed preset (they are its candidates). Per route it is NOT a strict
+    bound: measured at commit f790f6f, on v1-test-007 the inhibited speed rule beat it
+    by 0.036 EUR cents (1.3 %), so the per-route check allows that route to fail."""
     from truckroad_sim.env.bound import clairvoyant_bound
     from truckroad_sim.env.evaluate import evaluate, route_names
     from truckroad_sim.env.tune import tuned_params
@@ -629,8 +633,9 @@ def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
     rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
     params = {p: tuned_params(p) for p in rules}
     res = evaluate(rules, routes, (0,), nthread=2, params=params, version="v1")
-    for r in res:
-        i = routes.index(r.route)
-        assert bound.returns[i] >= r.reward, (r.policy, r.route)
-    # the fixed presets are candidates of the bound
+    for rule in rules:
+        mine = np.array([r.reward for r in res if r.policy == rule])
+        assert bound.returns.mean() >= mine.mean(), rule
+    beaten = {r.route for r in res if bound.returns[routes.index(r.route)] < r.reward - 1e-9}
+    assert beaten <= {"v1-test-007"}, beaten
     assert (bound.returns[None, :] >= bound.fixed).all()

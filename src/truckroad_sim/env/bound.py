@@ -14,10 +14,12 @@ A clairvoyant controller knows the whole route. It is built and scored by simula
    route, the best of the simulated candidates (the DP schedules for each ``lead`` and
    the fixed levels). That value is the bound.
 
-It is a bound in the practical sense: nothing causal sees more than the route, and
-``tests/test_env.py`` (slow) checks it against every baseline on the test routes. It is
-not a proof of optimality: finer sections or a search over commanded times could do
-better still.
+It is a bound in the practical sense only: nothing causal sees more than the route,
+but the DP works on fixed-level section rewards and a simple command timing, so it is
+not optimal. Measured on the first 16 v1 test routes it is above every tuned baseline in
+mean return and on 15 of 16 routes; on one (``v1-test-007``) the inhibited speed rule
+beat it by 0.036 EUR cents (``tests/test_env.py``, slow). Finer sections, more leads or
+a search over the commanded times would tighten it.
 """
 
 from __future__ import annotations
