@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -406,10 +407,8 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name or not all(ch.isalnum() or ch in "_-." for ch in self.name):
-            raise ValueError(
-                f"name {self.name!r} must be non-empty letters, digits, '_', '-' or '.'"
-            )
+        if (problem := name_problem(self.name)) is not None:
+            raise ValueError(f"name: {problem}")
         if self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
 
@@ -442,6 +441,24 @@ class Scenario:
         return self.drive.step if ts is None else ts
 
 
+#: A scenario name names its output folder (``OUTPUT/<name>/``): the rule of study names
+#: (``validation.sweep.check_study_name``), so "." and ".." cannot escape ``-o``.
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
+def name_problem(name: object) -> str | None:
+    """Why ``name`` cannot name an output folder, or None if it can."""
+    if not isinstance(name, str) or not name:
+        return "missing or not a string"
+    if ".." in name or not _NAME.fullmatch(name):
+        return (
+            f"value {name!r}: a scenario name names its output folder, so it must be a plain "
+            "name (first character a letter, digit or '_', then letters, digits, '_', '-', "
+            "'.'; no '..', no '/' or '\\')"
+        )
+    return None
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a scenario file, or a bundled scenario by name.
 
@@ -459,6 +476,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             f"{path}: key 'road.segments': missing; add at least one [[road.segments]] table "
             "with length and iso_class (or gd_n0)"
         )
+    if "name" in data and (problem := name_problem(data["name"])) is not None:
+        raise ConfigError(f"{path}: key 'name': {problem}")
     return from_dict(Scenario, data, source=str(path))
 
 

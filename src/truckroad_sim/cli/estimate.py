@@ -152,7 +152,7 @@ def _signal_from_can_log(path: Path, axle_load, ecu_cutoff, resolution):
     from truckroad_sim.can import decode, read_log
     from truckroad_sim.estimator import LevelSignal
 
-    log = decode(read_log(path))
+    log = _quietly(path, lambda: decode(read_log(path)))
     t_level, level = log.series("ASC3.RelativeLevelRearAxleLeft")
     if t_level.size < 8:
         raise ValueError(f"{path}: fewer than 8 valid ASC3 rear-left level frames")
@@ -168,6 +168,27 @@ def _signal_from_can_log(path: Path, axle_load, ecu_cutoff, resolution):
         ecu_cutoff=ecu_cutoff,
         resolution=resolution,
     )
+
+
+def _quietly(path: Path, read):
+    """``read()``, with each CanLogWarning printed as one line "warning: <file>: <message>"
+    instead of Python's two-line warning with the source line of the library."""
+    import sys
+    import warnings
+
+    from truckroad_sim.can import CanLogWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = read()
+    for w in caught:
+        if not issubclass(w.category, CanLogWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            continue
+        msg = " ".join(str(w.message).split())
+        msg = msg.removeprefix(f"{path}: ").removeprefix(f"{path.name}: ")
+        print(f"warning: {path}: {msg}", file=sys.stderr)
+    return out
 
 
 def _truth(path: Path):
@@ -207,9 +228,14 @@ def _truth(path: Path):
 
 def _estimate(args: argparse.Namespace) -> int:
     from truckroad_sim.estimator import Method1Config, estimate, estimate_along
-    from truckroad_sim.io import atomic_write_json
+    from truckroad_sim.io import FileFormatError, atomic_write_json
 
-    sig = load_signal(args.file, args.level, args.axle_load, args.ecu_cutoff, args.resolution)
+    try:
+        sig = load_signal(args.file, args.level, args.axle_load, args.ecu_cutoff, args.resolution)
+    except FileFormatError as exc:  # the library's hint names its keyword, not the option
+        raise FileFormatError(
+            str(exc).replace("pass level='attribute name'", "pass --level NAME (a 1-D series)")
+        ) from None
     cfg = Method1Config.iso() if args.bands == "iso" else Method1Config.thesis()
     res = estimate(sig, config=cfg, smooth=args.smooth)
     print(f"{args.file}: {sig.length:.0f} m, {sig.duration:.1f} s at {sig.fs:g} Hz")

@@ -202,6 +202,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"truckroad: error: {exc}", file=sys.stderr)
         return 2
     aside = f", set aside {run.set_aside} stale rows" if run.set_aside else ""
+    aside += _implausible(out)
     print(
         f"ran {run.ran} cases ({run.failed} failed), skipped {run.skipped} finished{aside}, "
         f"{run.wall:.1f} s; results in {out}/results.parquet"
@@ -261,3 +262,16 @@ def _report(args: argparse.Namespace) -> int:
     html = write_report(args.results, args.output)
     print(f"wrote {html}")
     return 0
+
+
+def _implausible(out: Path) -> str:
+    """ ", N implausible drives" for the closing line (rows with ``drive_ok`` False)."""
+    from truckroad_sim.validation.results import load_results
+
+    try:
+        table = load_results(out)
+        ok = table["drive_ok"]
+    except (FileNotFoundError, KeyError):  # nothing written yet, or rows of an older version
+        return ""
+    n = sum(1 for v in ok if v is not None and not bool(v))  # failed rows hold None
+    return f", {n} implausible drives (see their 'drive_flags' column)" if n else ""

@@ -38,8 +38,7 @@ class DriveHealth:
     lift_off_fraction : tuple of 4 float
         Share of the records with each wheel off the ground (FL, FR, RL, RR) [-].
     static_load : tuple of 4 float
-        Static corner loads [N]: the tyre forces of the first record, the static state
-        the drive starts from (``t[0] = 0``).
+        Static corner loads [N], from the vehicle's statics (see ``static_load_source``).
     max_bumpstop_force : tuple of 4 float
         Largest bump-stop (or rebound-stop) force magnitude per corner [N].
     bumpstop_limit : tuple of 4 float
@@ -48,6 +47,11 @@ class DriveHealth:
         Records the check is based on.
     flags : tuple of str
         One sentence per problem found (empty: plausible).
+    static_load_source : str
+        Where ``static_load`` comes from: ``"vehicle statics"`` (the Drive's recorded
+        static state, ``meta["derived"]``, or ``vehicle.statics.derive`` of
+        ``meta["vehicle"]``), or ``"first record (vehicle unknown)"``: the tyre forces at
+        ``t = 0``, a fallback for a Drive without vehicle metadata.
     """
 
     lift_off_fraction: tuple[float, float, float, float]
@@ -56,6 +60,7 @@ class DriveHealth:
     bumpstop_limit: tuple[float, float, float, float]
     n_records: int
     flags: tuple[str, ...]
+    static_load_source: str = "vehicle statics"
 
     @property
     def ok(self) -> bool:
@@ -64,12 +69,15 @@ class DriveHealth:
 
     def summary(self) -> str:
         """One line per flag, or a one-line "plausible" with the worst numbers."""
+        note = ""
+        if self.static_load_source != "vehicle statics":
+            note = f" (static loads from the {self.static_load_source})"
         if self.ok:
             return (
                 f"plausible: lift-off at most {max(self.lift_off_fraction):.1%} of the time, "
-                f"bump-stop force at most {1e-3 * max(self.max_bumpstop_force):.1f} kN"
+                f"bump-stop force at most {1e-3 * max(self.max_bumpstop_force):.1f} kN{note}"
             )
-        return "\n".join(f"IMPLAUSIBLE: {f}" for f in self.flags)
+        return "\n".join(f"IMPLAUSIBLE: {f}" for f in self.flags) + note
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for JSON summaries."""
@@ -81,6 +89,7 @@ class DriveHealth:
             "bumpstop_limit_N": dict(zip(_CORNERS, self.bumpstop_limit, strict=True)),
             "n_records": self.n_records,
             "flags": list(self.flags),
+            "static_load_source": self.static_load_source,
         }
 
 
@@ -209,13 +218,7 @@ class Drive:
         """
         n = int(self.t.size)
         lift = self.lift_off.mean(axis=0) if n else np.zeros(4)
-        # Record 0 is the static state the drive starts from: its tyre forces are the
-        # static corner loads (the mean over a violent drive is not: wheels leave the road).
-        load = np.zeros(4)
-        if n:
-            load = np.where(
-                self.tyre_force[0] > 0, self.tyre_force[0], self.tyre_force.mean(axis=0)
-            )
+        load, source = self._static_corner_loads()
         bump = np.abs(self.bumpstop_force).max(axis=0) if n else np.zeros(4)
         limit = bumpstop_rating * load
         flags = []
@@ -235,7 +238,36 @@ class Drive:
                     "beyond what the structure stands"
                 )
         tup = lambda a: tuple(float(v) for v in a)  # noqa: E731
-        return DriveHealth(tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags))
+        return DriveHealth(tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags), source)
+
+    def _static_corner_loads(self) -> tuple[np.ndarray, str]:
+        """Static tyre force per corner (FL, FR, RL, RR) [N] and where it comes from.
+
+        The vehicle's statics are symmetric left/right by construction; the first
+        record's tyre forces are not (the road under each wheel differs at t = 0), and
+        a drive that starts on a bump under-rates that corner.
+        """
+        d = self.meta.get("derived")
+        if not (isinstance(d, dict) and "tyre_force_front" in d and "tyre_force_rear" in d):
+            d = None
+            if isinstance(self.meta.get("vehicle"), dict):
+                from truckroad_sim.vehicle.params import VehicleParams
+                from truckroad_sim.vehicle.statics import derive
+
+                try:
+                    d = derive(VehicleParams.from_dict(self.meta["vehicle"])).__dict__
+                except (ValueError, TypeError):  # metadata of another version: fall back
+                    d = None
+        if d is not None:
+            f, r = float(d["tyre_force_front"]), float(d["tyre_force_rear"])
+            if f > 0 and r > 0:
+                return np.array([f, f, r, r]), "vehicle statics"
+        load = np.zeros(4)
+        if self.t.size:
+            load = np.where(
+                self.tyre_force[0] > 0, self.tyre_force[0], self.tyre_force.mean(axis=0)
+            )
+        return load, "first record (vehicle unknown)"
 
     def save(self, path: str | Path, *, precision: str = "float64") -> Path:
         """Write a compressed NPZ atomically; metadata goes in as JSON under ``meta``.

@@ -652,6 +652,7 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
     err_db = (
         10 * math.log10(m1_gd / truth_band.gd_n0) if np.isfinite(m1_gd) and m1_gd > 0 else math.nan
     )
+    health = drive.health()
     row: dict[str, Any] = {
         "case_id": case.case_id,
         "sweep": case.sweep,
@@ -717,6 +718,9 @@ def run_case(case: Case, simulated: tuple | None = None) -> dict[str, Any]:
         ),
         "max_bumpstop_force": float(np.max(drive.bumpstop_force[:, 2:])),
         "lift_off_share": float(np.mean(drive.lift_off[:, 2:])),
+        # Absurd drives (mostly airborne, bump stops crushed) are flagged, not "OK".
+        "drive_ok": health.ok,
+        "drive_flags": " | ".join(health.flags),
         "sim_seconds": float(drive.t[-1] - drive.t[0]),
         "sim_km": float((drive.x[-1] - drive.x[0]) / 1000.0),
         "drive_reused": simulated is not None,
