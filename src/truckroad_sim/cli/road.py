@@ -160,12 +160,13 @@ def _classify(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, out)
         print(f"wrote {args.json}")
     if args.plot:
-        save_figure(lambda ax: _psd(ax, res, args.file), args.plot)
+        save_figure(lambda ax: psd_axes(ax, res, args.file), args.plot)
         print(f"wrote {args.plot}")
     return 0
 
 
-def _psd(ax, res, name) -> None:
+def psd_axes(ax, res, name) -> None:
+    """Draw the classified PSD ``res`` of road file ``name`` on ``ax`` (shared with ``run``)."""
     from truckroad_sim.road.plot import plot_psd
 
     plot_psd(res, ax, title=f"{Path(name).name}: ISO 8608 class {res.iso_class}")
@@ -179,7 +180,7 @@ def _plot(args: argparse.Namespace) -> int:
     output = args.output or default_plot_path(args.file, args.kind)
     if args.kind == "psd":
         res = classify(road)
-        save_figure(lambda ax: _psd(ax, res, args.file), output)
+        save_figure(lambda ax: psd_axes(ax, res, args.file), output)
     else:
         save_figure(lambda ax: plot_profile(road, ax), output, size=(10.0, 3.5))
     print(f"wrote {output}")

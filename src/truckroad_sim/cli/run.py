@@ -307,7 +307,7 @@ def run_road_stage(scenario, out: Path, seed: int) -> dict:
     dict
         The JSON summary that was written to ``out/road_summary.json``.
     """
-    from truckroad_sim.cli.road import _psd
+    from truckroad_sim.cli.road import psd_axes
     from truckroad_sim.figures import save_figure
     from truckroad_sim.provenance import provenance
     from truckroad_sim.road import classify, generate
@@ -352,7 +352,7 @@ def run_road_stage(scenario, out: Path, seed: int) -> dict:
     with_events = classify(road, layer="total")
     print(f"[3/4] plots ({time.perf_counter() - t0:.2f} s)")
     save_figure(
-        lambda ax: _psd(ax, whole, f"{scenario.name} (whole route, base road)"),
+        lambda ax: psd_axes(ax, whole, f"{scenario.name} (whole route, base road)"),
         out / "road_psd.png",
     )
     save_figure(lambda ax: plot_profile(road, ax), out / "road_profile.png", size=(10.0, 3.5))

@@ -33,7 +33,7 @@ from truckroad_sim.io import atomic_write_bytes
 from truckroad_sim.resources import models_dir
 from truckroad_sim.sim.drive import Drive
 from truckroad_sim.sim.simulate import RoadLike
-from truckroad_sim.vehicle.model import CORNERS, _index, derive, load_spec
+from truckroad_sim.vehicle.model import CORNERS, derive, index_truck_model, load_spec
 from truckroad_sim.vehicle.params import VehicleParams, preset
 
 __all__ = [
@@ -168,7 +168,7 @@ class DriveRenderer:
             contype=0,
             conaffinity=0,
         )
-        self.tm = _index(spec.compile(), p, dv)
+        self.tm = index_truck_model(spec.compile(), p, dv)
         m = self.tm.model
         self.model = m
         self.data = mujoco.MjData(m)

@@ -35,6 +35,7 @@ __all__ = [
     "bellows_fit",
     "build_model",
     "derive",
+    "index_truck_model",
     "load_spec",
 ]
 
@@ -95,7 +96,9 @@ class TruckModel:
         return out
 
 
-def _index(model: mujoco.MjModel, p: VehicleParams, dv: Derived) -> TruckModel:
+def index_truck_model(model: mujoco.MjModel, p: VehicleParams, dv: Derived) -> TruckModel:
+    """Wrap a compiled truck ``model`` as a :class:`TruckModel` (ids of its actuators,
+    sensors and keyframe); also used by the renderer, which compiles a scene around it."""
     tyre = np.array(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"tyre_{c}") for c in CORNERS]
     )
@@ -215,4 +218,4 @@ def build_model(
     if integrator is not None:
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
     model = spec.compile()
-    return _index(model, p, dv)
+    return index_truck_model(model, p, dv)
