@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -58,6 +59,11 @@ class RealismScenario:
         Drive/brake forces of the speed profile pitch the chassis (``Longitudinal``).
     roll_axis, anti_roll_bars, payload_inertia : bool, optional
         Roll centre heights, anti-roll bars, inertias and CoG following the payload.
+    trailer : bool, optional
+        The articulated semitrailer (``Trailer.enabled``): true adds the preset's trailer
+        (empty unless the preset loads it) to a solo tractor; false drops it and its
+        payload (the tractor alone). Not with a kingpin point mass (``laden_40t``: use
+        ``combination_40t``).
     """
 
     tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
@@ -67,6 +73,7 @@ class RealismScenario:
     roll_axis: bool | None = None
     anti_roll_bars: bool | None = None
     payload_inertia: bool | None = None
+    trailer: bool | None = None
 
     def apply(self, params):
         """``params`` (a ``VehicleParams``) with the set switches applied."""
@@ -97,6 +104,8 @@ class RealismScenario:
             p = replace(p, roll=replace(p.roll, **roll))
         if self.payload_inertia is not None:
             p = replace(p, masses=replace(p.masses, payload_inertia=self.payload_inertia))
+        if self.trailer is not None:
+            p = replace(p, trailer=replace(p.trailer, enabled=self.trailer))
         return p
 
 
@@ -144,6 +153,14 @@ class VehicleScenario:
                 "tyre_footprint is given twice (vehicle.tyre_footprint and "
                 "vehicle.realism.tyre_footprint); keep one"
             )
+        if self.realism is not None and self.realism.trailer:
+            from truckroad_sim.vehicle.params import preset
+
+            if preset(self.preset).masses.kingpin_load:
+                raise ValueError(
+                    f"realism.trailer = true with preset {self.preset!r}, whose payload is a "
+                    "kingpin point mass; use preset 'combination_40t' (or 'empty_trailer')"
+                )
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
             raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
         if not 0.3 <= self.charge_scale <= 2.0:
@@ -406,10 +423,8 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name or not all(ch.isalnum() or ch in "_-." for ch in self.name):
-            raise ValueError(
-                f"name {self.name!r} must be non-empty letters, digits, '_', '-' or '.'"
-            )
+        if (problem := name_problem(self.name)) is not None:
+            raise ValueError(f"name: {problem}")
         if self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
 
@@ -442,6 +457,24 @@ class Scenario:
         return self.drive.step if ts is None else ts
 
 
+#: A scenario name names its output folder (``OUTPUT/<name>/``): the rule of study names
+#: (``validation.sweep.check_study_name``), so "." and ".." cannot escape ``-o``.
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
+def name_problem(name: object) -> str | None:
+    """Why ``name`` cannot name an output folder, or None if it can."""
+    if not isinstance(name, str) or not name:
+        return "missing or not a string"
+    if ".." in name or not _NAME.fullmatch(name):
+        return (
+            f"value {name!r}: a scenario name names its output folder, so it must be a plain "
+            "name (first character a letter, digit or '_', then letters, digits, '_', '-', "
+            "'.'; no '..', no '/' or '\\')"
+        )
+    return None
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a scenario file, or a bundled scenario by name.
 
@@ -459,6 +492,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             f"{path}: key 'road.segments': missing; add at least one [[road.segments]] table "
             "with length and iso_class (or gd_n0)"
         )
+    if "name" in data and (problem := name_problem(data["name"])) is not None:
+        raise ConfigError(f"{path}: key 'name': {problem}")
     return from_dict(Scenario, data, source=str(path))
 
 
