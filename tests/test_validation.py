@@ -219,10 +219,8 @@ def test_faithful_signals_recover_the_class_and_the_ecu_signal_breaks_method1(qu
     gd = np.array(t["true_gd_n0"], dtype=float)[ecu]
     assert spearmanr(m2, gd).statistic >= 0.9
     verdicts = {v.claim: v.status for v in judge_all(t, sweep.claims)}
-    # T1's judge (validation/claims.py) counts only the corner and identified models as
-    # matched, so on the bus-only study it has no cases; the accuracy is asserted above
-    assert verdicts["T5"] == verdicts["T6"] == "confirmed"
-    assert verdicts["T1"] in ("confirmed", "not tested")
+    # T1's judge takes the declared data-sheet prior of the same truck as a matched model
+    assert verdicts == {"T1": "confirmed", "T5": "confirmed", "T6": "confirmed"}
 
 
 def test_report_is_self_contained(quick_study):

@@ -174,7 +174,7 @@ class Method1Config:
     min_speed: float = 1.0
     max_rolloff_db: float | None = 1.45
     detect_quantisation: bool = True
-    max_kurtosis: float | None = 1.0
+    max_kurtosis: float | None = 2.0
     travel: tuple[float, float] | None = None
     max_lift_off: float | None = 0.005
     max_segment_speed_variation: float = 2.0
