@@ -1,5 +1,6 @@
 """Road -> MuJoCo truck -> ECU signal -> J1939 log -> decode, end to end, and the CLI."""
 
+import re
 import warnings
 
 import numpy as np
@@ -144,9 +145,12 @@ def test_estimate_reports_a_truncated_log(drive, tmp_path, capsys):
     blob = (tmp_path / "d.blf").read_bytes()
     (tmp_path / "cut.blf").write_bytes(blob[: int(0.8 * len(blob))])
     capsys.readouterr()
-    with pytest.warns(UserWarning, match=r"truncated BLF: \d+ of \d+ bytes, \d+ of the \d+"):
-        assert main(["estimate", str(tmp_path / "cut.blf")]) == 0
-    assert "Method 1" in capsys.readouterr().out
+    assert main(["estimate", str(tmp_path / "cut.blf")]) == 0
+    out, err = capsys.readouterr()
+    # the CLI prints the reader's warning as one line naming the file (no Python warning text)
+    assert re.search(r"warning: .*cut\.blf: truncated BLF: \d+ of \d+ bytes, \d+ of the \d+", err)
+    assert "CanLogWarning" not in err
+    assert "Method 1" in out
 
 
 def test_can_export_of_a_drive_with_nan_levels_says_what_it_sent_as_not_available(
