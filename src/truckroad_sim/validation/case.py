@@ -318,6 +318,22 @@ def observe(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path) -> O
     )
     cutoff = chain.ecu_filter.cutoff if chain.ecu_filter else None
     kv, kl = 1.0 + s.speed_radius_error, 1.0 + s.load_error
+
+    def observation(t, y, fs, vt, v, lt, load) -> Observation:
+        # the speed and weighing errors sit in the ECU before the bus: quantise after them
+        return Observation(
+            t,
+            y,
+            fs,
+            vt,
+            _quantise_to(v * kv, CCVS1_SPEED_STEP),
+            lt,
+            _quantise_to(load * kl, VW_LOAD_STEP),
+            resolution or None,
+            cutoff,
+            s.level_chain,
+        )
+
     if s.can_log:
         from truckroad_sim.can import decode, encode, read_log, write_log
         from truckroad_sim.sensors import bus_signals_from_drive
@@ -336,19 +352,7 @@ def observe(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path) -> O
         t = frames.t[0] + np.arange(sig.n) / sig.fs
         vt, v = log.series("CCVS1.WheelBasedVehicleSpeed")
         lt, load = log.series("VW.AxleWeight")
-        # the errors sit in the ECU before encoding: re-quantise to the message's step
-        return Observation(
-            t,
-            np.asarray(sig.level),
-            sig.fs,
-            vt,
-            _quantise_to(v * kv, CCVS1_SPEED_STEP),
-            lt,
-            _quantise_to(load * kl, VW_LOAD_STEP),
-            resolution or None,
-            cutoff,
-            s.level_chain,
-        )
+        return observation(t, np.asarray(sig.level), sig.fs, vt, v, lt, load)
     out = chain.apply(drive.t, drive.level, rng, drive.speed)
     t, y = out.uniform()
     fs = out.fs
@@ -364,18 +368,7 @@ def observe(scenario: Scenario, drive, rng: np.random.Generator, tmp: Path) -> O
     k = np.arange(rear.size)
     lo = np.maximum(0, k - n + 1)
     lt, load = _bus_samples(drive.t, (c[k + 1] - c[lo]) / (k + 1 - lo), VW_PERIOD)
-    return Observation(
-        t,
-        y,
-        fs,
-        vt,
-        _quantise_to(v * kv, CCVS1_SPEED_STEP),
-        lt,
-        _quantise_to(load * kl, VW_LOAD_STEP),
-        resolution or None,
-        cutoff,
-        s.level_chain,
-    )
+    return observation(t, y, fs, vt, v, lt, load)
 
 
 @dataclass(frozen=True, eq=False)
