@@ -158,10 +158,24 @@ def test_nl2_while_driving_and_pressure_follows_level(unladen) -> None:
     assert d.level_command[-1] == pytest.approx(nl2)
     tail = d.t > 30.0
     assert abs(d.level[tail].mean() - nl2) < preset("unladen").ecu.deadband_drive
-    # Venting lowers the charge; the load is unchanged, so the mean gauge pressure rises
-    # slightly with the lower volume rather than dropping.
-    assert d.charge[-1, 0] < d.charge[0, 0]
+    assert d.charge[-1, 0] < d.charge[0, 0]  # lowering vents air
     assert np.all(d.valve <= 0.0)
+
+
+def test_pressure_follows_level_at_standstill() -> None:
+    """Lowered to NL2 at standstill, the bellows still carry the unchanged corner load, so
+    the gauge pressure is that load over the effective area at the new bellows extension,
+    p = F / (A0 + dA/de * r * e): the area grows in compression, so the pressure drops.
+    (While driving the 3:1 damper's mean tension adds to the load the bellows carry.)"""
+    from truckroad_sim.vehicle.statics import derive
+
+    p = preset("unladen")
+    d = simulate(noise_road(300.0, rms=0.0), 0.0, "unladen", duration=20.0, level="NL2")
+    assert abs(d.level[-1] - p.ecu.nl2) < p.ecu.deadband_standstill
+    e_bellows = p.bellows.lever_ratio * d.extension[-1, 2:]
+    area = p.bellows.area + p.bellows.area_slope * e_bellows
+    np.testing.assert_allclose(d.bellows_pressure[-1], derive(p).bellows_force / area, rtol=1e-3)
+    assert np.all(d.bellows_pressure[-1] < d.bellows_pressure[0])
 
 
 def test_speed_profile(unladen) -> None:
