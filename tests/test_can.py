@@ -821,12 +821,23 @@ def test_one_gravity_constant_across_the_package():
     from truckroad_sim.constants import GRAVITY
 
     assert GRAVITY == 9.80665  # standard gravity (CGPM 1901)
+    import mujoco
+
+    from truckroad_sim.resources import models_dir
+
     root = pathlib.Path(truckroad_sim.__file__).parent
+    # The MJCF is generated from GRAVITY (vehicle.mjcf; tests/test_truck_mjcf.py checks the
+    # shipped file is the generated one), so its number is checked by value, not by text.
+    xml = models_dir() / "truck_4x2.xml"
+    assert mujoco.MjModel.from_xml_path(str(xml)).opt.gravity[2] == -GRAVITY
     own = re.compile(r"(?<![\d.])9\.8\d*(?![\d])")
     offenders = [
         f"{p.relative_to(root)}:{i}: {line.strip()}"
         for p in sorted(root.rglob("*"))
-        if p.is_file() and p.suffix in (".py", ".xml", ".toml", ".dbc") and p.name != "constants.py"
+        if p.is_file()
+        and p.suffix in (".py", ".xml", ".toml", ".dbc")
+        and p.name != "constants.py"
+        and p.resolve() != xml.resolve()
         for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
         if own.search(line)
     ]
