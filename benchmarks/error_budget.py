@@ -1,4 +1,4 @@
-"""Run the error-budget studies and write their summary (slow: about 35 min on 2 cores).
+"""Run the error-budget studies and write their summary (slow: about 10 min on 2 cores).
 
 Run: ``python benchmarks/error_budget.py [--out DIR] [--workers N] [--limit N]``.
 
