@@ -13,13 +13,13 @@ number of ready-made ``can.Message`` objects (the floor any python-can writer pa
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
 import types
 from pathlib import Path
 
 import numpy as np
+from timing import median_time
 
 from truckroad_sim.can import encode, write_log
 from truckroad_sim.sensors import bus_signals_from_drive
@@ -43,15 +43,6 @@ def synthetic_drive(seconds: float, fs: float = 100.0) -> types.SimpleNamespace:
         tyre_force=np.full((n, 4), 12500.0),
         meta={"vehicle": {"geometry": {"bellows_spacing_rear": 1.25, "sensor_y": 0.43}}},
     )
-
-
-def median_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

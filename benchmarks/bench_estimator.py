@@ -14,11 +14,10 @@ are shared and noisy, so the ratio to the baseline is the number to compare acro
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import scipy.signal
+from timing import median_time
 
 from truckroad_sim.estimator import (
     LevelSignal,
@@ -28,16 +27,6 @@ from truckroad_sim.estimator import (
     method1,
     method2,
 )
-
-
-def median_time(fn, repeat: int) -> float:
-    """Median wall time [s] of ``repeat`` calls of ``fn``."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

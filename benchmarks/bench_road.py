@@ -22,20 +22,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 import scipy.fft
+from timing import median_time
 
 from truckroad_sim.road import RoadSpec, classify, generate, road_class
 from truckroad_sim.road.generate import _fft_length
-
-
-def timed(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` [s] over ``repeat`` runs after one warm-up."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def bench_ours(repeat: int) -> None:
@@ -48,8 +38,8 @@ def bench_ours(repeat: int) -> None:
         return scipy.fft.irfft(x, n=n_fft, axis=1)
 
     seeds = iter(range(10**6))
-    t_ours = timed(lambda: generate(spec, next(seeds)), repeat)
-    t_base = timed(baseline, repeat)
+    t_ours = median_time(lambda: generate(spec, next(seeds)), repeat, warmup=True)
+    t_base = median_time(baseline, repeat, warmup=True)
     verdict = "meets" if t_ours <= 0.050 else "MISSES"
     print(
         f"ours      10 km x 2 tracks, dx 0.05 m ({spec.n_samples} samples, FFT {n_fft}): "
