@@ -120,7 +120,8 @@ def drive_bytes(n_steps: int, record_every: int = 1, chunk_steps: int = 20_000) 
     record_every : int
         Decimation of the recorded Drive.
     chunk_steps : int
-        Steps per rollout chunk (the simulator's default is 20 s at 1 ms).
+        Steps per rollout chunk (``simulate``: 20 s, ``simulate_batch``: 2 s, at the model's
+        step, RK4 2 ms by default).
     """
     n_steps = max(int(n_steps), 0)
     n_records = -(-n_steps // max(int(record_every), 1))

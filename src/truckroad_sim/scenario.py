@@ -457,18 +457,22 @@ class Scenario:
         return self.drive.step if ts is None else ts
 
 
-#: A scenario name names its output folder (``OUTPUT/<name>/``): the rule of study names
-#: (``validation.sweep.check_study_name``), so "." and ".." cannot escape ``-o``.
+#: A scenario or study name names its output folder (``OUTPUT/<name>/``), so "." and ".."
+#: cannot escape ``-o`` (``validation.sweep.check_study_name`` uses the same rule).
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
-def name_problem(name: object) -> str | None:
-    """Why ``name`` cannot name an output folder, or None if it can."""
+def name_problem(name: object, what: str = "scenario") -> str | None:
+    """Why ``name`` cannot name an output folder, or None if it can.
+
+    The one rule for the names of scenarios and of studies (``what``), which name their
+    output folders.
+    """
     if not isinstance(name, str) or not name:
         return "missing or not a string"
     if ".." in name or not _NAME.fullmatch(name):
         return (
-            f"value {name!r}: a scenario name names its output folder, so it must be a plain "
+            f"value {name!r}: a {what} name names its output folder, so it must be a plain "
             "name (first character a letter, digit or '_', then letters, digits, '_', '-', "
             "'.'; no '..', no '/' or '\\')"
         )

@@ -742,14 +742,14 @@ def file_sha256(path: str | Path) -> str:
 
 def _sidecar_mismatch(log: Path) -> list[str]:
     """A warning if the log's ground-truth sidecar was written for other log content."""
-    import json
+    from truckroad_sim.io import npz_json, read_npz
 
-    side = log.with_name(log.name + ".truth.npz")
+    side = log.with_name(log.name + ".truth.npz")  # can.truth.truth_path (truth imports us)
     if not side.is_file():
         return []
     try:
-        with np.load(side, allow_pickle=False) as z:
-            header = json.loads(str(z["header"]))
+        # the guarded reader: only the header is inflated, after the zip-bomb check
+        header = npz_json(read_npz(side, ("header",), what="ground-truth sidecar"), "header", side)
         recorded = header.get("log_sha256")
     except Exception as exc:
         return [f"{side}: the ground-truth sidecar cannot be read ({_why(exc)})"]

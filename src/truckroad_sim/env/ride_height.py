@@ -15,7 +15,7 @@ if (
     os.environ["MUJOCO_GL"] = "egl"
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import Any, ClassVar
 
@@ -95,7 +95,11 @@ VERSIONS = ("v0", "v1")
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """All constructor arguments of the environment but ``render_mode`` (JSON-able)."""
+    """All constructor arguments of the environment but ``render_mode`` (JSON-able).
+
+    The core's numbers take their defaults from :class:`CoreConfig`, the one place they
+    are defined; :meth:`core` hands every field the two share to it.
+    """
 
     version: str = "v0"
     route_length: float | None = None
@@ -111,26 +115,26 @@ class EnvConfig:
     action_type: str = "discrete"
     levels: tuple[str | float, ...] = DEFAULT_LEVELS
     obs_mode: str = "features"
-    signal_chain: str = "spec"
-    short_window: float = 1.0
-    long_window: float = 10.0
-    raw_window: float = 2.0
-    drag_area: float = 6.0
-    air_density: float = 1.188
-    drag_per_10mm: float = 0.0025
-    near_miss_margin: float = 0.010
-    lookahead: float = 300.0
+    signal_chain: str = CoreConfig.signal_chain
+    short_window: float = CoreConfig.short_window
+    long_window: float = CoreConfig.long_window
+    raw_window: float = CoreConfig.raw_window
+    drag_area: float = CoreConfig.drag_area
+    air_density: float = CoreConfig.air_density
+    drag_per_10mm: float = CoreConfig.drag_per_10mm
+    near_miss_margin: float = CoreConfig.near_miss_margin
+    lookahead: float = CoreConfig.lookahead
     weights: dict[str, float] | None = None
     reward_scale: float | None = None
-    reservoir_pressure: float = 12.5e5
-    compressor_efficiency: float = 0.5
-    window_low: float = -0.060
-    window_high: float = 0.060
-    ramp_tolerance: float = 0.015
-    preview_range: float = 0.0
-    preview_points: int = 0
-    preview_noise: float = 0.003
-    preview_dropout: float = 0.1
+    reservoir_pressure: float = CoreConfig.reservoir_pressure
+    compressor_efficiency: float = CoreConfig.compressor_efficiency
+    window_low: float = CoreConfig.window_low
+    window_high: float = CoreConfig.window_high
+    ramp_tolerance: float = CoreConfig.ramp_tolerance
+    preview_range: float = CoreConfig.preview_range
+    preview_points: int = CoreConfig.preview_points
+    preview_noise: float = CoreConfig.preview_noise
+    preview_dropout: float = CoreConfig.preview_dropout
     width: int = 480
     height: int = 320
 
@@ -212,27 +216,14 @@ class EnvConfig:
         return cfg
 
     def core(self) -> CoreConfig:
-        """The simulation core's part of the configuration."""
+        """The simulation core's part of the configuration (every field shared by name)."""
         return CoreConfig(
-            signal_chain=self.signal_chain,
-            short_window=self.short_window,
-            long_window=self.long_window,
-            raw_window=self.raw_window,
-            drag_area=self.drag_area,
-            air_density=self.air_density,
-            drag_per_10mm=self.drag_per_10mm,
-            near_miss_margin=self.near_miss_margin,
-            lookahead=self.lookahead,
-            reservoir_pressure=self.reservoir_pressure,
-            compressor_efficiency=self.compressor_efficiency,
-            window_low=self.window_low,
-            window_high=self.window_high,
-            ramp_tolerance=self.ramp_tolerance,
-            preview_range=self.preview_range,
-            preview_points=self.preview_points,
-            preview_noise=self.preview_noise,
-            preview_dropout=self.preview_dropout,
+            **{f.name: getattr(self, f.name) for f in fields(CoreConfig) if f.name in _ENV_FIELDS}
         )
+
+
+#: Names of EnvConfig's fields (those of CoreConfig among them go to the core).
+_ENV_FIELDS = frozenset(EnvConfig.__dataclass_fields__)
 
 
 class EnvLogic:

@@ -195,8 +195,12 @@ def identified_response(
         keep = (f > 2 * spec.n_min * v) & (f < 0.5 * spec.n_max * v) & (f < 0.4 * fs)
         f, ratio = f[keep], syy[keep] / suu[keep]
         # 1/12-octave smoothing in log frequency: the ratio of two noisy PSDs
+        # (logf is sorted: each +/- 1/24 octave window is a slice, summed by cumsum)
         logf = np.log2(f)
-        smooth = np.array([np.mean(ratio[np.abs(logf - lf) <= 1 / 24]) for lf in logf])
+        lo = np.searchsorted(logf, logf - 1 / 24, side="left")
+        hi = np.searchsorted(logf, logf + 1 / 24, side="right")
+        c = np.concatenate([[0.0], np.cumsum(ratio)])
+        smooth = (c[hi] - c[lo]) / (hi - lo)
         g_db = 10 * np.log10(smooth)
         inside = (grid >= f[0]) & (grid <= f[-1])
         gains.append(np.where(inside, np.interp(np.log(grid), np.log(f), g_db), np.nan))

@@ -48,7 +48,6 @@ import itertools
 import json
 import math
 import os
-import re
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,7 +59,7 @@ from truckroad_sim.config import ConfigError, from_dict, load_toml, to_dict
 from truckroad_sim.limits import MEMORY_ENV, drive_bytes, format_bytes, max_memory_bytes, road_bytes
 from truckroad_sim.provenance import versions
 from truckroad_sim.resources import scenarios_dir
-from truckroad_sim.scenario import Scenario
+from truckroad_sim.scenario import Scenario, name_problem
 
 __all__ = [
     "Case",
@@ -489,19 +488,11 @@ def expected_work(sweep: Sweep) -> tuple[int, float]:
     return len(drives), sum(drives.values())
 
 
-_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
-
-
 def check_study_name(name: Any, source: str) -> str:
     """A study name is a plain folder name: no separators, not absolute, no ``..``."""
-    if not isinstance(name, str) or not name:
-        raise ConfigError(f"{source}: key 'name': missing or not a string")
-    if Path(name).is_absolute() or ".." in name or not _NAME.fullmatch(name):
-        raise ConfigError(
-            f"{source}: key 'name': value {name!r}: a study name names its output folder, so "
-            "it must be a plain name (letters, digits, '_', '-', '.'; not absolute, no '..', "
-            "no '/'); choose the output folder with -o instead"
-        )
+    why = name_problem(name, "study")
+    if why is not None:
+        raise ConfigError(f"{source}: key 'name': {why}; choose the output folder with -o instead")
     return name
 
 

@@ -285,10 +285,6 @@ class AirSystem:
         """Reservoir gauge pressure [Pa] now."""
         return self.ledger.reservoir * self.rt / self.s.reservoir_volume - self.p_atm
 
-    def bellows_mass(self, charge: ArrayLike) -> NDArray[np.float64]:
-        """Air mass [kg] in a bellows of charge ``charge`` [-]."""
-        return np.asarray(charge, dtype=float) * self.p_atm * self.v0 / self.rt
-
     @property
     def kg_per_charge(self) -> float:
         """Bellows air mass per unit charge [kg]."""

@@ -294,16 +294,9 @@ def derive(p: VehicleParams) -> Derived:
         raise ValueError(f"{p.name}: front static sag {sag * 1e3:.0f} mm reaches the bump stop")
     r = b.lever_ratio
     fb = f_rear / r
-    fit = bellows_fit(b)
-    per_act = float(fit.force_per_act(0.0))
-    charge = (fb + b.p_atm * b.area) / per_act
-    d = 1e-6
-    kb = (
-        -float(charge * (fit.force_per_act(d) - fit.force_per_act(-d)) / (2 * d))
-        + b.p_atm * b.area_slope
-    )
+    charge, kb, dact_de = _bellows_statics(b, fb, 0.0)
     # At fixed load, dF = per_act d(act) - kb de = 0 and de = r dz at the wheel.
-    dact_dz = kb * r / per_act
+    dact_dz = dact_de * r
     # Chassis heave/pitch that put the rear at design height and the front at its sag.
     theta = -sag / wb
     heave = -(x_cm - 0.0) * theta  # rear axle at x = 0: heave - (0 - x_cm) theta = 0
