@@ -1,7 +1,6 @@
 """The Gymnasium ride-height environments (issues 7 and 10)."""
 
 import json
-import os
 import pickle
 import subprocess
 import sys
@@ -16,6 +15,7 @@ from truckroad_sim.env.evaluate import run_policy
 from truckroad_sim.env.registration import ENV_ID, ENV_IDS, register_envs
 from truckroad_sim.env.ride_height import RideHeightEnv
 from truckroad_sim.env.vector import RideHeightVectorEnv
+from truckroad_sim.sim.render import gl_available
 
 SHORT = {"route_length": 400.0}
 
@@ -79,7 +79,6 @@ def test_registered_ids_make_with_max_episode_steps():
             route_length=300.0,
         )
         venv.reset(seed=0)
-        trunc = np.zeros(2, dtype=bool)
         for _ in range(3):
             *_, term, trunc, _ = venv.step(venv.action_space.sample())
             assert not trunc.any()
@@ -386,6 +385,7 @@ def test_baseline_sanity_smooth_and_rough():
     assert not any(r.diverged for r in res.values())
 
 
+@pytest.mark.skipif(not gl_available()[0], reason="no offscreen OpenGL context here")
 def test_rgb_array_render(tmp_path):
     code = (
         "import numpy as np\n"
@@ -395,14 +395,10 @@ def test_rgb_array_render(tmp_path):
         "f = env.render()\n"
         "print(f.shape, f.dtype, int(f.std() > 1))\n"
     )
-    env = dict(os.environ, MUJOCO_GL="egl")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
-    if out.returncode != 0:
-        # Only a missing EGL/OpenGL context is a reason to skip; any other failure is one.
-        gl = ("egl", "opengl", "gl context", "libgl", "glad")
-        if any(k in out.stderr.lower() for k in gl):
-            pytest.skip(f"EGL rendering unavailable: {out.stderr.strip().splitlines()[-1:]}")
-        pytest.fail(f"rendering failed:\n{out.stderr}")
+    # the same GL backend as the availability check above (MUJOCO_GL as this process has it):
+    # with a context to be had, any failure of the env's rendering is a failure
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, f"rendering failed:\n{out.stderr}"
     assert out.stdout.split()[-1] == "1"
     assert "(120, 160, 3) uint8" in out.stdout
 

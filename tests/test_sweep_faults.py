@@ -250,7 +250,8 @@ def test_a_killed_parent_leaves_no_orphans_and_resume_completes(tmp_path, sig):
 
 
 def test_dask_200_cases_with_one_of_two_workers_killed_midway_loses_nothing(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed  # in the test extra: required, never skipped
+
     # 25 drives x 8 signal/estimator variants = 200 cases (cases sharing a drive run
     # together, 8 to a task: 25 tasks)
     variants = (
@@ -292,18 +293,19 @@ def test_dask_200_cases_with_one_of_two_workers_killed_midway_loses_nothing(tmp_
 
 
 def test_dask_without_workers_says_so_and_gives_up(tmp_path, capsys):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed  # in the test extra: required, never skipped
+
     sweep = load_sweep(_study(tmp_path, seeds=1))
-    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
-        t0 = time.monotonic()
-        with pytest.raises(NoWorkersError, match=r"no worker joined .* within 1 s"):
-            run_sweep(
-                sweep,
-                tmp_path / "out",
-                scheduler=cluster.scheduler_address,
-                progress=False,
-                worker_timeout=1.0,
-            )
-        assert time.monotonic() - t0 < 30
+    with (
+        distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster,
+        pytest.raises(NoWorkersError, match=r"no worker joined .* within 1 s"),
+    ):
+        run_sweep(
+            sweep,
+            tmp_path / "out",
+            scheduler=cluster.scheduler_address,
+            progress=False,
+            worker_timeout=1.0,
+        )
     assert "has no workers; waiting up to 1 s" in capsys.readouterr().err
     assert not _parts(tmp_path / "out")

@@ -123,7 +123,8 @@ def test_tyre_ctrl_makes_damping_relative():
     r, rd, x, xd = 0.01, 0.3, 0.004, -0.1
     u = tyre_ctrl(np.array([r]), np.array([rd]), kt, ct)
     assert kt * (u[0] - x) - ct * xd == pytest.approx(kt * (r - x) + ct * (rd - xd), rel=1e-12)
-    assert tyre_ctrl(np.array([r]), np.array([rd]), kt, 0.0) is not None
+    # without tyre damping the control is the road height itself
+    np.testing.assert_array_equal(tyre_ctrl(np.array([r]), np.array([rd]), kt, 0.0), [r])
     # about 5 % of critical wheel-hop damping (rear: 1.7 MN/m, 600 kg per side)
     assert ct / (2 * np.sqrt(kt * 600.0)) == pytest.approx(0.05, abs=0.005)
 

@@ -131,7 +131,8 @@ def test_small_sweep_runs_locally(small_local):
 
 
 def test_local_and_dask_cluster_give_identical_results(small_local):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed  # in the test extra: required, never skipped
+
     sweep, _, tmp = small_local
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
