@@ -439,7 +439,7 @@ def test_vectorised_ecu_matches_level_controller():
     vec = VectorLevelController(1, p.ecu, p.valve, dt)
     vec.reset(0, 0.0, 0.0, rates)
     ids = np.zeros(1, dtype=np.int64)
-    nsub = 100
+    nsub = round(0.1 / dt)  # one control period, shorter than the valve dead time
     rng = np.random.default_rng(0)
     t = np.arange(0, 600.0, 0.01)
     level = 0.02 * np.sin(2 * np.pi * t / 97.0) + 0.004 * rng.standard_normal(t.size)
@@ -469,9 +469,90 @@ def test_vectorised_ecu_matches_level_controller():
     assert mine == ref
 
 
-def test_env_at_fixed_level_equals_simulate():
+def test_chunk_ecu_scan_decides_as_sample():
+    """env.core.ChunkLevelController.scan (a whole agent step at once) decides the same
+    pulses and ends in the same filter state, to the bit, as VectorLevelController.sample
+    (fed one 0.1 s chunk at a time), for two trucks that drive, stop and change target."""
+    from truckroad_sim.env.core import ChunkLevelController
+    from truckroad_sim.sim.truck import VectorLevelController
+
+    tm = truck_model("unladen")
+    p, dv = tm.params, tm.derived
+    dt = float(tm.model.opt.timestep)
+    rates = (dv.charge_rate_raise, dv.charge_rate_lower)
+    ref = VectorLevelController(2, p.ecu, p.valve, dt)
+    new = ChunkLevelController(2, p.ecu, p.valve, dt)
+    ids = np.arange(2)
+    for c in (ref, new):
+        c.reset(0, 0.0, 0.0, rates)
+        c.reset(1, 0.01, 0.0, rates)
+    rng = np.random.default_rng(1)
+    per = round(0.1 / dt)
+    rows = np.arange(0, 10 * per, ref.period)  # one 1 s agent step
+    seen_ref, seen_new = set(), set()
+    for step in range(300):
+        k = step * 10 * per
+        t = (k + rows) * dt
+        level = 0.03 * np.sin(2 * np.pi * t / np.array([[53.0], [71.0]]))
+        level = level + 0.004 * rng.standard_normal(level.shape)
+        # truck 1 stands still in every third 10 s block; truck 0 changes target
+        moving = np.ones((2, rows.size), dtype=bool)
+        moving[1] = (step // 10) % 3 != 2
+        moving[1, : rows.size // 2] &= step % 7 != 3  # and a mixed agent step now and then
+        tgt = -0.025 if (step // 40) % 2 else 0.0
+        ref.target[:] = tgt
+        new.target[:] = tgt
+        for c in range(10):
+            sl = slice(c * per // ref.period, (c + 1) * per // ref.period)
+            ref.sample(ids, level[:, sl], k + rows[None, sl].repeat(2, 0), moving[:, sl.start])
+            for i in ids:
+                seen_ref.add((int(ref.p_start[i]), int(ref.p_stop[i]), float(ref.p_rate[i]), i))
+        for mask, start, stop, rate in new.scan(ids, level, k + rows[None, :].repeat(2, 0), moving):
+            for i in np.flatnonzero(mask):
+                seen_new.add((int(start[i]), int(stop[i]), float(rate[i]), i))
+        np.testing.assert_array_equal(new.y, ref.y)
+        np.testing.assert_array_equal(new.busy, ref.busy)
+    seen_ref.discard((0, 0, 0.0, 0))
+    seen_ref.discard((0, 0, 0.0, 1))
+    assert len(seen_new) > 10
+    assert seen_new == seen_ref
+
+
+def test_decision_period_sums_control_periods_exactly():
+    """An agent step of 1 s is 10 control periods: the same level schedule at 0.1 s and at
+    1 s gives the same costs (summed, to 1e-12 relative) and the same valve pulses; a
+    decision period that is no whole number of control periods is a clear error."""
+    from truckroad_sim.env.ride_height import COST_UNITS
+
+    totals = []
+    for dp in (0.1, 1.0):
+        env = RideHeightEnv(version="v1", route_length=300.0, decision_period=dp)
+        env.reset(seed=3)
+        acc = dict.fromkeys(COST_UNITS, 0.0)
+        pulses = set()
+        while True:
+            t = env.core.step_i[0] * 0.1
+            _, _, _, trunc, info = env.step(0 if 5 <= t < 15 else (3 if t >= 25 else 1))
+            for key, (cost_key, *_rest) in COST_UNITS.items():
+                acc[key] += info[cost_key]
+            pulses.add((int(env.core.ctl.p_start[0]), int(env.core.ctl.p_stop[0])))
+            if trunc:
+                break
+        totals.append((acc, pulses))
+    (a, pa), (b, pb) = totals
+    assert pa == pb and len(pa) >= 2
+    for key in COST_UNITS:
+        assert b[key] == pytest.approx(a[key], rel=1e-12, abs=1e-15), key
+    for bad in (0.15, 0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="decision_period"):
+            RideHeightEnv(version="v1", decision_period=bad)
+
+
+@pytest.mark.parametrize("decision_period", [0.1, 1.0])
+def test_env_at_fixed_level_equals_simulate(decision_period):
     """The env drives the truck through simulate()'s pieces: at a fixed commanded level an
-    episode equals simulate() on the same road and speed. Not bit-identical only because
+    episode equals simulate() on the same road and speed (both with the model's RK4 at
+    2 ms), at 0.1 s and at 1 s per agent step. Not bit-identical only because
     the route's front-axle positions come from its speed profile by interpolation (their
     steps agree with v dt to 3e-13 m): the levels agree to 1e-9 m (measured 3e-13 m) and
     the ECU decides the same valve pulses to the step."""
@@ -479,7 +560,8 @@ def test_env_at_fixed_level_equals_simulate():
     from truckroad_sim.sim import simulate
 
     spec = RouteSpec("cmp", ((300.0, "D", 40 / 3.6),), "laden_40t", road_seed=4, wobble=0.0)
-    env = RideHeightEnv(levels=("NL2", "normal"))
+    env = RideHeightEnv(levels=("NL2", "normal"), decision_period=decision_period)
+    assert env.core.dt == 0.002  # the model's own RK4 step, as simulate()
     env.reset(seed=0, options={"route": spec})
     route = env.route
     levels, hits = [], 0
@@ -490,12 +572,16 @@ def test_env_at_fixed_level_equals_simulate():
         if trunc:
             break
     n = len(levels)
+    per_step = round(decision_period / env.core.dt)  # physics steps per agent step
+    assert n == -(-route.n_steps * 50 // per_step)
     v = float(np.diff(route.x_ctrl).mean() / 0.1)
     assert np.ptp(np.diff(route.x_ctrl)) < 1e-9  # constant speed
+    dur = route.n_steps * 0.1
     drive = simulate(
-        route, v, truck_model("laden_40t"), start=route.x_ctrl[0], duration=n * 0.1, level="NL2"
+        route, v, truck_model("laden_40t"), start=route.x_ctrl[0], duration=dur, level="NL2"
     )
-    np.testing.assert_allclose(drive.level.reshape(n, -1).mean(axis=1), levels, rtol=0, atol=1e-9)
+    ref = [drive.level[i * per_step : (i + 1) * per_step].mean() for i in range(n)]
+    np.testing.assert_allclose(ref, levels, rtol=0, atol=1e-9)
     ctl = env.core.ctl
     pulses = drive.meta["valve_pulses"]
     assert len(pulses) >= 1  # the ECU lowered to NL2

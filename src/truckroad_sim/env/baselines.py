@@ -126,8 +126,10 @@ class RoughnessInhibitedSpeedRule(SpeedRule):
     (``level_bprms_long``: RMS of the 0.5-5 Hz band-passed level over 10 s [mm]). That
     index grows with the load (thesis; ``estimator.method2`` is not load-compensated),
     so the threshold follows the bellows pressure the ECU also sees: linear between
-    ``anchors`` of (pressure [bar], threshold [mm]), tuned on single-class drives at
-    normal level between class B (below) and class C (above) for the three payloads.
+    ``anchors`` of (pressure [bar], threshold [mm]): the geometric mean of the median
+    index on a class B and a class C drive (1.5 km at 80 km/h, normal level, road seed
+    11, RK4 2 ms model) for each of the three payloads (medians B/C: unladen 1.9/3.9 mm
+    at 1.2-1.3 bar, part load 3.8/7.6 mm at 4.2-4.4 bar, 40 t 5.2/10.4 mm at 7.6-7.7 bar).
     Rough is latched above the threshold and released below ``release`` times it.
     """
 
@@ -137,7 +139,7 @@ class RoughnessInhibitedSpeedRule(SpeedRule):
         self,
         level_values,
         feature_names,
-        anchors: Sequence[tuple[float, float]] = ((1.0, 4.5), (4.0, 9.0), (7.4, 10.5)),
+        anchors: Sequence[tuple[float, float]] = ((1.25, 2.8), (4.3, 5.3), (7.7, 7.4)),
         release: float = 0.8,
         **kwargs: Any,
     ) -> None:

@@ -4,12 +4,20 @@ The single environment is this core with ``n = 1``; the vector environment is th
 core with ``n = num_envs``. Both therefore run identical arithmetic per truck, which is
 what makes the vector env bit-identical to a ``SyncVectorEnv`` of single envs.
 
-One environment step (``control_period``, 0.1 s) is one ``mujoco.batch.Batch.rollout``
-call of 100 physics substeps for all trucks. The truck is driven through the same
+One agent step (``decision_period``, a whole number of 0.1 s control periods) is in
+general one ``mujoco.batch.Batch.rollout`` call for all trucks (500 physics steps of the
+model's own RK4 at 2 ms for 1 s, the integrator ``simulate()`` uses), the road fed at
+mid-step as ``simulate()`` feeds it to RK4. The ECU still samples every 10 ms and the
+costs are taken per physics step; the rollout is speculative: it runs with the valve
+plan known at the start of the agent step, and if the ECU then decides a pulse that
+starts inside it, the trucks concerned continue from the state recorded at the pulse
+start (bit-identical to having known the pulse: the costs of a schedule are the same at
+0.1 s and at 1 s per agent step, ``tests/test_env.py``). The truck is driven through the same
 pieces as :func:`truckroad_sim.sim.simulate` (:mod:`truckroad_sim.sim.truck`): the road
 lookup under each tyre contact, the bellows pressure, the divergence rule, and the level
-controller vectorised over trucks (:class:`~truckroad_sim.sim.truck.VectorLevelController`,
-the rule of ``vehicle.ecu.LevelController``); every episode starts from
+controller vectorised over trucks (:class:`ChunkLevelController`, the rule of
+``vehicle.ecu.LevelController`` as ``sim.truck.VectorLevelController`` has it, over a
+whole agent step); every episode starts from
 :func:`~truckroad_sim.sim.static_state_on_road`. At a fixed commanded level an episode
 reproduces ``simulate()`` on the same road and speed (``tests/test_env.py``). Between
 calls, numpy (vectorised over the trucks) computes
@@ -192,9 +200,8 @@ def truck_model(payload: str) -> TruckModel:
     """Compiled truck of a payload preset (cached per process; models are read-only)."""
     if payload not in PAYLOADS:
         raise ValueError(f"unknown payload {payload!r}; use one of {', '.join(PAYLOADS)}")
-    # Pinned to the environment's historical mode (implicitfast 1 ms): its observation
-    # features and baselines were tuned at 1 kHz; the MJCF default is RK4 2 ms.
-    return build_model(_params(payload), integrator="implicitfast", timestep=0.001)
+    # The model's own integrator (the MJCF's RK4 at 2 ms), the one simulate() uses.
+    return build_model(_params(payload))
 
 
 @lru_cache(maxsize=64)
@@ -212,11 +219,97 @@ def _start_state(payload: str, heights: tuple[float, ...]) -> tuple[np.ndarray, 
     return row, np.array(d.sensordata)
 
 
+class ChunkLevelController(VectorLevelController):
+    """:class:`~truckroad_sim.sim.truck.VectorLevelController` over a whole agent step.
+
+    The same rule and state; :meth:`scan` consumes any number of samples at once (the
+    filter as one ``lfilter`` per row, the decisions one vectorised pass per pulse) and
+    returns the pulses it decided, so the core can simulate a whole agent step in one
+    rollout and continue from the start of a pulse decided inside it. ``sample`` stays
+    the reference: ``tests/test_env.py`` checks that both decide the same pulses.
+    """
+
+    _STATE = ("y", "busy", "p_start", "p_stop", "p_rate")
+
+    def save(self, ids: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Copy of the controller state of trucks ``ids``."""
+        return tuple(getattr(self, a)[ids].copy() for a in self._STATE)
+
+    def restore(self, ids: np.ndarray, saved: tuple[np.ndarray, ...]) -> None:
+        """Put back a state from :meth:`save`."""
+        for a, v in zip(self._STATE, saved, strict=True):
+            getattr(self, a)[ids] = v
+
+    def scan(
+        self, ids: np.ndarray, level: np.ndarray, steps: np.ndarray, moving: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Consume raw level samples ``level`` [m] (len(ids), m) at ``steps``, as ``sample``.
+
+        ``moving`` (len(ids), m) per sample. Returns the new pulses in order: entry ``t``
+        is ``(mask, start, stop, rate)``, the ``t``-th pulse of the trucks in ``mask``.
+        """
+        ecu, valve = self.ecu, self.valve
+        n = ids.size
+        tau = np.where(moving, ecu.tau_drive, ecu.tau_standstill)
+        # No sample at step 0 (the filter starts there): alpha 0 keeps y exactly.
+        alpha = np.where(steps > 0, 1.0 - np.exp(-self.period * self.dt / tau), 0.0)
+        y0 = self.y[ids]
+        y = np.empty_like(level)
+        const = (alpha == alpha[:, :1]).all(axis=1)
+        for a in np.unique(alpha[const, 0]):
+            g = np.flatnonzero(const & (alpha[:, 0] == a))
+            # y_j = a x_j + (1 - a) y_{j-1}: the same additions as ``sample``'s loop
+            y[g], _ = scipy.signal.lfilter(
+                [a], [1.0, -(1.0 - a)], level[g], axis=-1, zi=((1.0 - a) * y0[g])[:, None]
+            )
+        mixed = np.flatnonzero(~const)
+        if mixed.size:
+            prev = y0[mixed]
+            for j in range(level.shape[1]):
+                al = alpha[mixed, j]
+                prev = al * level[mixed, j] + (1.0 - al) * prev
+                y[mixed, j] = prev
+        e = y - self.target[ids][:, None]
+        db = np.where(moving, ecu.deadband_drive, ecu.deadband_standstill)
+        hold = np.round(ecu.hold_factor * tau / self.dt).astype(np.int64)
+        cand = (np.abs(e) > db) & (steps > 0)
+        busy = self.busy[ids].copy()
+        p_start, p_stop, p_rate = self.p_start[ids], self.p_stop[ids], self.p_rate[ids]
+        rows = np.arange(n)
+        out = []
+        while True:
+            free = cand & (steps >= busy[:, None])
+            has = free.any(axis=1)
+            if not has.any():
+                break
+            j = np.argmax(free, axis=1)
+            ej = e[rows, j]
+            raising = ej < 0
+            speed = np.where(raising, valve.raise_rate, valve.lower_rate)
+            dur = np.minimum(np.abs(ej) / speed, ecu.max_pulse)
+            n_on = np.maximum(1, np.round(dur / self.dt).astype(np.int64))
+            start = steps[rows, j] + self.dead
+            stop = start + n_on
+            rate = np.where(raising, self.rate_raise[ids], self.rate_lower[ids])
+            p_start = np.where(has, start, p_start)
+            p_stop = np.where(has, stop, p_stop)
+            p_rate = np.where(has, rate, p_rate)
+            busy = np.where(has, stop + hold[rows, j], busy)
+            out.append((has, start, stop, rate))
+        if level.shape[1]:
+            self.y[ids] = y[:, -1]
+        self.busy[ids] = busy
+        self.p_start[ids], self.p_stop[ids], self.p_rate[ids] = p_start, p_stop, p_rate
+        return out
+
+
 @dataclass(frozen=True)
 class CoreConfig:
     """Numbers of the core (see :class:`~truckroad_sim.env.RideHeightEnv` for meanings)."""
 
     control_period: float = 0.1
+    #: One agent step [s]: a whole number of control periods.
+    decision_period: float = 0.1
     signal_chain: str = "spec"
     short_window: float = 1.0
     long_window: float = 10.0
@@ -263,18 +356,23 @@ class TruckCore:
         self.nsub = nsub = round(config.control_period / dt)
         if abs(nsub * dt - config.control_period) > 1e-12 * nsub:
             raise ValueError("control_period must be a whole number of physics steps")
+        self.periods = periods = round(config.decision_period / config.control_period)
+        if not (
+            np.isfinite(config.decision_period)
+            and periods >= 1
+            and abs(periods * config.control_period - config.decision_period)
+            <= 1e-9 * config.decision_period
+        ):
+            raise ValueError(
+                f"decision_period {config.decision_period!r} s: give a whole number (>= 1) of "
+                f"control periods of {config.control_period} s, e.g. 0.1, 0.5 or 1.0"
+            )
+        self.horizon = periods * nsub  # physics steps per agent step
         p = tm.params
-        self.ctl = VectorLevelController(n, p.ecu, p.valve, dt)
+        self.ctl = ChunkLevelController(n, p.ecu, p.valve, dt)
         self.ecu_period = self.ctl.period
         if nsub % self.ecu_period:
             raise ValueError("control_period must be a whole number of ECU periods")
-        if self.ctl.dead < nsub:
-            # Decisions inside a step would act inside the same step: the exact chunked
-            # scheme of this core needs the dead time to cover one control period.
-            raise ValueError(
-                f"valve dead time {p.valve.dead_time} s is shorter than the control period "
-                f"{config.control_period} s"
-            )
         self.nu = m.nu
         self.tyre_ctrl, self.valve_ctrl = tm.tyre_ctrl, tm.valve_ctrl
         sens = tm.sensor
@@ -283,6 +381,10 @@ class TruckCore:
         self.c_bump = np.array([sens[f"bumpstop_force_{c}"].start for c in _CORNERS])
         self.c_tyre = np.array([sens[f"tyre_force_{c}"].start for c in _CORNERS])
         self.c_seat = sens["acc_seat_driver"].start + 2
+        self.c_wheel = np.array([sens[f"wheel_{c}"].start for c in _CORNERS])
+        # RK4 holds ctrl over a step: the road is fed at mid-step, as simulate() does,
+        # and the tyre forces are re-evaluated at the record instant (see _advance).
+        self.midpoint = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
         self.c_bf = np.array([sens[f"bellows_force_rear_{s}"].start for s in ("left", "right")])
         self.c_be = np.array([sens[f"bellows_extension_rear_{s}"].start for s in ("left", "right")])
         self.wb = p.geometry.wheelbase
@@ -333,8 +435,10 @@ class TruckCore:
         self.batch = mujoco.batch.Batch(m, n, nthread=nthread)
         self.models: list[TruckModel] = [tm] * n
         self.batch.set_models([t.model for t in self.models])
-        self.ctrl = np.zeros((n, nsub, m.nu))
-        self.sd = np.empty((n, nsub, m.nsensordata))
+        self.nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.ctrl = np.zeros((n, self.horizon, m.nu))
+        self.sd = np.empty((n, self.horizon, m.nsensordata))
+        self.st = np.empty((n, self.horizon, self.nstate))
         self.routes: list[Route | None] = [None] * n
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -344,7 +448,8 @@ class TruckCore:
 
     def _alloc(self) -> None:
         n = self.n
-        self.step_i = np.zeros(n, dtype=np.int64)  # control steps done
+        self.step_i = np.zeros(n, dtype=np.int64)  # control periods done
+        self.decisions = np.zeros(n, dtype=np.int64)  # agent steps done
         self.k = np.zeros(n, dtype=np.int64)  # physics steps done
         self.n_steps = np.ones(n, dtype=np.int64)
         self.buf = np.zeros((n, len(SENSORS), self.w_buf))  # ADC samples (mm, bar)
@@ -356,6 +461,9 @@ class TruckCore:
         self.in_contact = np.zeros(n, dtype=bool)
         self.diverged = np.zeros(n, dtype=bool)
         self.v0 = np.zeros(n)  # free-air factor: 2 V0 [m^3] per unit of charge
+        self.kt = np.zeros((n, 4))  # tyre stiffness [N/m] and static deflection [m]
+        self.d0 = np.zeros((n, 4))
+        self.tyre_damped = np.zeros(n, dtype=bool)
 
     @property
     def target(self) -> np.ndarray:
@@ -381,10 +489,15 @@ class TruckCore:
         self.batch.warning[i] = 0
         dv = tm.derived
         self.step_i[i], self.k[i], self.n_steps[i] = 0, 0, route.n_steps
+        self.decisions[i] = 0
         self.ctl.reset(
             i, float(sd0[self.c_level]), target, (dv.charge_rate_raise, dv.charge_rate_lower)
         )
         self.v0[i] = 2.0 * tm.params.bellows.volume
+        tp = tm.params
+        self.kt[i] = [tp.tyre_front.stiffness] * 2 + [tp.tyre_rear.stiffness] * 2
+        self.d0[i] = [dv.tyre_deflection_front] * 2 + [dv.tyre_deflection_rear] * 2
+        self.tyre_damped[i] = tp.tyre_front.damping != 0.0 or tp.tyre_rear.damping != 0.0
         x0 = self._adc(sd0[None, None, :])[0, :, 0]
         self.buf[i] = x0[:, None]
         self.bp[i] = 0.0
@@ -408,57 +521,144 @@ class TruckCore:
 
     # -- stepping ------------------------------------------------------------------------
 
+    @property
+    def n_decisions(self) -> np.ndarray:
+        """Agent steps of each truck's episode (the last one may be shorter) [1]."""
+        return -(-self.n_steps // self.periods)
+
     def step(self, target: np.ndarray, ids: np.ndarray) -> dict[str, np.ndarray]:
-        """Advance trucks ``ids`` by one control step with commanded levels ``target`` [m].
+        """Advance trucks ``ids`` by one agent step with commanded levels ``target`` [m].
+
+        One agent step is ``decision_period`` (``periods`` control periods, fewer at the
+        route end); the costs are summed over it.
 
         Returns
         -------
         dict of str to numpy.ndarray
             Per-step ground-truth quantities of the trucks ``ids`` (see the env's info).
         """
+        left = self.n_steps[ids] - self.step_i[ids]
+        per = np.clip(left, 1, self.periods)
+        if (per == self.periods).all():
+            return self._advance(target, ids, self.periods)
+        # The last step of a route is shorter: one group per length (rare).
+        outs, order = [], []
+        for q in np.unique(per):
+            sel = np.flatnonzero(per == q)
+            outs.append(self._advance(target[sel], ids[sel], int(q)))
+            order.append(sel)
+        pos = np.argsort(np.concatenate(order), kind="stable")
+        return {k: np.concatenate([o[k] for o in outs])[pos] for k in outs[0]}
+
+    @staticmethod
+    def _valve(
+        known: tuple[np.ndarray, ...], k0: np.ndarray, h: int, plan: list[tuple[np.ndarray, ...]]
+    ) -> np.ndarray:
+        """Charge rate [1/s] on steps ``k0 .. k0 + h``: the pulse ``known`` at the start
+        (start, stop, rate) and the new pulses of ``plan`` (mask, start, stop, rate); they
+        never overlap (a pulse is decided only after the hold-off of the one before)."""
+        steps = k0[:, None] + np.arange(h)[None, :]
+        p_start, p_stop, p_rate = known
+        rate = np.where(
+            (steps >= p_start[:, None]) & (steps < p_stop[:, None]), p_rate[:, None], 0.0
+        )
+        for use, start, stop, r in plan:
+            on = use[:, None] & (steps >= start[:, None]) & (steps < stop[:, None])
+            rate = np.where(on, r[:, None], rate)
+        return rate
+
+    def _advance(self, target: np.ndarray, ids: np.ndarray, periods: int) -> dict[str, np.ndarray]:
+        """``periods`` control periods of trucks ``ids`` in (usually) one rollout."""
         cfg, nsub, dt = self.cfg, self.nsub, self.dt
-        n = ids.size
-        self.ctl.target[ids] = target
-        # Per-step inputs, in the model's named ctrl columns: road height under each
-        # tyre contact (front axle linear in time within the step) and valve charge rate.
-        x_a = np.empty(n)
-        x_b = np.empty(n)
+        n, h = ids.size, periods * nsub
+        ctl = self.ctl
+        ctl.target[ids] = target
+        k0 = self.k[ids].copy()
+        # Road height under each tyre contact per substep (front axle linear in time
+        # within each control period), in the model's named ctrl columns.
+        xs = np.empty((n, periods + 1))
         for j, i in enumerate(ids):
-            r = self.routes[i]
             s = self.step_i[i]
-            x_a[j], x_b[j] = r.x_ctrl[s], r.x_ctrl[s + 1]
-        frac = np.arange(nsub) / nsub
-        xf = x_a[:, None] + (x_b - x_a)[:, None] * frac[None, :]
-        ctrl = self.ctrl[:n] if n < self.n else self.ctrl
-        road = np.empty((n, nsub, 4))
+            xs[j] = self.routes[i].x_ctrl[s : s + periods + 1]
+
+        def along(frac: np.ndarray) -> np.ndarray:
+            return (xs[:, :-1, None] + np.diff(xs, axis=1)[:, :, None] * frac).reshape(n, h)
+
+        sub_i = np.arange(nsub)
+        xf = along((sub_i + 0.5) / nsub if self.midpoint else sub_i / nsub)
+        everyone = n == self.n and h == self.horizon
+        ctrl = self.ctrl if everyone else np.zeros((n, h, self.nu))
+        sd = self.sd if everyone else np.empty((n, h, self.sd.shape[2]))
+        st = self.st if everyone else np.empty((n, h, self.nstate))
+        road = np.empty((n, h, 4))
         for j, i in enumerate(ids):
             road_heights(self.routes[i], xf[j], self.wb, out=road[j])
         ctrl[:, :, self.tyre_ctrl] = road
-        vrate = self.ctl.valve_rate(ids, self.k[ids], nsub)
-        ctrl[:, :, self.valve_ctrl] = vrate[:, :, None]
+        # Speed per control period [m/s] as CCVS1 carries it; the ECU's driving/standstill
+        # mode in a period follows the speed of the period before (the last one it knows).
+        v = np.diff(xs, axis=1) / cfg.control_period
+        vq = _quantise_speed(v)
+        v_known = np.concatenate([self.v_hist[ids, -1:], vq[:, :-1]], axis=1)
+        rows = np.arange(0, h, self.ecu_period)
+        moving = (v_known > ctl.ecu.standstill_speed)[:, rows // nsub]
         warn0 = self.batch.warning[ids, :, 1].sum(axis=1)
-        sd = self.sd[:n] if n < self.n else self.sd
-        self.batch.rollout(
-            nsub,
-            ctrl,
-            control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-            record=("sensordata",),
-            ids=None if n == self.n else ids,
-            out={"sensordata": sd},
-        )
-        warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
-        ext = sd[:, :, self.c_ext]
-        bad = warned | diverged_rows(sd, self.c_ext).any(axis=1)
-        self.diverged[ids] |= bad
+        ecu0 = ctl.save(ids)
 
-        # ECU: samples every ecu_period substeps at the state the row describes.
-        rows = np.arange(0, nsub, self.ecu_period)
-        ecu_x = np.where(bad[:, None], 0.0, sd[:, rows, self.c_level])
-        moving = self.v_hist[ids, -1] > self.ctl.ecu.standstill_speed
-        self.ctl.sample(ids, ecu_x, self.k[ids][:, None] + rows[None, :], moving)
+        # Speculative rollout: the whole step with the valve plan known at its start.
+        # If the ECU then decides a pulse that starts inside the step, the trucks
+        # concerned continue from the recorded state at the pulse start with the new
+        # plan (bit-identical to having known it: the physics before is unchanged).
+        plan: list[tuple[np.ndarray, ...]] = []
+        ctrl[:, :, self.valve_ctrl] = self._valve(ecu0[2:], k0, h, plan)[:, :, None]
+        spec = int(mujoco.mjtState.mjSTATE_CTRL)
+        record = ("sensordata", mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.batch.rollout(
+            h,
+            ctrl,
+            control_spec=spec,
+            record=record,
+            ids=None if n == self.n else ids,
+            out={"sensordata": sd, mujoco.mjtState.mjSTATE_INTEGRATION: st},
+        )
+        used = np.zeros(n, dtype=np.int64)  # new pulses in each truck's simulated plan
+        while True:
+            warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
+            bad = warned | diverged_rows(sd, self.c_ext).any(axis=1)
+            ctl.restore(ids, ecu0)
+            ecu_x = np.where(bad[:, None], 0.0, sd[:, rows, self.c_level])
+            new = ctl.scan(ids, ecu_x, k0[:, None] + rows[None, :], moving)
+            # the first new pulse not yet simulated, if it starts inside the step
+            redo = np.full(n, -1, dtype=np.int64)
+            for t, (mask, start, _stop, _rate) in enumerate(new):
+                hit = mask & (used == t) & (start < k0 + h) & ~bad
+                redo = np.where(hit, start - k0, redo)
+            if (redo < 0).all():
+                break
+            used += redo >= 0
+            plan = [(m & (t < used), *r) for t, (m, *r) in enumerate(new)]
+            vrate_all = self._valve(ecu0[2:], k0, h, plan)
+            for r0 in np.unique(redo[redo >= 0]):
+                sel = np.flatnonzero(redo == r0)
+                blk = ctrl[sel]
+                blk[:, :, self.valve_ctrl] = vrate_all[sel, :, None]
+                ctrl[sel] = blk
+                sub = ids[sel]
+                self.batch.state[sub] = st[sel, r0 - 1]
+                part = self.batch.rollout(
+                    h - r0,
+                    np.ascontiguousarray(blk[:, r0:]),
+                    control_spec=spec,
+                    record=record,
+                    ids=sub,
+                )
+                sd[sel, r0:] = part["sensordata"]
+                st[sel, r0:] = part[mujoco.mjtState.mjSTATE_INTEGRATION]
+        vrate = ctrl[:, :, self.valve_ctrl[0]]
+        self.diverged[ids] |= bad
+        ext = sd[:, :, self.c_ext]
 
         # ECU sensors at the ADC rate: shift buffers, band-pass, features.
-        adc_rows = np.arange(0, nsub, self.adc_every)
+        adc_rows = np.arange(0, h, self.adc_every)
         x_new = self._adc(np.where(bad[:, None, None], 0.0, sd[:, adc_rows, :]))
         nsens = len(SENSORS)
         zsel = (ids[:, None] * nsens + np.arange(nsens)[None, :]).ravel()
@@ -466,55 +666,66 @@ class TruckCore:
             self.sos, x_new.reshape(n * nsens, -1), axis=-1, zi=self.zi[:, zsel, :]
         )
         self.zi[:, zsel, :] = zo
-        m = self.n_adc
-        everyone = n == self.n
-        for arr, new in ((self.buf, x_new), (self.bp, y_bp.reshape(n, nsens, m))):
+        m = adc_rows.size
+        whole = n == self.n
+        for arr, new_s in ((self.buf, x_new), (self.bp, y_bp.reshape(n, nsens, m))):
             # Shift (not a ring): every truck keeps its samples in time order, so window
             # reductions sum in the same order in a single and in a vector env.
-            sub = arr if everyone else arr[ids]
+            sub = arr if whole else arr[ids]
             sub[:, :, :-m] = sub[:, :, m:].copy()
-            sub[:, :, -m:] = new
-            if not everyone:
+            sub[:, :, -m:] = new_s
+            if not whole:
                 arr[ids] = sub
 
-        # Ground truth for the costs.
-        dist = x_b - x_a
-        v = dist / cfg.control_period
-        self.v_hist[ids] = np.concatenate(
-            [self.v_hist[ids][:, 1:], _quantise_speed(v)[:, None]], axis=1
-        )
+        # Ground truth for the costs, summed over the agent step.
+        nv = self.v_hist.shape[1]
+        self.v_hist[ids] = np.concatenate([self.v_hist[ids], vq], axis=1)[:, -nv:]
         lv = sd[:, :, self.c_level]
         level_true = lv.mean(axis=1)
-        p_drag = 0.5 * cfg.air_density * cfg.drag_area * v**3
-        drag_energy = p_drag * cfg.control_period
-        saved = cfg.drag_per_10mm * (-level_true / 0.010) * drag_energy
+        lv_per = lv.reshape(n, periods, nsub).mean(axis=2)
+        drag_per = 0.5 * cfg.air_density * cfg.drag_area * v**3 * cfg.control_period
+        drag_energy = drag_per.sum(axis=1)
+        saved = (cfg.drag_per_10mm * (-lv_per / 0.010) * drag_per).sum(axis=1)
         bump = sd[:, :, self.c_bump[2:]]  # rear (levelled) axle only
-        contact = (bump > 0.0).any(axis=2)  # (n, nsub)
+        contact = (bump > 0.0).any(axis=2)  # (n, h)
         prev = np.concatenate([self.in_contact[ids][:, None], contact[:, :-1]], axis=1)
         hits = (contact & ~prev).sum(axis=1)
         self.in_contact[ids] = contact[:, -1]
         front_contact = (sd[:, :, self.c_bump[:2]] > 0.0).any(axis=(1, 2))
-        clearance = (self.gap + ext[:, :, 2:]).min(axis=(1, 2))
-        near = (clearance < cfg.near_miss_margin) & ~contact.any(axis=1)
+        clear = (self.gap + ext[:, :, 2:]).min(axis=2).reshape(n, periods, nsub).min(axis=2)
+        near = (clear < cfg.near_miss_margin) & ~contact.reshape(n, periods, nsub).any(axis=2)
         air = self.v0[ids] * np.where(vrate > 0, vrate, 0.0).sum(axis=1) * dt * 1e3  # NL
         rebound = self.rebound_rate * np.maximum(ext[:, :, 2:] - self.rebound_limit, 0.0)
-        lift = (sd[:, :, self.c_tyre] <= 0.0).sum(axis=(1, 2)) * dt
+        tyre = sd[:, :, self.c_tyre]
+        if self.midpoint:
+            # The tyre sensor reads the mid-step road with the state at the record
+            # instant; the force at that instant (exact for undamped tyres, as
+            # simulate()'s Drive) decides lift-off.
+            x_row = along((sub_i + 1.0) / nsub)
+            road_row = np.empty((n, h, 4))
+            for j, i in enumerate(ids):
+                road_heights(self.routes[i], x_row[j], self.wb, out=road_row[j])
+            gap = road_row - sd[:, :, self.c_wheel] + self.d0[ids, None, :]
+            f_row = self.kt[ids, None, :] * gap
+            tyre = np.where(self.tyre_damped[ids, None, None], tyre, f_row)
+        lift = (tyre <= 0.0).sum(axis=(1, 2)) * dt
         # ISO 2631-1 Wk-weighted seat vertical acceleration (gravity is a constant the
         # weighting's high-pass removes; the filter starts in steady state at rest).
         seat = np.ascontiguousarray(sd[:, :, self.c_seat])
         aw, self.wk_zi[:, ids, :] = scipy.signal.sosfilt(
             self.wk, seat, axis=-1, zi=self.wk_zi[:, ids, :]
         )
-        moving_now = v > self.ctl.ecu.standstill_speed
+        moving_now = np.repeat(v > ctl.ecu.standstill_speed, nsub, axis=1)
         outside = np.where(
-            moving_now[:, None],
+            moving_now,
             (lv < cfg.window_low) | (lv > cfg.window_high),
             np.abs(lv) > cfg.ramp_tolerance,
         )
-        self.k[ids] += nsub
-        self.step_i[ids] += 1
-        self.since_change[ids] += cfg.control_period
-        x_front = x_b
+        self.k[ids] += h
+        self.step_i[ids] += periods
+        self.decisions[ids] += 1
+        self.since_change[ids] += periods * cfg.control_period
+        x_front = xs[:, -1]
         cls_now = np.array([self.routes[i].class_at(x) for i, x in zip(ids, x_front, strict=True)])
         ahead = np.array(
             [
@@ -531,7 +742,7 @@ class TruckCore:
         ok = ~bad
         return {
             "x": x_front,
-            "speed": v,
+            "speed": (xs[:, -1] - xs[:, 0]) / (periods * cfg.control_period),
             "level": level_true,
             "drag_energy": drag_energy,
             "aero_energy_saved": np.where(ok, saved, 0.0),
@@ -544,8 +755,9 @@ class TruckCore:
             "seat_wk_energy": np.where(ok, rowsum(aw**2) * dt, 0.0),
             "window_time": np.where(ok, outside.sum(axis=1) * dt, 0.0),
             "front_bump_contact": front_contact,
-            "min_clearance": clearance,
-            "near_miss": near & ok,
+            "min_clearance": clear.min(axis=1),
+            # control periods with a near miss (0/1 at a 0.1 s decision period)
+            "near_miss": np.where(ok, (near).sum(axis=1), 0),
             "air_used": air,
             "compressor_energy": air * self.air_work,
             "road_class": cls_now,

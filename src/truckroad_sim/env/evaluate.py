@@ -122,9 +122,9 @@ def run_policy(
     specs = [_spec(r) for r in routes]
     obs, info = env.reset(seed=seed, options={"routes": specs})
     n = len(routes)
-    total_steps = int(env.core.n_steps.sum())
+    total_steps = int(env.core.n_decisions.sum())
     if env.config.max_episode_steps is not None:
-        total_steps = int(np.minimum(env.core.n_steps, env.config.max_episode_steps).sum())
+        total_steps = int(np.minimum(env.core.n_decisions, env.config.max_episode_steps).sum())
     sums: dict[str, np.ndarray] = {}
     steps = np.zeros(n, dtype=np.int64)
     rew = np.zeros(n)
@@ -153,9 +153,10 @@ def run_policy(
             progress(int(steps.sum()), total_steps)
     if progress is not None:
         progress(int(steps.sum()), total_steps)
+    periods = env.core.step_i.copy()  # control periods driven
     dist = np.array(
         [
-            float(env.core.routes[i].x_ctrl[steps[i]] - env.core.routes[i].x_ctrl[0])
+            float(env.core.routes[i].x_ctrl[periods[i]] - env.core.routes[i].x_ctrl[0])
             for i in range(n)
         ]
     )
@@ -169,7 +170,7 @@ def run_policy(
             specs[i].payload,
             seed,
             float(dist[i]),
-            float(steps[i] * env.core.cfg.control_period),
+            float(periods[i] * env.core.cfg.control_period),
             float(sums.get("aero_energy_saved", z)[i]),
             float(sums.get("drag_energy", z)[i]),
             int(sums.get("bump_hits", z)[i]),

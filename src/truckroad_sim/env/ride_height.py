@@ -105,6 +105,7 @@ class EnvConfig:
     route_length: float | None = None
     route_set: str = "random"
     max_episode_steps: int | None = None
+    decision_period: float | None = None
     payloads: tuple[str, ...] = PAYLOADS
     class_probs: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CLASS_PROBS))
     class_speeds: dict[str, tuple[float, float]] = field(
@@ -172,6 +173,21 @@ class EnvConfig:
         kw["weights"] = {**defaults, **{k: float(v) for k, v in given.items()}}
         if kw.get("route_length") is None:
             kw["route_length"] = 5000.0 if version == "v0" else 3000.0
+        if kw.get("decision_period") is None:
+            kw["decision_period"] = 0.1 if version == "v0" else 1.0
+        dp = kw["decision_period"]
+        cp = CoreConfig.control_period
+        if not (
+            isinstance(dp, (int, float))
+            and np.isfinite(dp)
+            and round(dp / cp) >= 1
+            and abs(round(dp / cp) * cp - dp) <= 1e-9 * dp
+        ):
+            raise ValueError(
+                f"RideHeight-{version} decision_period {dp!r} s: give a whole number (>= 1) "
+                f"of control periods of {cp} s, e.g. 0.1, 0.5 or 1.0"
+            )
+        kw["decision_period"] = float(dp)
         if kw.get("reward_scale") is None:
             kw["reward_scale"] = 1.0 if version == "v0" else 100.0
         cfg = cls(**kw)
@@ -289,10 +305,10 @@ class EnvLogic:
     def truncated(self, out: dict[str, np.ndarray], ids: np.ndarray) -> np.ndarray:
         """Route end, ``max_episode_steps`` or a diverged simulation, per truck ``ids``."""
         core = self.core
-        end = core.n_steps[ids]
+        ended = core.step_i[ids] >= core.n_steps[ids]
         if self.cfg.max_episode_steps is not None:
-            end = np.minimum(end, int(self.cfg.max_episode_steps))
-        return (core.step_i[ids] >= end) | out["sim_diverged"]
+            ended |= core.decisions[ids] >= int(self.cfg.max_episode_steps)
+        return ended | out["sim_diverged"]
 
     def route(self, rng: np.random.Generator, options: Mapping[str, Any] | None) -> Route:
         """The route of a new episode: ``options["route"]`` or one drawn from ``rng``."""
@@ -384,13 +400,14 @@ def step_infos(
     return info
 
 
-def reset_info(route: Route) -> dict[str, Any]:
-    """Info of ``reset``."""
+def reset_info(route: Route, periods: int = 1) -> dict[str, Any]:
+    """Info of ``reset``; ``periods`` control periods per agent step."""
     return {
         "route": route.spec.name,
         "payload": route.spec.payload,
         "route_length": float(route.spec.length),
-        "n_steps": int(route.n_steps),
+        # agent steps of the episode (the last one may be shorter)
+        "n_steps": -(-int(route.n_steps) // periods),
         "road_class": int(route.class_index[0]),
     }
 
@@ -401,14 +418,20 @@ class RideHeightEnv(gym.Env):
     ## Description
 
     A tractor drives a route whose ISO 8608 road class changes along the way (A-E at
-    road speeds; the rough classes D and E only slowly, class C also fast). Every 0.1 s
-    the agent commands the target level of the rear air suspension; the truck's own
+    road speeds; the rough classes D and E only slowly, class C also fast). Every
+    ``decision_period`` (v0: 0.1 s; v1 and Preview-v1: 1 s) the agent commands the
+    target level of the rear air suspension; the truck's own
     level controller (ECU: 5 s filtered level, 8 mm dead band, valve flow 10 mm/s up,
     15 mm/s down, 0.15 s dead time, hold-off after each pulse) carries it out. Lower
     is less aerodynamic drag; but the rear axle has only 75 mm of travel from normal
     level to its bump stops, so lowering on a rough road makes the axle hit them.
-    The physics is the project's 7-DOF MuJoCo truck (``truckroad_sim.vehicle``) at 1 ms,
-    road fed per substep from C (``mujoco.batch``), the ECU in numpy between steps.
+    The physics is the project's 7-DOF MuJoCo truck (``truckroad_sim.vehicle``) with
+    the model's own integrator (RK4 at 2 ms, as ``simulate()``), road fed per substep
+    from C (``mujoco.batch``), the ECU (every 10 ms) and the costs (every physics step)
+    in numpy between rollouts. One agent step is ``decision_period / 0.1 s`` control
+    periods; its reward and every ``cost_*``/``reward_*`` info term are sums over them
+    (the level controller filters over 5 s, so 1 s decisions lose little and shorten
+    the horizon tenfold).
 
     ## Action Space
 
@@ -454,8 +477,8 @@ class RideHeightEnv(gym.Env):
     * ``bump_hits``: new rear-axle bump-stop contacts in the step (rising edges of
       "any rear corner in contact"; the front axle does not level and is reported
       only as ``front_bump_contact``);
-    * ``near_miss``: the rear clearance to the bump stop fell below
-      ``near_miss_margin`` (10 mm) in the step without contact;
+    * ``near_miss``: control periods (0.1 s) of the step in which the rear clearance
+      to the bump stop fell below ``near_miss_margin`` (10 mm) without contact;
     * ``level_change``: the commanded level changed;
     * ``air_used`` [normal litres]: free air the valve fed in while raising.
 
@@ -477,8 +500,10 @@ class RideHeightEnv(gym.Env):
     ## Episode End
 
     No termination: bump hits never end an episode. Truncation when the front axle
-    reaches the route end (v0: ``route_length`` default 5 km, 2370-5609 steps measured
-    on the 12 v0 test routes; v1: 2 km, 816-3303 steps on the frozen v1 sets), after
+    reaches the route end (v0: ``route_length`` default 5 km, 2370-5609 steps of 0.1 s
+    measured on the 12 v0 test routes; v1: 2 km, 816-3303 control periods on the
+    frozen v1 sets, i.e. 82-331 steps at the 1 s default: train 82-331, validation
+    83-142, test 82-293; the last step of a route may be shorter), after
     ``max_episode_steps`` if given, and when the simulation diverges (MuJoCo warning,
     non-finite values or a suspension extension beyond 1 m), then with
     ``info["sim_diverged"] = True``. A ``step()`` after truncation raises
@@ -542,7 +567,9 @@ class RideHeightEnv(gym.Env):
 
     ``gymnasium.make("TruckRoad/RideHeight-v0", **kwargs)`` with the fields of
     :class:`EnvConfig`: ``version`` (``"v0"``, ``"v1"``), ``route_length`` [m],
-    ``route_set`` (v1: ``"random"`` or ``"train"``), ``max_episode_steps``,
+    ``route_set`` (v1: ``"random"`` or ``"train"``), ``max_episode_steps`` (agent
+    steps), ``decision_period`` [s] (a whole number of 0.1 s control periods; default
+    v0 0.1, v1 1.0),
     ``payloads``, ``class_probs``,
     ``class_speeds`` [km/h], ``segment_length`` [m], ``speed_wobble``, ``action_type``,
     ``levels`` (preset names, ``"<n> mm"`` or metres), ``obs_mode``, ``signal_chain``
@@ -576,6 +603,18 @@ class RideHeightEnv(gym.Env):
       counts only the bump stop (the tendon sensor also carried the rebound stop).
     * v1: routes that hide the answer, costs in units, frozen train/validation/test
       sets, optional road preview (``RideHeightPreview-v1``).
+    * ``decision_period`` (both versions; default v0 0.1 s, v1 1 s): one agent step is
+      that many control periods, rewards and info terms summed; ``info["near_miss"]``
+      counts control periods, ``reset`` info ``n_steps`` counts agent steps.
+    * Integrator: the env runs the model's own RK4 at 2 ms (as ``simulate()``), no
+      longer a pinned implicitfast at 1 ms; the road is fed at mid-step and lift-off
+      judged from the tyre force at the record instant, as ``simulate()`` does.
+      Measured against the former implicitfast 1 ms on the first 6 validation routes
+      (v1, 1 s steps, fixed levels): return per route at normal level -12.97 vs
+      -12.91 ct (-0.5 %, at most 0.37 ct on one route), at -40 mm -39.13 vs -39.39 ct
+      (+0.7 %); comfort -1.7 %, lift-off +1.3 to +1.8 %, bump impulse at -40 mm
+      -1.6 %, aero and compressor energy within 0.1 % at -40 mm.
+      The roughness-inhibited rule's thresholds were re-derived on the RK4 model.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -613,7 +652,9 @@ class RideHeightEnv(gym.Env):
             0, route, float(self.level_values[self._logic.normal_index]), self.np_random
         )
         self._ended = False
-        return self.core.observe(self._ids, self.config.obs_mode)[0], reset_info(route)
+        return self.core.observe(self._ids, self.config.obs_mode)[0], reset_info(
+            route, self.core.periods
+        )
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._route is None:

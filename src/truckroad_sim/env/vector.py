@@ -90,7 +90,7 @@ class RideHeightVectorEnv(VectorEnv):
         self.core.reset_truck(
             i, route, float(self.level_values[self._logic.normal_index]), self._rngs[i]
         )
-        return reset_info(route)
+        return reset_info(route, self.core.periods)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
