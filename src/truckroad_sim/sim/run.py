@@ -82,6 +82,31 @@ def _kinematics(
     return _Kinematics(xh[1::2] if midpoint else x_row, x_row, vh[0:-1:2])
 
 
+@dataclass(frozen=True)
+class _Inputs:
+    """ECU-independent inputs of the chunk of steps ``[k, stop)``, written in ``ctrl``."""
+
+    k: int
+    stop: int
+    road: np.ndarray  # road heights under the four wheels [m], (stop - k, 4)
+    ctrl: np.ndarray  # the control block they are written in
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """A scanned chunk waiting to be recorded (:meth:`DriveRun.record`)."""
+
+    sd: np.ndarray  # its sensordata rows
+    k: int  # first step
+    valid: int  # end of its valid steps
+    n_used: int  # ECU samples it used
+    yv: np.ndarray  # the ECU's filtered level at those samples
+    s_ptr: int  # index of its first ECU sample
+    vrate: np.ndarray  # valve charge rate per step
+    road: np.ndarray  # road heights (Drive's road channel)
+    ctrl: np.ndarray  # the control block it was rolled with
+
+
 def _meta_json(obj: Any) -> Any:
     return json.loads(
         json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
@@ -311,7 +336,7 @@ class DriveRun:
         self.charge = float(dv.charge) * charge_scale
         self.y_hold = ctl.y  # filtered level held between samples
         self.s_ptr = 0  # next ECU sample index
-        self.valve_dirty = False
+        self.valve_rows: dict[int, int] = {}  # per control buffer (id): rows maybe non-zero
 
     def sensordata_target(self, ns: int) -> np.ndarray | None:
         """In direct mode, the (1, ns, nsensordata) rows the next chunk's rollout writes."""
@@ -335,29 +360,68 @@ class DriveRun:
 
     def prepare(self) -> int:
         """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
-        k = self.k
-        self.stop = stop = min(self.n, k + self.span)
+        self.commit(self.inputs(self.k, self.span, self.ctrl))
+        return self.stop - self.k
+
+    def inputs(self, k: int, span: int, ctrl: np.ndarray) -> _Inputs:
+        """Write the chunk's inputs that do not depend on the ECU into ``ctrl``.
+
+        Road heights per tyre contact, drive/brake forces and the trailer's road for steps
+        ``[k, min(n, k + span))``. They depend on time and position only, so a driver may
+        compute them for the next chunk while the current one is still rolling (the ECU's
+        valve columns are written by :meth:`commit`, after the current chunk's scan).
+        """
+        stop = min(self.n, k + span)
         ns = stop - k
         tm = self.tm
         # Kept: the Drive's `road` is these heights (not RK4), copied without a gather.
-        self.road_chunk = self._heights(self.kin.x_ctrl[k:stop])
+        road_chunk = self._heights(self.kin.x_ctrl[k:stop])
         if self.wheel_road is None:
-            self.ctrl[:ns, tm.tyre_ctrl] = self.road_chunk
+            ctrl[:ns, tm.tyre_ctrl] = road_chunk
         else:
-            self.ctrl[:ns, tm.tyre_ctrl] = self.wheel_road.ctrl(
-                self.road_chunk, self.kin.x_ctrl[k:stop], self.kin.v_row[k:stop], self.wb
+            ctrl[:ns, tm.tyre_ctrl] = self.wheel_road.ctrl(
+                road_chunk, self.kin.x_ctrl[k:stop], self.kin.v_row[k:stop], self.wb
             )
         if self.lon_cols is not None:
-            self.ctrl[:ns, self.lon_cols] = self.lon_force[k:stop]
+            ctrl[:ns, self.lon_cols] = self.lon_force[k:stop]
         if self.tctl is not None:
-            self.ctrl[:ns, tm.trailer_tyre_ctrl] = self._trailer_heights(self.kin.x_ctrl[k:stop])
+            ctrl[:ns, tm.trailer_tyre_ctrl] = self._trailer_heights(self.kin.x_ctrl[k:stop])
+        return _Inputs(k, stop, road_chunk, ctrl)
+
+    def follows(self, inp: _Inputs | None) -> bool:
+        """Whether ``inp`` are the inputs of the next chunk (its start and span)."""
+        return inp is not None and inp.k == self.k and inp.stop == min(self.n, self.k + self.span)
+
+    def commit(self, inp: _Inputs) -> int:
+        """Make ``inp`` the next chunk: add the valve columns; return its number of steps."""
+        if not self.follows(inp):
+            raise ValueError(f"{self.case}: inputs for steps {inp.k}..{inp.stop} do not follow")
+        k, stop, tm = inp.k, inp.stop, self.tm
+        ns = stop - k
+        self.ctrl = inp.ctrl
+        self.stop, self.road_chunk = stop, inp.road
+        if self.tctl is not None:
             # always written: the trailer valve's columns change only with its pulses
             self.ctrl[:ns, tm.trailer_valve_ctrl] = self.tctl.valve_rate(k, stop)[:, None]
         self.vrate = vrate = self.ctl.valve_rate(k, stop)
-        if self.valve_dirty or vrate.any():
-            self.ctrl[:ns, tm.valve_ctrl] = vrate[:, None]
-            self.valve_dirty = bool(vrate.any())
+        # The valve's columns (one per bellows charge actuator) are written only where a
+        # buffer gets a pulse or still holds one (a gather-write of a 20 s chunk costs
+        # ~2 ms): each buffer keeps the number of leading rows that may be non-zero.
+        key, cols = id(self.ctrl), tm.valve_ctrl
+        held = self.valve_rows.get(key, 0)
+        if vrate.any():
+            self.ctrl[:ns, cols] = vrate[:, None]
+            if held > ns:
+                self.ctrl[ns:held, cols] = 0.0
+            self.valve_rows[key] = ns
+        elif held:
+            self.ctrl[:held, cols] = 0.0
+            self.valve_rows[key] = 0
         return ns
+
+    def next_span(self) -> int:
+        """Length of the chunk after the current one if this one runs to its end."""
+        return min(self.chunk, 2 * self.span)
 
     def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
         """The error naming this case, its vehicle and integrator."""
@@ -369,6 +433,12 @@ class DriveRun:
         )
 
     def accept(self, sd: np.ndarray, warned: str | None = None) -> int:
+        """Check, scan and record the chunk just rolled (:meth:`scan` then :meth:`record`)."""
+        pending = self.scan(sd, warned)
+        self.record(pending)
+        return pending.valid - pending.k
+
+    def scan(self, sd: np.ndarray, warned: str | None = None) -> _Chunk:
         """Consume the chunk's sensordata ``sd`` (ns, nsensordata).
 
         Parameters
@@ -382,9 +452,11 @@ class DriveRun:
 
         Returns
         -------
-        int
-            Number of steps of the chunk that are valid (the chunk length, or the start of
-            a new valve pulse); the next chunk starts from the state after them.
+        _Chunk
+            The chunk's rows to record (:meth:`record`, which may run later, as long as
+            chunks are recorded in order and ``sd`` and the chunk's ctrl stay untouched);
+            ``valid - k`` steps of it are valid (the chunk length, or the start of a new
+            valve pulse), and the next chunk starts from the state after them.
 
         Raises
         ------
@@ -436,10 +508,13 @@ class DriveRun:
             n_used = yv.size
         else:
             n_used, yv = 0, np.zeros(0)
-        self._record(sd, valid, n_used, yv)
+        pending = _Chunk(
+            sd, k, valid, n_used, yv, self.s_ptr, self.vrate, self.road_chunk, self.ctrl
+        )
+        self.s_ptr += n_used
         self.k = valid
-        self.span = self.first_span if valid < stop else min(self.chunk, 2 * self.span)
-        return valid - k
+        self.span = self.first_span if valid < stop else self.next_span()
+        return pending
 
     def _bellows_pressure(self, rows: np.ndarray) -> np.ndarray:
         """Mean gauge pressure [Pa] of the two bellows in sensordata ``rows``."""
@@ -453,9 +528,11 @@ class DriveRun:
         air.advance(max(air.t, self.n * self.dt))
         return air.report()
 
-    def _record(self, sd: np.ndarray, valid: int, n_used: int, yv: np.ndarray) -> None:
-        """Record rows [k, valid) of the chunk."""
-        k, rec, out, vrate = self.k, self.rec, self.out, self.vrate
+    def record(self, chunk: _Chunk) -> None:
+        """Record rows [chunk.k, chunk.valid) of a scanned chunk (chunks in order)."""
+        sd, k, valid, vrate = chunk.sd, chunk.k, chunk.valid, chunk.vrate
+        n_used, yv = chunk.n_used, chunk.yv
+        rec, out = self.rec, self.out
         e = self.record_every
         # Records are every e-th step from 0: those in [k, valid) as a slice of `rec`.
         r0 = -(-k // e)
@@ -477,7 +554,7 @@ class DriveRun:
             if self.midpoint:
                 out["road"][r] = self._heights(self.kin.x_row[rec[r]])
             else:
-                out["road"][r] = self.road_chunk[rows]
+                out["road"][r] = chunk.road[rows]
             if not self.direct:
                 for name, c in self.cols.items():
                     # take(out=) writes straight into the Drive buffer, no temporary.
@@ -485,7 +562,7 @@ class DriveRun:
                 out["level"][r] = sdr[:, self.c_level]
             np.take(sdr, self.c_axle, axis=1, out=out["acc_axle"][r])
             if self.midpoint:
-                self._tyre_force_at_row(out, r, rows)
+                self._tyre_force_at_row(out, r, chunk.ctrl[rows])
             # framelinacc reports proper acceleration (+g at rest): the Drive holds the
             # kinematic acceleration, gravity excluded.
             g = self.tm.model.opt.gravity
@@ -512,14 +589,13 @@ class DriveRun:
         self.charge = float(ch[-1])
         # ECU filtered level, held between samples.
         if self.ecu and n_used:
-            seg = self.samples[self.s_ptr : self.s_ptr + n_used]
+            seg = self.samples[chunk.s_ptr : chunk.s_ptr + n_used]
             if has:
                 idx = np.searchsorted(seg, rec[r], side="right") - 1
                 out["level_filtered"][r] = np.where(
                     idx >= 0, yv[np.clip(idx, 0, None)], self.y_hold
                 )
             self.y_hold = float(yv[-1])
-            self.s_ptr += n_used
         elif has:
             out["level_filtered"][r] = self.y_hold
 
@@ -533,7 +609,7 @@ class DriveRun:
             "level_filtered_end": self.tctl.y,
         }
 
-    def _tyre_force_at_row(self, out: dict[str, np.ndarray], r: slice, rows: slice) -> None:
+    def _tyre_force_at_row(self, out: dict[str, np.ndarray], r: slice, ctrl: np.ndarray) -> None:
         """Tyre force at the record instant for RK4, whose ctrl is the mid-step road.
 
         The sensor evaluates ``kt (road - x + d0) - ct v`` with the ctrl (road at
@@ -550,7 +626,7 @@ class DriveRun:
         f_row = kt * (out["road"][r] - out["wheel"][r] + d0)
         if np.any(ct != 0.0):
             f_s = out["tyre_force"][r]
-            road_ctrl = self.ctrl[rows][:, self.tm.tyre_ctrl]
+            road_ctrl = ctrl[:, self.tm.tyre_ctrl]
             row_ctrl = out["road"][r]
             if self.wheel_road is not None:
                 # the ctrl at the record instant carries the relative-damping term too

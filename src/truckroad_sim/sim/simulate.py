@@ -8,7 +8,9 @@ full-physics state where the previous chunk ended (bit-identical to one long cal
 ECU (``vehicle.ecu``) runs on each chunk's output and may shorten it to the start of a
 valve pulse it decides (speculative execution, exact: the next chunk starts from the
 full-physics state the rollout recorded at the pulse start). ``sim.batch`` runs many
-drives the same way on ``mujoco.batch``.
+drives the same way on ``mujoco.batch``. The rollout runs on a worker thread (it releases
+the GIL): while it steps one chunk, this thread records the previous chunk and computes
+the next chunk's road inputs, so only the ECU's scan of each chunk is serial.
 
 This module is the driver only: the static start state is :mod:`.equilibrium`, the
 bookkeeping of a drive between chunks :class:`~truckroad_sim.sim.run.DriveRun`, and the
@@ -18,6 +20,7 @@ per-step pieces shared with the environment :mod:`.truck`.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import mujoco
@@ -134,32 +137,32 @@ def simulate(
         ramp=True,
     )
     m = tm.model
-    # Chunk buffer only when the Drive is decimated (else the rollout writes in place).
-    sdata = None if run.direct else np.empty((1, run.chunk, m.nsensordata))
+    # Two of each per-chunk buffer: while the physics rolls one chunk on a worker thread
+    # (the rollout releases the GIL), this thread records the previous chunk and writes
+    # the next chunk's road inputs into the other buffer. The physics and the arithmetic
+    # are those of a sequential loop, only overlapped: results are bit-identical.
+    ctrls = (run.ctrl, np.zeros_like(run.ctrl))
+    # Chunk buffers only when the Drive is decimated (else the rollout writes in place).
+    sdatas = None if run.direct else [np.empty((1, run.chunk, m.nsensordata)) for _ in ctrls]
     data = mujoco.MjData(m)
     # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = run.state0[None, :].copy()
-    ctrl = run.ctrl[None]
-
     # Per-step full-physics states: where the ECU starts a new valve pulse inside a chunk,
     # the next chunk starts from the state recorded there instead of re-running the chunk
     # (writing 41 numbers per step costs far less than re-simulating up to a chunk).
     states = np.empty((1, run.chunk, mujoco.mj_stateSize(m, fp)))
 
-    def roll(nstep: int) -> np.ndarray:
+    def roll(nstep: int, ctrl: np.ndarray, sd: np.ndarray) -> np.ndarray:
         # skip_checks: the buffers are made here with the right shapes and dtypes. The
-        # single-threaded rollout steps `data` in place.
-        sd = run.sensordata_target(nstep)
-        if sd is None:
-            sd = sdata[:, :nstep]
+        # single-threaded rollout steps `data` in place, on the worker thread.
         roller.rollout(
             [m],
             [data],
             state,
-            ctrl[:, :nstep],
+            ctrl[None, :nstep],
             nstep=nstep,
             sensordata=sd,
             skip_checks=True,
@@ -167,18 +170,45 @@ def simulate(
         )
         return sd[0]
 
+    def launch(b: int) -> Future[np.ndarray]:
+        ns = run.commit(inputs[b])
+        for w in warnings:
+            w.number = 0
+        sd = run.sensordata_target(ns)
+        if sd is None:
+            sd = sdatas[b][:, :ns]
+        return pool.submit(roll, ns, ctrls[b], sd)
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truckroad-rollout")
     try:
-        while not run.done:
-            ns = run.prepare()
-            for w in warnings:
-                w.number = 0
-            sd = roll(ns)
+        b = 0
+        inputs: list[Any] = [run.inputs(run.k, run.span, ctrls[0]), None]
+        rolling = launch(b)
+        pending = None
+        while True:
+            # Overlapped with the rollout: the previous chunk's records, and the inputs of
+            # the chunk that follows if this one runs to its end (the usual case).
+            if pending is not None:
+                run.record(pending)
+            nxt = 1 - b
+            inputs[nxt] = (
+                run.inputs(run.stop, run.next_span(), ctrls[nxt]) if run.stop < run.n else None
+            )
+            sd = rolling.result()
             warned = warning_names(np.array([w.number for w in warnings]))
-            valid = run.accept(sd, warned)
+            pending = run.scan(sd, warned)
             # State row i is the state after step i, i.e. at the start of step i + 1.
-            state[0] = states[0, valid - 1]
+            state[0] = states[0, pending.valid - pending.k - 1]
             if progress is not None:
                 progress(run.k, run.n)
+            if run.done:
+                break
+            if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
+                inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
+            b = nxt
+            rolling = launch(b)
+        run.record(pending)
     finally:
+        pool.shutdown(wait=True)
         roller.close()
     return run.finish()
