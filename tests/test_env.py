@@ -721,3 +721,23 @@ def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
     beaten = {r.route for r in res if bound.returns[routes.index(r.route)] < r.reward - 1e-9}
     assert beaten <= {"v1-test-007"}, beaten
     assert (bound.returns[None, :] >= bound.fixed).all()
+
+
+def test_core_sosfilt_equals_scipy_to_the_bit():
+    """The core's direct call of scipy's sosfilt kernel gives scipy.signal.sosfilt's
+    output and final state exactly, for the band-pass and the ISO 2631-1 Wk filter."""
+    import scipy.signal
+
+    from truckroad_sim.env.core import _sosfilt_rows, wk_sos
+
+    rng = np.random.default_rng(2)
+    for sos in (
+        scipy.signal.butter(4, (0.5, 5.0), "bandpass", fs=100.0, output="sos"),
+        wk_sos(500.0),
+    ):
+        x = rng.standard_normal((3, 257))
+        zi = rng.standard_normal((3, sos.shape[0], 2))
+        y, zo = _sosfilt_rows(sos, x, zi)
+        y_ref, zo_ref = scipy.signal.sosfilt(sos, x, axis=-1, zi=zi.transpose(1, 0, 2))
+        np.testing.assert_array_equal(y, y_ref)
+        np.testing.assert_array_equal(zo, zo_ref.transpose(1, 0, 2))

@@ -44,9 +44,9 @@ from truckroad_sim.env.routes import Route
 from truckroad_sim.sensors import chain_preset
 from truckroad_sim.sim.equilibrium import static_state_on_road
 from truckroad_sim.sim.truck import (
+    DIVERGED_EXTENSION,
     VectorLevelController,
     bellows_pressure,
-    diverged_rows,
     road_heights,
 )
 from truckroad_sim.vehicle import Masses, TruckModel, VehicleParams, build_model, preset
@@ -256,8 +256,13 @@ class ChunkLevelController(VectorLevelController):
         y0 = self.y[ids]
         y = np.empty_like(level)
         const = (alpha == alpha[:, :1]).all(axis=1)
-        for a in np.unique(alpha[const, 0]):
-            g = np.flatnonzero(const & (alpha[:, 0] == a))
+        a0 = alpha[:, 0]
+        groups = (
+            [(a0[0], np.arange(n))]
+            if const.all() and (a0 == a0[0]).all()
+            else [(a, np.flatnonzero(const & (a0 == a))) for a in np.unique(a0[const])]
+        )
+        for a, g in groups:
             # y_j = a x_j + (1 - a) y_{j-1}: the same additions as ``sample``'s loop
             y[g], _ = scipy.signal.lfilter(
                 [a], [1.0, -(1.0 - a)], level[g], axis=-1, zi=((1.0 - a) * y0[g])[:, None]
@@ -403,6 +408,7 @@ class TruckCore:
         if nsub % self.adc_every:
             raise ValueError("control_period must be a whole number of ADC periods")
         self.res = np.array([lvl.resolution * 1e3, prs.resolution * 1e-5])  # mm, bar
+        self._res3 = np.array([self.res[0], self.res[1], self.res[1]])[None, :, None]
         self.fs = 1.0 / (self.adc_every * dt)
         self.n_adc = nsub // self.adc_every
         self.w_short = round(config.short_window * self.fs)
@@ -435,6 +441,11 @@ class TruckCore:
         self.batch = mujoco.batch.Batch(m, n, nthread=nthread)
         self.models: list[TruckModel] = [tm] * n
         self.batch.set_models([t.model for t in self.models])
+        self.frac_ctrl = self._fractions(periods)
+        self.ecu_rows = np.arange(0, self.horizon, self.ecu_period)
+        self._sens_i = np.arange(len(SENSORS))
+        self._all = np.arange(n)
+        self.valve_dirty = True  # the valve columns of self.ctrl may be non-zero
         self.nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION)
         self.ctrl = np.zeros((n, self.horizon, m.nu))
         self.sd = np.empty((n, self.horizon, m.nsensordata))
@@ -454,8 +465,9 @@ class TruckCore:
         self.n_steps = np.ones(n, dtype=np.int64)
         self.buf = np.zeros((n, len(SENSORS), self.w_buf))  # ADC samples (mm, bar)
         self.bp = np.zeros((n, len(SENSORS), self.w_buf))  # band-passed samples
-        self.zi = np.zeros((self.sos.shape[0], n * len(SENSORS), 2))
-        self.wk_zi = np.zeros((self.wk.shape[0], n, 2))
+        # filter states in the (rows, sections, 2) layout of _sosfilt_rows
+        self.zi = np.zeros((n * len(SENSORS), self.sos.shape[0], 2))
+        self.wk_zi = np.zeros((n, self.wk.shape[0], 2))
         self.v_hist = np.zeros((n, round(1.0 / self.cfg.control_period) + 1))
         self.since_change = np.zeros(n)
         self.in_contact = np.zeros(n, dtype=bool)
@@ -503,8 +515,8 @@ class TruckCore:
         self.bp[i] = 0.0
         nsens = len(SENSORS)
         # Band-pass in steady state for the constant initial signal (zero output).
-        self.zi[:, i * nsens : (i + 1) * nsens, :] = self.zi_unit[:, None, :] * x0[None, :, None]
-        self.wk_zi[:, i, :] = self.wk_zi_unit * float(sd0[self.c_seat])
+        self.zi[i * nsens : (i + 1) * nsens] = self.zi_unit[None, :, :] * x0[:, None, None]
+        self.wk_zi[i] = self.wk_zi_unit * float(sd0[self.c_seat])
         v = (route.x_ctrl[1] - route.x_ctrl[0]) / self.cfg.control_period
         self.v_hist[i] = _quantise_speed(v)
         self.since_change[i] = 0.0
@@ -513,10 +525,11 @@ class TruckCore:
 
     def _adc(self, sd: np.ndarray) -> np.ndarray:
         """Quantised ECU samples (n, 3, m) [mm, bar] from sensordata rows (n, m, nsd)."""
-        level = sd[:, :, self.c_level] * 1e3
+        out = np.empty((sd.shape[0], len(SENSORS), sd.shape[1]))
+        out[:, 0] = sd[:, :, self.c_level] * 1e3
         p = bellows_pressure(sd[:, :, self.c_bf], sd[:, :, self.c_be], self.bellows) * 1e-5
-        out = np.concatenate([level[:, None, :], np.moveaxis(p, 2, 1)], axis=1)
-        res = np.array([self.res[0], self.res[1], self.res[1]])[None, :, None]
+        out[:, 1:] = p.transpose(0, 2, 1)
+        res = self._res3
         return np.round(out / res) * res
 
     # -- stepping ------------------------------------------------------------------------
@@ -553,12 +566,15 @@ class TruckCore:
     @staticmethod
     def _valve(
         known: tuple[np.ndarray, ...], k0: np.ndarray, h: int, plan: list[tuple[np.ndarray, ...]]
-    ) -> np.ndarray:
+    ) -> np.ndarray | None:
         """Charge rate [1/s] on steps ``k0 .. k0 + h``: the pulse ``known`` at the start
         (start, stop, rate) and the new pulses of ``plan`` (mask, start, stop, rate); they
-        never overlap (a pulse is decided only after the hold-off of the one before)."""
-        steps = k0[:, None] + np.arange(h)[None, :]
+        never overlap (a pulse is decided only after the hold-off of the one before).
+        None if the valve stays closed."""
         p_start, p_stop, p_rate = known
+        if not plan and not ((p_stop > k0) & (p_start < k0 + h)).any():
+            return None  # the valve stays closed
+        steps = k0[:, None] + np.arange(h)[None, :]
         rate = np.where(
             (steps >= p_start[:, None]) & (steps < p_stop[:, None]), p_rate[:, None], 0.0
         )
@@ -573,34 +589,35 @@ class TruckCore:
         n, h = ids.size, periods * nsub
         ctl = self.ctl
         ctl.target[ids] = target
-        k0 = self.k[ids].copy()
-        # Road height under each tyre contact per substep (front axle linear in time
-        # within each control period), in the model's named ctrl columns.
+        k0 = self.k[ids]
         xs = np.empty((n, periods + 1))
         for j, i in enumerate(ids):
             s = self.step_i[i]
             xs[j] = self.routes[i].x_ctrl[s : s + periods + 1]
-
-        def along(frac: np.ndarray) -> np.ndarray:
-            return (xs[:, :-1, None] + np.diff(xs, axis=1)[:, :, None] * frac).reshape(n, h)
-
-        sub_i = np.arange(nsub)
-        xf = along((sub_i + 0.5) / nsub if self.midpoint else sub_i / nsub)
+        dx = np.diff(xs, axis=1)
+        # Front-axle positions per physics step (linear in time within each control
+        # period): the road fed as ctrl (at mid-step for RK4, which holds ctrl over a
+        # step, as simulate() does) and, for RK4, the record instants (end of a step).
+        frac = self.frac_ctrl if periods == self.periods else None
+        if frac is None:
+            frac = self._fractions(periods)
+        xq = (xs[:, :-1, None] + dx[:, :, None] * frac[None, :, :]).reshape(n, -1)
+        road = np.empty((n, xq.shape[1], 4))
+        for j, i in enumerate(ids):
+            road_heights(self.routes[i], xq[j], self.wb, out=road[j])
+        road = road.reshape(n, periods, -1, 4)
         everyone = n == self.n and h == self.horizon
         ctrl = self.ctrl if everyone else np.zeros((n, h, self.nu))
         sd = self.sd if everyone else np.empty((n, h, self.sd.shape[2]))
         st = self.st if everyone else np.empty((n, h, self.nstate))
-        road = np.empty((n, h, 4))
-        for j, i in enumerate(ids):
-            road_heights(self.routes[i], xf[j], self.wb, out=road[j])
-        ctrl[:, :, self.tyre_ctrl] = road
+        ctrl[:, :, self.tyre_ctrl] = road[:, :, :nsub].reshape(n, h, 4)
         # Speed per control period [m/s] as CCVS1 carries it; the ECU's driving/standstill
         # mode in a period follows the speed of the period before (the last one it knows).
-        v = np.diff(xs, axis=1) / cfg.control_period
+        v = dx / cfg.control_period
         vq = _quantise_speed(v)
         v_known = np.concatenate([self.v_hist[ids, -1:], vq[:, :-1]], axis=1)
-        rows = np.arange(0, h, self.ecu_period)
-        moving = (v_known > ctl.ecu.standstill_speed)[:, rows // nsub]
+        rows = self.ecu_rows[: h // self.ecu_period]
+        moving = np.repeat(v_known > ctl.ecu.standstill_speed, nsub // self.ecu_period, axis=1)
         warn0 = self.batch.warning[ids, :, 1].sum(axis=1)
         ecu0 = ctl.save(ids)
 
@@ -608,25 +625,62 @@ class TruckCore:
         # If the ECU then decides a pulse that starts inside the step, the trucks
         # concerned continue from the recorded state at the pulse start with the new
         # plan (bit-identical to having known it: the physics before is unchanged).
-        plan: list[tuple[np.ndarray, ...]] = []
-        ctrl[:, :, self.valve_ctrl] = self._valve(ecu0[2:], k0, h, plan)[:, :, None]
+        vrate = self._valve(ecu0[2:], k0, h, [])
+        if vrate is not None or self.valve_dirty or not everyone:
+            ctrl[:, :, self.valve_ctrl] = 0.0 if vrate is None else vrate[..., None]
+            if everyone:
+                self.valve_dirty = vrate is not None
         spec = int(mujoco.mjtState.mjSTATE_CTRL)
-        record = ("sensordata", mujoco.mjtState.mjSTATE_INTEGRATION)
-        self.batch.rollout(
-            h,
-            ctrl,
-            control_spec=spec,
-            record=record,
-            ids=None if n == self.n else ids,
-            out={"sensordata": sd, mujoco.mjtState.mjSTATE_INTEGRATION: st},
-        )
+        istate = mujoco.mjtState.mjSTATE_INTEGRATION
+        record = ("sensordata", istate)
+        sim_ids = None if n == self.n else ids
+
+        def roll(a: int, b: int) -> None:
+            """Physics steps ``a .. b`` of the agent step (records into sd and st)."""
+            if a == 0 and b == h:
+                self.batch.rollout(
+                    h, ctrl, control_spec=spec, record=record, ids=sim_ids,
+                    out={"sensordata": sd, istate: st},
+                )  # fmt: skip
+                return
+            part = self.batch.rollout(
+                b - a, np.ascontiguousarray(ctrl[:, a:b]), control_spec=spec, record=record,
+                ids=sim_ids,
+            )  # fmt: skip
+            sd[:, a:b] = part["sensordata"]
+            st[:, a:b] = part[istate]
+
         used = np.zeros(n, dtype=np.int64)  # new pulses in each truck's simulated plan
+        split = self._split(ids, k0, h, moving[:, 0])
+        if split:
+            # The ECU is free and out of its dead band at the start (as after a target
+            # change): it will decide a pulse at once, which would void most of a
+            # speculative rollout. Roll up to the earliest start such a pulse can have,
+            # decide there, then roll the rest with the pulses known.
+            roll(0, split)
+            r1 = rows[rows < split]
+            x1 = sd[:, r1, self.c_level]
+            new = ctl.scan(ids, x1, k0[:, None] + r1[None, :], moving[:, : r1.size])
+            for mask, start, _stop, _rate in new:
+                used += mask & (start < k0 + h)
+            plan = [(m & (t < used), *r) for t, (m, *r) in enumerate(new)]
+            vrate = self._valve(ecu0[2:], k0, h, plan)
+            if vrate is not None:
+                ctrl[:, :, self.valve_ctrl] = vrate[..., None]
+                self.valve_dirty = self.valve_dirty or everyone
+            roll(split, h)
+        else:
+            roll(0, h)
         while True:
             warned = self.batch.warning[ids, :, 1].sum(axis=1) > warn0
-            bad = warned | diverged_rows(sd, self.c_ext).any(axis=1)
+            bad = warned | self._diverged(sd)
             ctl.restore(ids, ecu0)
-            ecu_x = np.where(bad[:, None], 0.0, sd[:, rows, self.c_level])
+            ecu_x = sd[:, rows, self.c_level]
+            if bad.any():
+                ecu_x = np.where(bad[:, None], 0.0, ecu_x)
             new = ctl.scan(ids, ecu_x, k0[:, None] + rows[None, :], moving)
+            if not new:
+                break
             # the first new pulse not yet simulated, if it starts inside the step
             redo = np.full(n, -1, dtype=np.int64)
             for t, (mask, start, _stop, _rate) in enumerate(new):
@@ -637,42 +691,45 @@ class TruckCore:
             used += redo >= 0
             plan = [(m & (t < used), *r) for t, (m, *r) in enumerate(new)]
             vrate_all = self._valve(ecu0[2:], k0, h, plan)
-            for r0 in np.unique(redo[redo >= 0]):
-                sel = np.flatnonzero(redo == r0)
-                blk = ctrl[sel]
-                blk[:, :, self.valve_ctrl] = vrate_all[sel, :, None]
-                ctrl[sel] = blk
-                sub = ids[sel]
-                self.batch.state[sub] = st[sel, r0 - 1]
-                part = self.batch.rollout(
-                    h - r0,
-                    np.ascontiguousarray(blk[:, r0:]),
-                    control_spec=spec,
-                    record=record,
-                    ids=sub,
-                )
-                sd[sel, r0:] = part["sensordata"]
-                st[sel, r0:] = part[mujoco.mjtState.mjSTATE_INTEGRATION]
-        vrate = ctrl[:, :, self.valve_ctrl[0]]
+            assert vrate_all is not None
+            if everyone:
+                self.valve_dirty = True
+            # One call for all of them, from the earliest pulse start: a truck whose
+            # pulse starts later re-runs a few steps with unchanged inputs, to the bit
+            # the same, and the threads share the work.
+            sel = np.flatnonzero(redo >= 0)
+            r0 = int(redo[sel].min())
+            blk = ctrl[sel]
+            blk[:, :, self.valve_ctrl] = vrate_all[sel, :, None]
+            ctrl[sel] = blk
+            sub = ids[sel]
+            self.batch.state[sub] = st[sel, r0 - 1]
+            part = self.batch.rollout(
+                h - r0,
+                np.ascontiguousarray(blk[:, r0:]),
+                control_spec=spec,
+                record=record,
+                ids=sub,
+            )
+            sd[sel, r0:] = part["sensordata"]
+            st[sel, r0:] = part[istate]
         self.diverged[ids] |= bad
-        ext = sd[:, :, self.c_ext]
+        ok = ~bad
 
         # ECU sensors at the ADC rate: shift buffers, band-pass, features.
-        adc_rows = np.arange(0, h, self.adc_every)
-        x_new = self._adc(np.where(bad[:, None, None], 0.0, sd[:, adc_rows, :]))
+        x_new = self._adc(sd[:, :: self.adc_every])
+        if bad.any():
+            x_new = np.where(bad[:, None, None], 0.0, x_new)
         nsens = len(SENSORS)
-        zsel = (ids[:, None] * nsens + np.arange(nsens)[None, :]).ravel()
-        y_bp, zo = scipy.signal.sosfilt(
-            self.sos, x_new.reshape(n * nsens, -1), axis=-1, zi=self.zi[:, zsel, :]
-        )
-        self.zi[:, zsel, :] = zo
-        m = adc_rows.size
+        m = x_new.shape[2]
+        rsel = (ids[:, None] * nsens + self._sens_i[None, :]).ravel()
+        y_bp, self.zi[rsel] = _sosfilt_rows(self.sos, x_new.reshape(n * nsens, m), self.zi[rsel])
         whole = n == self.n
         for arr, new_s in ((self.buf, x_new), (self.bp, y_bp.reshape(n, nsens, m))):
             # Shift (not a ring): every truck keeps its samples in time order, so window
             # reductions sum in the same order in a single and in a vector env.
             sub = arr if whole else arr[ids]
-            sub[:, :, :-m] = sub[:, :, m:].copy()
+            sub[:, :, :-m] = sub[:, :, m:]  # numpy copies overlapping slices correctly
             sub[:, :, -m:] = new_s
             if not whole:
                 arr[ids] = sub
@@ -681,40 +738,35 @@ class TruckCore:
         nv = self.v_hist.shape[1]
         self.v_hist[ids] = np.concatenate([self.v_hist[ids], vq], axis=1)[:, -nv:]
         lv = sd[:, :, self.c_level]
-        level_true = lv.mean(axis=1)
-        lv_per = lv.reshape(n, periods, nsub).mean(axis=2)
-        drag_per = 0.5 * cfg.air_density * cfg.drag_area * v**3 * cfg.control_period
-        drag_energy = drag_per.sum(axis=1)
-        saved = (cfg.drag_per_10mm * (-lv_per / 0.010) * drag_per).sum(axis=1)
+        lv_per = lv.reshape(n, periods, nsub).sum(axis=2) / nsub
+        drag_per = (0.5 * cfg.air_density * cfg.drag_area * cfg.control_period) * v**3
+        saved = ((-cfg.drag_per_10mm / 0.010) * lv_per * drag_per).sum(axis=1)
+        ext_r = sd[:, :, self.c_ext[2:]]
         bump = sd[:, :, self.c_bump[2:]]  # rear (levelled) axle only
         contact = (bump > 0.0).any(axis=2)  # (n, h)
-        prev = np.concatenate([self.in_contact[ids][:, None], contact[:, :-1]], axis=1)
-        hits = (contact & ~prev).sum(axis=1)
+        hits = (contact[:, 0] & ~self.in_contact[ids]) + (contact[:, 1:] & ~contact[:, :-1]).sum(
+            axis=1
+        )
         self.in_contact[ids] = contact[:, -1]
-        front_contact = (sd[:, :, self.c_bump[:2]] > 0.0).any(axis=(1, 2))
-        clear = (self.gap + ext[:, :, 2:]).min(axis=2).reshape(n, periods, nsub).min(axis=2)
+        clear = (self.gap + ext_r.min(axis=2)).reshape(n, periods, nsub).min(axis=2)
         near = (clear < cfg.near_miss_margin) & ~contact.reshape(n, periods, nsub).any(axis=2)
-        air = self.v0[ids] * np.where(vrate > 0, vrate, 0.0).sum(axis=1) * dt * 1e3  # NL
-        rebound = self.rebound_rate * np.maximum(ext[:, :, 2:] - self.rebound_limit, 0.0)
+        vpos = ctrl[:, :, self.valve_ctrl[0]]
+        air = self.v0[ids] * np.maximum(vpos, 0.0).sum(axis=1) * (dt * 1e3)  # NL
+        rebound = np.maximum(ext_r - self.rebound_limit, 0.0)
         tyre = sd[:, :, self.c_tyre]
         if self.midpoint:
             # The tyre sensor reads the mid-step road with the state at the record
             # instant; the force at that instant (exact for undamped tyres, as
             # simulate()'s Drive) decides lift-off.
-            x_row = along((sub_i + 1.0) / nsub)
-            road_row = np.empty((n, h, 4))
-            for j, i in enumerate(ids):
-                road_heights(self.routes[i], x_row[j], self.wb, out=road_row[j])
-            gap = road_row - sd[:, :, self.c_wheel] + self.d0[ids, None, :]
-            f_row = self.kt[ids, None, :] * gap
-            tyre = np.where(self.tyre_damped[ids, None, None], tyre, f_row)
-        lift = (tyre <= 0.0).sum(axis=(1, 2)) * dt
+            gap = road[:, :, nsub:].reshape(n, h, 4) - sd[:, :, self.c_wheel]
+            f_row = self.kt[ids, None, :] * (gap + self.d0[ids, None, :])
+            if self.tyre_damped[ids].any():
+                f_row = np.where(self.tyre_damped[ids, None, None], tyre, f_row)
+            tyre = f_row
+        lift = (tyre <= 0.0).reshape(n, -1).sum(axis=1) * dt
         # ISO 2631-1 Wk-weighted seat vertical acceleration (gravity is a constant the
         # weighting's high-pass removes; the filter starts in steady state at rest).
-        seat = np.ascontiguousarray(sd[:, :, self.c_seat])
-        aw, self.wk_zi[:, ids, :] = scipy.signal.sosfilt(
-            self.wk, seat, axis=-1, zi=self.wk_zi[:, ids, :]
-        )
+        aw, self.wk_zi[ids] = _sosfilt_rows(self.wk, sd[:, :, self.c_seat], self.wk_zi[ids])
         moving_now = np.repeat(v > ctl.ecu.standstill_speed, nsub, axis=1)
         outside = np.where(
             moving_now,
@@ -726,44 +778,75 @@ class TruckCore:
         self.decisions[ids] += 1
         self.since_change[ids] += periods * cfg.control_period
         x_front = xs[:, -1]
-        cls_now = np.array([self.routes[i].class_at(x) for i, x in zip(ids, x_front, strict=True)])
-        ahead = np.array(
-            [
-                self.routes[i].worst_class(x - self.wb, x + cfg.lookahead)
-                for i, x in zip(ids, x_front, strict=True)
-            ]
-        )
+        cls_now = np.empty(n, dtype=np.int64)
+        ahead = np.empty(n, dtype=np.int64)
+        for j, i in enumerate(ids):
+            r = self.routes[i]
+            cls_now[j] = r.class_at(x_front[j])
+            ahead[j] = r.worst_class(x_front[j] - self.wb, x_front[j] + cfg.lookahead)
 
         # One contiguous row per truck: numpy's pairwise sum then adds in the same order
         # whatever the number of trucks, so vector and single envs agree to the bit.
         def rowsum(a: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(a).reshape(n, -1).sum(axis=1)
 
-        ok = ~bad
+        zero = 0.0
         return {
             "x": x_front,
             "speed": (xs[:, -1] - xs[:, 0]) / (periods * cfg.control_period),
-            "level": level_true,
-            "drag_energy": drag_energy,
-            "aero_energy_saved": np.where(ok, saved, 0.0),
+            "level": lv.sum(axis=1) / h,
+            "drag_energy": drag_per.sum(axis=1),
+            "aero_energy_saved": np.where(ok, saved, zero),
             "bump_hits": np.where(ok, hits, 0),
             "bump_contact_time": contact.sum(axis=1) * dt,
             # the bump-stop tendon's force sensor also carries the rebound stop (< 0)
-            "bump_impulse": np.where(ok, rowsum(np.maximum(bump, 0.0)) * dt, 0.0),
-            "rebound_impulse": np.where(ok, rowsum(rebound) * dt, 0.0),
-            "lift_off_time": np.where(ok, lift, 0.0),
-            "seat_wk_energy": np.where(ok, rowsum(aw**2) * dt, 0.0),
-            "window_time": np.where(ok, outside.sum(axis=1) * dt, 0.0),
-            "front_bump_contact": front_contact,
+            "bump_impulse": np.where(ok, rowsum(np.maximum(bump, 0.0)) * dt, zero),
+            "rebound_impulse": np.where(ok, rowsum(rebound) * (self.rebound_rate * dt), zero),
+            "lift_off_time": np.where(ok, lift, zero),
+            "seat_wk_energy": np.where(ok, rowsum(aw * aw) * dt, zero),
+            "window_time": np.where(ok, outside.sum(axis=1) * dt, zero),
+            "front_bump_contact": (sd[:, :, self.c_bump[:2]] > 0.0).reshape(n, -1).any(axis=1),
             "min_clearance": clear.min(axis=1),
             # control periods with a near miss (0/1 at a 0.1 s decision period)
-            "near_miss": np.where(ok, (near).sum(axis=1), 0),
+            "near_miss": np.where(ok, near.sum(axis=1), 0),
             "air_used": air,
             "compressor_energy": air * self.air_work,
             "road_class": cls_now,
             "class_ahead": ahead,
             "sim_diverged": bad,
         }
+
+    def _split(self, ids: np.ndarray, k0: np.ndarray, h: int, moving: np.ndarray) -> int:
+        """Physics steps to roll before deciding, 0 for one rollout of the whole step.
+
+        Nonzero when some truck's ECU is free at a sample early in the step with its
+        filtered level out of the dead band (``moving``: the mode of the first samples):
+        it then decides a pulse there, starting a dead time later, and the rollout
+        stops at the earliest such start.
+        """
+        ctl, per = self.ctl, self.ecu_period
+        busy = ctl.busy[ids]
+        first = np.maximum(k0 + (-(-(busy - k0) // per)) * per * (busy > k0), per)
+        db = np.where(moving, ctl.ecu.deadband_drive, ctl.ecu.deadband_standstill)
+        due = np.abs(ctl.y[ids] - ctl.target[ids]) > db
+        stop = first - k0 + ctl.dead
+        stop = stop[due & (stop < h)]
+        return int(stop.min()) if stop.size else 0
+
+    def _fractions(self, periods: int) -> np.ndarray:
+        """Positions within a control period (fractions) of the road lookups of a step."""
+        j = np.arange(self.nsub)
+        at_ctrl = (j + 0.5) / self.nsub if self.midpoint else j / self.nsub
+        parts = [at_ctrl] + ([(j + 1.0) / self.nsub] if self.midpoint else [])
+        return np.broadcast_to(np.concatenate(parts), (periods, len(parts) * self.nsub))
+
+    def _diverged(self, sd: np.ndarray) -> np.ndarray:
+        """Trucks whose step has a diverged row (``sim.truck.diverged_rows``, per truck):
+        a non-finite value (then the row sum is not finite) or an extension beyond
+        :data:`~truckroad_sim.sim.truck.DIVERGED_EXTENSION`."""
+        n = sd.shape[0]
+        ext = np.abs(sd[:, :, self.c_ext]).reshape(n, -1).max(axis=1)
+        return ~np.isfinite(sd.reshape(n, -1).sum(axis=1)) | ~(ext <= DIVERGED_EXTENSION)
 
     # -- observations --------------------------------------------------------------------
 
@@ -785,25 +868,23 @@ class TruckCore:
 
     def observe(self, ids: np.ndarray, mode: str) -> np.ndarray:
         """Observation rows (len(ids), d) float32 in :meth:`table` order, clipped to bounds."""
-        buf, bp = self.buf[ids], self.bp[ids]
+        whole = ids.size == self.n and (ids == self._all).all()
+        buf, bp = (self.buf, self.bp) if whole else (self.buf[ids], self.bp[ids])
         if mode == "raw":
             parts = [buf[:, :, -self.w_raw :].reshape(ids.size, -1)]
         else:
-            ws, wl = self.w_short, self.w_long
-            short, long_ = buf[:, :, -ws:], buf[:, :, -wl:]
-            # per sensor, in the order of _sensor_entries()
-            feats = np.stack(
-                [
-                    buf[:, :, -1],
-                    short.mean(axis=-1),
-                    long_.mean(axis=-1),
-                    short.std(axis=-1),
-                    long_.std(axis=-1),
-                    np.sqrt((bp[:, :, -ws:] ** 2).mean(axis=-1)),
-                    np.sqrt((bp[:, :, -wl:] ** 2).mean(axis=-1)),
-                ],
-                axis=-1,
-            )
+            # per sensor, in the order of _sensor_entries(); the reductions as np.mean
+            # and np.std compute them (sum / n; sqrt of the mean squared deviation)
+            feats = np.empty((ids.size, len(SENSORS), 7))
+            feats[:, :, 0] = buf[:, :, -1]
+            for c, w in ((1, self.w_short), (2, self.w_long)):
+                win = buf[:, :, -w:]
+                mean = np.add.reduce(win, axis=-1) / w
+                dev = win - mean[:, :, None]
+                feats[:, :, c] = mean
+                feats[:, :, c + 2] = np.sqrt(np.add.reduce(dev * dev, axis=-1) / w)
+                b = bp[:, :, -w:]
+                feats[:, :, c + 4] = np.sqrt(np.add.reduce(b * b, axis=-1) / w)
             parts = [feats.reshape(ids.size, -1)]
         ctl = self.ctl
         k = self.k[ids]
@@ -877,3 +958,23 @@ class TruckCore:
 def _quantise_speed(v: np.ndarray | float) -> np.ndarray:
     """Speed [m/s] as CCVS1 carries it (1/256 km/h per bit)."""
     return np.round(np.asarray(v, dtype=float) * 3.6 * 256.0) / (256.0 * 3.6)
+
+
+try:  # scipy's own kernel of sosfilt, without its per-call validation and copies
+    from scipy.signal._sosfilt import _sosfilt as _sosfilt_kernel
+except ImportError:  # pragma: no cover - a scipy without it: the public function
+    _sosfilt_kernel = None
+
+
+def _sosfilt_rows(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.sosfilt`` along the last axis of ``x`` (rows, m) with states ``zi``
+    (rows, sections, 2); returns (y, final states). The same kernel as the public
+    function (``tests/test_env.py`` checks equality to the bit); this skips its
+    validation and the axis moves, which cost more than the filtering at these sizes."""
+    y = np.array(x, dtype=float, order="C")
+    z = np.array(zi, dtype=float, order="C")
+    if _sosfilt_kernel is None:
+        y, zo = scipy.signal.sosfilt(sos, y, axis=-1, zi=z.transpose(1, 0, 2))
+        return y, zo.transpose(1, 0, 2)
+    _sosfilt_kernel(sos, y, z)
+    return y, z

@@ -400,6 +400,27 @@ def step_infos(
     return info
 
 
+def step_info_arrays(
+    out: dict[str, np.ndarray],
+    terms: dict[str, np.ndarray],
+    target: np.ndarray,
+    changed: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """:func:`step_infos` of all trucks of a core step at once: one array per key, of the
+    dtype Gymnasium's vector info gives the Python scalars (bool, int64, float64)."""
+    info: dict[str, np.ndarray] = {}
+    for key in _STEP_INFO:
+        val = out[key]
+        kind = bool if val.dtype == bool else (np.int64 if val.dtype.kind == "i" else float)
+        info[key] = val.astype(kind)
+    info["level_command"] = np.asarray(target, dtype=float)
+    info["level_change"] = np.asarray(changed, dtype=bool)
+    for key, val in terms.items():
+        info[key] = np.asarray(val, dtype=float)
+    info["sim_diverged"] = out["sim_diverged"].astype(bool)
+    return info
+
+
 def reset_info(route: Route, periods: int = 1) -> dict[str, Any]:
     """Info of ``reset``; ``periods`` control periods per agent step."""
     return {

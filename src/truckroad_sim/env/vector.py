@@ -21,7 +21,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from truckroad_sim.env.core import TruckCore
-from truckroad_sim.env.ride_height import EnvConfig, EnvLogic, RideHeightEnv, reset_info, step_infos
+from truckroad_sim.env.ride_height import (
+    EnvConfig,
+    EnvLogic,
+    RideHeightEnv,
+    reset_info,
+    step_info_arrays,
+)
 
 __all__ = ["RideHeightVectorEnv"]
 
@@ -146,12 +152,17 @@ class RideHeightVectorEnv(VectorEnv):
             total, terms = self._logic.reward(out, changed)
             rewards[step_ids] = total
             truncated[step_ids] = self._logic.truncated(out, step_ids)
-            for j, i in enumerate(step_ids):
-                per_env[i] = step_infos(out, terms, tgt, changed, j)
         infos: dict[str, Any] = {}
-        for i in range(n):
-            if per_env[i]:
-                infos = self._add_info(infos, per_env[i], i)
+        if step_ids.size:
+            # What _add_info would build from the per-env dicts, one array per key.
+            for key, val in step_info_arrays(out, terms, tgt, changed).items():
+                arr = np.zeros(n, dtype=val.dtype)
+                arr[step_ids] = val
+                mask = np.zeros(n, dtype=bool)
+                mask[step_ids] = True
+                infos[key], infos[f"_{key}"] = arr, mask
+        for i in reset_ids:
+            infos = self._add_info(infos, per_env[i], int(i))
         self._autoreset = terminated | truncated
         self.finished |= terminated | truncated
         obs = core.observe(np.arange(n), self.config.obs_mode)
