@@ -697,30 +697,61 @@ def test_sim_driver_and_env_import_no_private_names_across_modules():
     assert not bad, bad
 
 
+def test_bound_contains_its_candidates_and_replays_them_exactly():
+    """On two short v1 drives: the bound is >= every fixed preset and every candidate
+    policy per route (they are among its simulated schedules), a candidate's realised
+    schedule replayed gives its return to the bit, and check() flags a run above it."""
+    from dataclasses import replace
+
+    from truckroad_sim.env.bound import _Schedule, clairvoyant_bound
+    from truckroad_sim.env.routes import RouteSpec
+
+    routes = [
+        RouteSpec("b", ((450.0, "B", 84 / 3.6),), "unladen", road_seed=1, wobble=0.0),
+        RouteSpec("bd", ((250.0, "A", 80 / 3.6), (250.0, "D", 70 / 3.6)), "laden_40t", 2),
+    ]
+    probe = RideHeightVectorEnv(1, nthread=1, version="v1")
+    rule = make_baseline("speed_rule", probe, lower_above=70.0, raise_below=60.0)
+    res = run_policy(rule, routes, 0, name="rule", nthread=1, trace=True, version="v1")
+    bound = clairvoyant_bound(
+        routes, sections=(100.0,), leads=(3.0,), splice=5, traces=res, nthread=1, version="v1"
+    )
+    assert bound.candidates[:1] == ("rule",)
+    # (the rule lowers at once and stays low here: its run also serves as preset 0)
+    assert {"fixed:1", "fixed:2", "fixed:3", "dp:100m:3s", "splice"} <= set(bound.candidates)
+    assert (bound.returns[None, :] >= bound.scores).all()
+    assert (bound.returns >= [r.reward for r in res]).all()
+    assert bound.check(res) == []
+    assert (bound.gain_over(["rule"]) >= 0).all()
+    again = run_policy(
+        _Schedule([r.trace["action"] for r in res]), routes, 0, nthread=1, version="v1"
+    )
+    assert [r.reward for r in again] == [r.reward for r in res]
+    above = [replace(res[0], reward=float(bound.returns[0]) + 0.01)]
+    assert [v["route"] for v in bound.check(above)] == ["b"]
+
+
 @pytest.mark.slow
 def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
-    """The clairvoyant bound (DP over presets, scored by simulation) against the tuned
-    rule baselines on the first 16 v1 test routes (about 50 min on 2 busy cores).
-
-    Its mean return per route is above every baseline's, and on each route it is at
-    least every fixed preset (they are its candidates). Per route it is NOT a strict
-    bound: measured at commit f790f6f, on v1-test-007 the inhibited speed rule beat it
-    by 0.036 EUR cents (1.3 %), so the per-route check allows that route to fail."""
+    """The clairvoyant bound on the 40 v1 test routes (about 10 min on 2 cores), with the
+    tuned rules' and fixed presets' runs as candidates: per route and in mean it is >=
+    every baseline, also the random one, which is not among its candidates."""
     from truckroad_sim.env.bound import clairvoyant_bound
     from truckroad_sim.env.evaluate import evaluate, route_names
     from truckroad_sim.env.tune import tuned_params
 
-    routes = route_names("v1-test", 16)
-    bound = clairvoyant_bound(routes, version="v1", nthread=2)
+    routes = route_names("v1-test")
     rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
     params = {p: tuned_params(p) for p in rules}
-    res = evaluate(rules, routes, (0,), nthread=2, params=params, version="v1")
-    for rule in rules:
-        mine = np.array([r.reward for r in res if r.policy == rule])
-        assert bound.returns.mean() >= mine.mean(), rule
-    beaten = {r.route for r in res if bound.returns[routes.index(r.route)] < r.reward - 1e-9}
-    assert beaten <= {"v1-test-007"}, beaten
-    assert (bound.returns[None, :] >= bound.fixed).all()
+    names = ("fixed_normal", "fixed_lowest", "fixed_highest", *rules)
+    res = evaluate(names, routes, (0,), nthread=2, params=params, trace=True, version="v1")
+    bound = clairvoyant_bound(routes, traces=res, nthread=2, version="v1")
+    res += evaluate(("random",), routes, (0,), nthread=2, version="v1")
+    assert bound.check(res) == []
+    for name in (*names, "random"):
+        mine = np.array([r.reward for r in res if r.policy == name])
+        assert bound.returns.mean() >= mine.mean(), name
+    assert (bound.returns[None, :] >= bound.scores).all()
 
 
 def test_core_sosfilt_equals_scipy_to_the_bit():
@@ -741,3 +772,38 @@ def test_core_sosfilt_equals_scipy_to_the_bit():
         y_ref, zo_ref = scipy.signal.sosfilt(sos, x, axis=-1, zi=zi.transpose(1, 0, 2))
         np.testing.assert_array_equal(y, y_ref)
         np.testing.assert_array_equal(zo, zo_ref.transpose(1, 0, 2))
+
+
+def test_tune_grids_contain_never_lower_and_resume(tmp_path, monkeypatch):
+    """Every rule's grid starts with a point that never leaves normal level on the v1
+    routes (so a tuned rule scores >= fixed_normal on validation); the grid search
+    resumes from its JSON without driving scored points again."""
+    import truckroad_sim.env.tune as tune_mod
+    from truckroad_sim.env.routes import RouteSpec
+
+    route = RouteSpec("m", ((500.0, "A", 88 / 3.6),), "unladen", road_seed=5, wobble=0.0)
+    probe = RideHeightVectorEnv(1, nthread=1, version="v1")
+    ref = run_policy(make_baseline("fixed_normal", probe), [route], 0, nthread=1, version="v1")
+    for name, grid in tune_mod.GRIDS.items():
+        pol = make_baseline(name, probe, **grid[0])
+        got = run_policy(pol, [route], 0, nthread=1, version="v1")
+        assert got[0].reward == ref[0].reward, name
+        assert got[0].level_changes == 0, name
+    small = {"speed_rule": tune_mod.GRIDS["speed_rule"][:2]}
+    monkeypatch.setattr(tune_mod, "GRIDS", small)
+    calls = []
+    real = tune_mod.run_policy
+    monkeypatch.setattr(tune_mod, "run_policy", lambda *a, **k: calls.append(1) or real(*a, **k))
+    path = tmp_path / "tune.json"
+    kw = {"routes": [route.name], "nthread": 1, "resume": path, "route_length": 300.0}
+    monkeypatch.setattr(tune_mod, "route_names", lambda which, count=None: (route.name,))
+    monkeypatch.setattr("truckroad_sim.env.evaluate.frozen_route", lambda name: route)
+    out = tune_mod.tune(("speed_rule",), **kw)
+    assert len(calls) == 3  # fixed_normal and two grid points
+    again = tune_mod.tune(("speed_rule",), **kw)
+    assert len(calls) == 3 and again["speed_rule"] == out["speed_rule"]
+    assert out["speed_rule"]["return"] >= out["fixed_normal"]
+    src = tune_mod.format_tuned(out, ("speed_rule",))
+    ns: dict = {"math": __import__("math"), "Any": object}
+    exec(src, ns)  # the printed TUNED block is valid Python with the best point
+    assert ns["TUNED"]["speed_rule"] == out["speed_rule"]["best"]

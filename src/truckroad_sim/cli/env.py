@@ -71,9 +71,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     ev.set_defaults(func=_evaluate)
     tu = esub.add_parser("tune", help="grid-search the rule baselines on v1 validation routes")
-    tu.add_argument("--count", type=int, default=8, help="validation routes used (default 8)")
+    tu.add_argument(
+        "--count", type=int, default=None, help="validation routes used (default: all 16)"
+    )
     tu.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all CPUs)")
-    tu.add_argument("--json", type=Path, help="write the grid and the best thresholds")
+    tu.add_argument(
+        "--rules", default=None, help="comma-separated rules to tune (default: every grid)"
+    )
+    tu.add_argument(
+        "--json",
+        type=Path,
+        help="scores of every grid point; read first if it exists (resume), rewritten after "
+        "each point",
+    )
     tu.set_defaults(func=_tune)
     rt = esub.add_parser("routes", help="list the named frozen routes")
     rt.add_argument(
@@ -116,11 +126,12 @@ def _evaluate(args: argparse.Namespace) -> int:
         from truckroad_sim.env.tune import tuned_params
 
         params = {p: tuned_params(p) for p in policies}
-    runs = len(policies) * len(seeds) + len(args.policy) * len(seeds) + (6 if args.bound else 0)
+    runs = len(policies) * len(seeds) + len(args.policy) * len(seeds) + (9 if args.bound else 0)
     prog = None if args.quiet else ProgressPrinter(sys.stderr, runs)
     res = evaluate(
-        policies, routes, seeds, nthread=args.threads, progress=prog, params=params, **kw
-    )
+        policies, routes, seeds, nthread=args.threads, progress=prog, params=params,
+        trace=args.bound, **kw,
+    )  # fmt: skip
     for path in args.policy:
         from truckroad_sim.env.agents import load_agent
 
@@ -136,7 +147,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.bound:
         from truckroad_sim.env.bound import clairvoyant_bound
 
-        bound = clairvoyant_bound(routes, seed=seeds[0], nthread=args.threads, progress=prog, **kw)
+        # the baselines' runs of the first seed are candidates (their realised schedules)
+        cands = [r for r in res if r.seed == seeds[0] and r.trace is not None]
+        bound = clairvoyant_bound(
+            routes, seed=seeds[0], nthread=args.threads, progress=prog, traces=cands, **kw
+        )
         import numpy as np
 
         from truckroad_sim.env.evaluate import bootstrap_mean
@@ -176,10 +191,11 @@ def _evaluate(args: argparse.Namespace) -> int:
             payload["bound"] = {
                 "routes": list(bound.routes),
                 "returns": bound.returns.tolist(),
-                "fixed": bound.fixed.tolist(),
+                "candidates": list(bound.candidates),
+                "scores": bound.scores.tolist(),
                 "dp_predicted": bound.dp_predicted.tolist(),
-                "dp_scored": bound.dp_scored.tolist(),
                 "choice": list(bound.choice),
+                "violations": bound.check(res),
             }
         atomic_write_text(args.json, json.dumps(payload, indent=1, default=str))
     if args.plot:
@@ -189,19 +205,23 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _tune(args: argparse.Namespace) -> int:
     from truckroad_sim.env.evaluate import ProgressPrinter, route_names
-    from truckroad_sim.env.tune import GRIDS, tune
+    from truckroad_sim.env.tune import GRIDS, format_tuned, tune
 
     routes = route_names("v1-validation", args.count)
-    prog = ProgressPrinter(sys.stderr, sum(len(g) for g in GRIDS.values()))
-    out = tune(routes=routes, nthread=args.threads, progress=prog)
-    for name, r in out.items():
+    names = tuple(args.rules.split(",")) if args.rules else tuple(GRIDS)
+    unknown = [n for n in names if n not in GRIDS]
+    if unknown:
+        raise SystemExit(f"truckroad env tune: --rules {unknown}: known {', '.join(GRIDS)}")
+    prog = ProgressPrinter(sys.stderr, 1 + sum(len(GRIDS[n]) for n in names))
+    out = tune(names, routes=routes, nthread=args.threads, progress=prog, resume=args.json)
+    print(f"fixed_normal: return {out['fixed_normal']:.3f} per route")
+    for name in names:
+        r = out[name]
         print(f"{name}: best {r['best']} return {r['return']:.3f} per route")
         for params, score in r["grid"]:
             print(f"    {score:10.3f}  {params}")
-    if args.json:
-        from truckroad_sim.io import atomic_write_text
-
-        atomic_write_text(args.json, json.dumps(out, indent=1, default=str))
+    print("\n# env/tune.py, regenerated:")
+    print(format_tuned(out, names))
     return 0
 
 

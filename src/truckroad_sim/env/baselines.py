@@ -175,10 +175,12 @@ class LevelRoughnessRule(Policy):
     The roughness index is ``level_bprms_long`` (RMS of the 0.5-5 Hz band-passed level
     over the long window [mm]), divided by a load factor ``p / p_ref`` of the mean
     bellows pressure (the index grows with the load). Bands: below ``smooth`` [mm] and
-    faster than ``min_speed`` [km/h]: the lowest preset; above ``rough``: the highest;
-    between: normal. A band is left only once the index has moved ``hysteresis`` (a
-    fraction of the threshold) past its edge, and a lowering waits ``dwell`` [s] after
-    the last change; raising is immediate.
+    faster than ``min_speed`` [km/h]: ``low_level`` [m] (None: the lowest preset);
+    above ``rough``: ``high_level`` (None: the highest); between: normal. ``smooth = 0``
+    never lowers, ``rough = inf`` never raises (both: fixed normal level). A band is
+    left only once the index has moved ``hysteresis`` (a fraction of the threshold)
+    past its edge, and a lowering waits ``dwell`` [s] after the last change; raising is
+    immediate.
     """
 
     name = "level_roughness_rule"
@@ -193,11 +195,15 @@ class LevelRoughnessRule(Policy):
         min_speed: float = 60.0,
         dwell: float = 5.0,
         p_ref: float = 4.0,
+        low_level: float | None = None,
+        high_level: float | None = None,
     ) -> None:
         super().__init__(level_values, feature_names)
-        if not 0 < smooth < rough:
-            raise ValueError(f"need 0 < smooth < rough, got {smooth!r}, {rough!r}")
+        if not 0 <= smooth < rough:
+            raise ValueError(f"need 0 <= smooth < rough, got {smooth!r}, {rough!r}")
         self.smooth, self.rough, self.hyst = smooth, rough, hysteresis
+        self.low = self.lowest if low_level is None else self.index_of(low_level)
+        self.high = self.highest if high_level is None else self.index_of(high_level)
         self.min_speed, self.dwell, self.p_ref = min_speed / 3.6, dwell, p_ref
         self.band = np.zeros(0, dtype=np.int64)  # -1 low, 0 normal, +1 high
 
@@ -221,7 +227,7 @@ class LevelRoughnessRule(Policy):
         may = (want > b) | (since >= self.dwell) | first
         self.band = np.where(may, want, b)
         return np.where(
-            self.band == 1, self.highest, np.where(self.band == -1, self.lowest, self.normal)
+            self.band == 1, self.high, np.where(self.band == -1, self.low, self.normal)
         ).astype(np.int64)
 
 
@@ -263,8 +269,11 @@ class RandomLevel(Policy):
 
     name = "random"
 
-    def __init__(self, level_values, feature_names, seed: int | None = 0) -> None:
+    def __init__(
+        self, level_values, feature_names, seed: int | None = 0, period: float = 0.1
+    ) -> None:
         super().__init__(level_values, feature_names)
+        self.period = period  # [s] per call: the env's decision period
         self.rng = np.random.default_rng(seed)
         self.current = np.zeros(0, dtype=np.int64)
         self.left = np.zeros(0)
@@ -280,7 +289,7 @@ class RandomLevel(Policy):
         if k:
             self.current[new] = self.rng.integers(0, self.levels.size, k)
             self.left[new] = self.rng.uniform(5.0, 30.0, k)
-        self.left -= 0.1
+        self.left -= self.period
         return self.current.copy()
 
 
@@ -293,7 +302,7 @@ BASELINES: dict[str, Callable[..., Policy]] = {
     "speed_rule_inhibited": lambda lv, fn, seed=0, **kw: RoughnessInhibitedSpeedRule(lv, fn, **kw),
     "level_roughness_rule": lambda lv, fn, seed=0, **kw: LevelRoughnessRule(lv, fn, **kw),
     "oracle": lambda lv, fn, seed=0, **kw: Oracle(lv, fn, **kw),
-    "random": lambda lv, fn, seed=0: RandomLevel(lv, fn, seed),
+    "random": lambda lv, fn, seed=0, **kw: RandomLevel(lv, fn, seed, **kw),
 }
 
 
@@ -305,6 +314,8 @@ def make_baseline(name: str, env: Any, seed: int | None = 0, **params: Any) -> P
     if name not in BASELINES:
         raise KeyError(f"unknown baseline {name!r}; known: {', '.join(BASELINES)}")
     u = getattr(env, "unwrapped", env)
+    if name == "random" and "period" not in params and hasattr(u, "config"):
+        params = {**params, "period": u.config.decision_period}
     try:
         pol = BASELINES[name](u.level_values, u.feature_names, seed, **params)
     except TypeError as exc:

@@ -81,6 +81,9 @@ class RunResult:
     reward: float
     diverged: bool
     totals: dict[str, float] = field(default_factory=dict)  # every numeric info term
+    #: With ``run_policy(trace=True)``: per agent step the action, the reward and the
+    #: front-axle position at the step's start [m] (arrays); None otherwise.
+    trace: dict[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     def per_100km(self, value: float) -> float:
         """``value`` scaled to 100 km of this run's distance."""
@@ -99,6 +102,7 @@ def run_policy(
     name: str | None = None,
     nthread: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    trace: bool = False,
     **env_kwargs: Any,
 ) -> list[RunResult]:
     """Drive every route of ``routes`` once with ``policy``; totals per route.
@@ -115,6 +119,8 @@ def run_policy(
         MuJoCo threads (0: all CPUs).
     progress : callable, optional
         ``progress(done_steps, total_steps)`` every 50 steps.
+    trace : bool
+        Keep each run's actions, rewards and positions per step (``RunResult.trace``).
     **env_kwargs
         :class:`~truckroad_sim.env.RideHeightEnv` arguments.
     """
@@ -131,11 +137,18 @@ def run_policy(
     div = np.zeros(n, dtype=bool)
     first = np.ones(n, dtype=bool)
     k = 0
+    traces: list[list[tuple[Any, float, float]]] = [[] for _ in range(n)]
     while not env.finished.all():
         act = policy(obs, info, first)
         first[:] = False
         live = ~env.finished
+        if trace:
+            x0 = [env.core.routes[i].x_ctrl[env.core.step_i[i]] for i in range(n)]
         obs, r, _term, _trunc, info = env.step(act)
+        if trace:
+            a = np.asarray(act).reshape(n, -1)
+            for i in np.flatnonzero(live):
+                traces[i].append((a[i].copy(), float(r[i]), float(x0[i])))
         rew[live] += r[live]
         steps[live] += 1
         for key, val in info.items():
@@ -180,9 +193,21 @@ def run_policy(
             float(rew[i]),
             bool(div[i]),
             {k: float(v[i]) for k, v in sums.items() if k != "sim_diverged"},
+            _trace(traces[i]) if trace else None,
         )
         for i in range(n)
     ]
+
+
+def _trace(rows: list[tuple[Any, float, float]]) -> dict[str, np.ndarray]:
+    act = np.array([a for a, _, _ in rows])
+    if act.ndim == 2 and act.shape[1] == 1:
+        act = act[:, 0]
+    return {
+        "action": act,
+        "reward": np.array([r for _, r, _ in rows]),
+        "x": np.array([x for _, _, x in rows]),
+    }
 
 
 def evaluate(
@@ -193,12 +218,14 @@ def evaluate(
     nthread: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
     params: dict[str, dict[str, Any]] | None = None,
+    trace: bool = False,
     **env_kwargs: Any,
 ) -> list[RunResult]:
     """Run baselines ``policies`` on ``routes`` for ``seeds`` (deterministic ones once).
 
     ``params`` maps a baseline name to keyword arguments of its constructor (tuned
-    thresholds); ``progress(label, done, total)`` reports steps.
+    thresholds); ``progress(label, done, total)`` reports steps; ``trace`` keeps the
+    per-step actions and rewards (for :func:`~truckroad_sim.env.bound.clairvoyant_bound`).
     """
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
     out: list[RunResult] = []
@@ -207,8 +234,9 @@ def evaluate(
             pol = make_baseline(pname, probe, seed=s, **(params or {}).get(pname, {}))
             cb = None if progress is None else (lambda d, t, p=pname: progress(p, d, t))
             out += run_policy(
-                pol, routes, s, name=pname, nthread=nthread, progress=cb, **env_kwargs
-            )
+                pol, routes, s, name=pname, nthread=nthread, progress=cb, trace=trace,
+                **env_kwargs,
+            )  # fmt: skip
     return out
 
 
@@ -393,4 +421,4 @@ def pareto_plot(rows: Sequence[dict[str, Any]], path: str | None = None) -> Any:
 
 def results_as_dicts(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     """JSON-able records."""
-    return [asdict(r) for r in results]
+    return [{k: v for k, v in asdict(r).items() if k != "trace"} for r in results]
