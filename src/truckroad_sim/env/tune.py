@@ -74,6 +74,16 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
             "lower_level": lv,
         }
         for lv in (-0.025, -0.040)
+    ]
+    + [
+        {
+            "anchors": _scaled(f),
+            "release": 0.8,
+            "lower_above": a,
+            "raise_below": a - 10.0,
+            "lower_level": -0.025,
+        }
+        for f, a in ((0.5, 75.0), (0.35, 75.0), (0.5, 85.0), (0.7, 85.0))
     ],
     "level_roughness_rule": [
         {"smooth": 0.0, "rough": math.inf},
@@ -87,8 +97,19 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
     ],
 }
 
-#: Placeholder until the shipped run: the previous grid's result.
-TUNED: dict[str, dict[str, Any]] = {}
+#: Result of ``truckroad env tune`` (16 v1 validation routes, seed 0, default v1
+#: weights, 1 s decisions, RK4; measured 2026-12-15, scores of every point in
+#: ``results/ride_height/tune_validation.json``): mean return per route -10.069 ct for
+#: fixed_normal and for each tuned rule: "never lower" wins every grid. The best points
+#: that do lower score below it: speed rule -11.318 (-25 mm above 85 km/h), inhibited
+#: speed rule -10.192 (-25 mm above 85 km/h, anchors x0.7), level-roughness rule -10.432
+#: (-25 mm below 1.5 mm index, never raise); lowering to -40 mm or raising always loses
+#: more (-11.7 to -27.5).
+TUNED: dict[str, dict[str, Any]] = {
+    "speed_rule": {"lower_above": 200.0, "raise_below": 190.0},
+    "speed_rule_inhibited": {"lower_above": 200.0, "raise_below": 190.0},
+    "level_roughness_rule": {"smooth": 0.0, "rough": math.inf},
+}
 
 
 def tuned_params(name: str) -> dict[str, Any]:
