@@ -1,0 +1,141 @@
+"""Regenerate ``results/ride_height/``: the tuned rule baselines and the clairvoyant bound
+on the 40 frozen v1 test routes, for ``RideHeight-v1`` and ``RideHeightPreview-v1``.
+
+Each variant is exactly ``truckroad env evaluate --version v1 [--preview] --tuned --bound
+--json results/ride_height/<variant>.json`` (seed 0, the default v1 policies: fixed
+normal, -40 mm and +40 mm, and the three tuned rules); then ``summary.json`` and
+``summary.csv`` are written from both JSON files: per variant and policy the mean return
+per route with its 95 % bootstrap interval, each cost per 100 km, and the bound's gain
+over the best baseline (paired bootstrap over routes), with provenance. Run::
+
+    python examples/ride_height_results.py --variant v1        # ~5-10 min on 2 cores
+    python examples/ride_height_results.py --variant preview
+    python examples/ride_height_results.py                      # summary only
+
+A variant whose JSON exists is kept (``--force`` drives it again).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from truckroad_sim.cli import env as cli_env
+from truckroad_sim.env.evaluate import bootstrap_mean
+from truckroad_sim.io import atomic_write_json, atomic_write_text
+from truckroad_sim.provenance import provenance
+
+OUT = Path(__file__).resolve().parents[1] / "results" / "ride_height"
+VARIANTS = {"v1": [], "preview": ["--preview"]}
+
+
+def run_variant(name: str, threads: int) -> list[str]:
+    argv = ["env", "evaluate", "--version", "v1", *VARIANTS[name], "--tuned", "--bound"]
+    argv += ["--threads", str(threads), "--json", str(OUT / f"{name}.json")]
+    parser = argparse.ArgumentParser()
+    cli_env.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    args.func(args)
+    root = OUT.parents[1]
+    return ["truckroad", *argv[:-1], str((OUT / f"{name}.json").relative_to(root))]
+
+
+def _commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=OUT, capture_output=True, text=True, check=True
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return out.stdout.strip()
+
+
+def summary(commands: dict[str, list[str]]) -> None:
+    rows = []
+    gains = {}
+    for name in VARIANTS:
+        path = OUT / f"{name}.json"
+        if not path.exists():
+            continue
+        data = json.loads(path.read_text())
+        runs = data["runs"]
+        routes = data["bound"]["routes"]
+        km = {}
+        costs: dict[str, dict[str, float]] = {}
+        per_route: dict[str, dict[str, float]] = {}
+        for r in runs:
+            p = r["policy"]
+            km[p] = km.get(p, 0.0) + r["distance"] / 1e3
+            per_route.setdefault(p, {})[r["route"]] = r["reward"]
+            acc = costs.setdefault(p, {})
+            for k, v in r["totals"].items():
+                if k.startswith("cost_"):
+                    acc[k] = acc.get(k, 0.0) + v
+        for s in data["summary"]:
+            p = s["policy"]
+            row = {"variant": name, "policy": p, "routes": s["runs"]}
+            row["return"], (row["return_lo"], row["return_hi"]) = s["return"], s["return_ci"]
+            for k, v in sorted(costs.get(p, {}).items()):
+                row[f"{k}_per_100km"] = v / km[p] * 100.0
+            rows.append(row)
+        bound = np.array(data["bound"]["returns"])
+        best = max(per_route, key=lambda p: np.mean(list(per_route[p].values())))
+        diff = bound - np.array([per_route[best][r] for r in routes])
+        m, lo, hi = bootstrap_mean(diff, np.random.default_rng(0))
+        gains[name] = {
+            "best_baseline": best,
+            "bound_minus_best": m,
+            "ci": [lo, hi],
+            "routes_won_by_dp_or_splice": int(
+                sum(c.startswith(("dp:", "splice")) for c in data["bound"]["choice"])
+            ),
+            "choice_counts": {
+                c: data["bound"]["choice"].count(c) for c in sorted(set(data["bound"]["choice"]))
+            },
+            "violations": data["bound"]["violations"],
+        }
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(OUT / "summary.csv", buf.getvalue())
+    meta = provenance(
+        commit=_commit(),
+        seed=0,
+        routes="v1-test (40)",
+        commands=commands,
+        script="examples/ride_height_results.py",
+    )
+    atomic_write_json(OUT / "summary.json", {"provenance": meta, "rows": rows, "bound": gains})
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variant", choices=tuple(VARIANTS), action="append", default=[])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--force", action="store_true")
+    args = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    cmds_path = OUT / "commands.json"
+    commands = json.loads(cmds_path.read_text()) if cmds_path.exists() else {}
+    for name, cmd in commands.items():  # paths relative to the repository
+        commands[name] = [c.replace(str(OUT.parents[1]) + "/", "") for c in cmd]
+    for name in args.variant:
+        if (OUT / f"{name}.json").exists() and not args.force:
+            print(f"{name}: kept {OUT / f'{name}.json'} (--force to drive again)")
+            continue
+        commands[name] = run_variant(name, args.threads)
+        atomic_write_json(cmds_path, commands)
+    summary(commands)
+    print(f"wrote {OUT / 'summary.json'} and {OUT / 'summary.csv'}")
+
+
+if __name__ == "__main__":
+    main()
