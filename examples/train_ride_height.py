@@ -5,12 +5,22 @@ PPO for the discrete action, SAC for the continuous one, on the ``mujoco.batch``
 ``VecMonitor`` is needed) behind ``VecNormalize``. Episodes draw from the frozen v1
 training set (``route_set="train"``); validation and test routes are never seen.
 
+One agent step is the env's ``decision_period`` (v1: 1 s). PPO starts near the fleet's
+default: the bias of its action layer puts about 88 % of the initial action probability
+on normal level (an initialisation, not a constraint), so exploration starts from a
+policy that does not strike the bump stops at every step. Every ``--eval-every`` steps
+the deterministic policy is scored on the 16 frozen validation routes; the checkpoint
+with the best validation return is the agent that is kept (model selection on
+validation, never on test).
+
 Per seed it writes into ``OUT/<variant>-<algo>-s<seed>/``: the agent
 (:func:`truckroad_sim.env.agents.save_agent`: ``model.zip``, ``vecnormalize.npz``,
-``agent.json``) and ``curve.csv`` (timesteps, wall time [s], mean return of the
-episodes finished since the last row, episodes); ``OUT/curves.png`` plots all curves.
+``agent.json``, the best validation checkpoint), ``last/`` (the final weights) and
+``curve.csv`` (timesteps, wall time [s], mean training return of the episodes finished
+since the last row, episodes, validation return per route or empty);
+``OUT/curves.png`` plots all curves.
 
-Run (about 1 h per 10^5 steps and seed when the 2 cores are shared; ``nice`` it)::
+Run (``nice`` it; about 60 agent steps/s per core with 16 trucks at 1 s decisions)::
 
     nice python examples/train_ride_height.py --variant v1 --algo ppo --seeds 0 1 2 \\
         --timesteps 100000 --out runs/
@@ -40,46 +50,65 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
+def validation_return(agent: Any, env_kwargs: dict[str, Any], nthread: int = 1) -> float:
+    """Mean return per route of ``agent`` on the 16 frozen v1 validation routes (seed 0)."""
+    from truckroad_sim.env.evaluate import route_names, run_policy
+
+    res = run_policy(
+        agent, route_names("v1-validation"), 0, name="agent", nthread=nthread, **env_kwargs
+    )
+    return float(np.mean([r.reward for r in res]))
+
+
 def train_one(
     variant: str,
     algo: str,
     seed: int,
     timesteps: int,
     out: Path,
-    n_envs: int = 8,
+    n_envs: int = 16,
     nthread: int = 1,
+    eval_every: int = 10_000,
 ) -> Path:
-    """Train one agent; return its directory."""
+    """Train one agent; keep the checkpoint best on validation; return its directory."""
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from truckroad_sim.env.agents import save_agent
+    from truckroad_sim.env.agents import Agent, save_agent
     from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
 
     torch.set_num_threads(1)
     kw = dict(VARIANTS[variant])
     if algo == "sac":
         kw["action_type"] = "continuous"
-    venv = RideHeightSB3VecEnv(n_envs, seed=seed, nthread=nthread, **kw)
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=0.99)
+    env_kwargs = {k: v for k, v in kw.items() if k != "route_set"}
+    raw = RideHeightSB3VecEnv(n_envs, seed=seed, nthread=nthread, **kw)
+    normal = int(np.argmin(np.abs(raw.venv.level_values)))  # index of normal level
+    # gamma 0.98 per 1 s step: a 50 s horizon, longer than the ECU's 5 s filter and a
+    # level change (about 10 s) but shorter than a route.
+    venv = VecNormalize(raw, norm_obs=True, norm_reward=True, gamma=0.98)
     if algo == "ppo":
         model = PPO(
             "MlpPolicy",
             venv,
-            n_steps=256,
-            batch_size=256,
-            n_epochs=5,
+            n_steps=128,
+            batch_size=512,
+            n_epochs=10,
             learning_rate=3e-4,
-            gamma=0.99,
+            gamma=0.98,
             gae_lambda=0.95,
-            ent_coef=0.01,
+            ent_coef=0.003,
             policy_kwargs={"net_arch": [64, 64]},
             seed=seed,
             device="cpu",
             verbose=0,
         )
+        with torch.no_grad():
+            bias = model.policy.action_net.bias
+            bias.zero_()
+            bias[normal] = 3.0  # softmax: e^3 / (e^3 + 3) = 0.87 on normal level
     elif algo == "sac":
         model = SAC(
             "MlpPolicy",
@@ -87,6 +116,7 @@ def train_one(
             learning_starts=2000,
             buffer_size=200_000,
             batch_size=256,
+            gamma=0.98,
             train_freq=8,
             gradient_steps=2,
             policy_kwargs={"net_arch": [64, 64]},
@@ -98,27 +128,67 @@ def train_one(
         raise ValueError(f"algo {algo!r}: ppo or sac")
     run = out / f"{variant}-{algo}-s{seed}"
     run.mkdir(parents=True, exist_ok=True)
-    rows: list[tuple[int, float, float, int]] = []
+    rows: list[tuple[int, float, float, int, float]] = []
     t0 = time.perf_counter()
+    meta = {
+        "name": run.name,
+        "algo": algo.upper(),
+        "seed": seed,
+        "env_kwargs": env_kwargs,
+        "train_env_kwargs": kw,
+        "n_envs": n_envs,
+    }
+    best = {"value": -np.inf, "timesteps": 0}
+
+    def checkpoint() -> float:
+        norm = {
+            "mean": venv.obs_rms.mean,
+            "var": venv.obs_rms.var,
+            "clip": np.array(venv.clip_obs),
+            "epsilon": np.array(venv.epsilon),
+        }
+        val = validation_return(Agent(model, norm, meta), env_kwargs, nthread)
+        if val > best["value"]:
+            best.update(value=val, timesteps=int(model.num_timesteps))
+            save_agent(
+                run,
+                model,
+                venv,
+                {
+                    **meta,
+                    "timesteps": int(model.num_timesteps),
+                    "validation_return": val,
+                    "wall_time_s": time.perf_counter() - t0,
+                },
+            )
+        return val
 
     class Curve(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
             self.returns: list[float] = []
-            self.next_row = 5000
+            self.next_row = 2000
+            self.next_eval = eval_every
 
         def _on_step(self) -> bool:
             for info in self.locals["infos"]:
                 if "episode" in info:
                     self.returns.append(info["episode"]["r"])
             if self.num_timesteps >= self.next_row:
-                self.next_row += 5000
+                self.next_row += 2000
+                val = float("nan")
+                if self.num_timesteps >= self.next_eval:
+                    self.next_eval += eval_every
+                    val = checkpoint()
                 mean = float(np.mean(self.returns)) if self.returns else float("nan")
-                rows.append((self.num_timesteps, time.perf_counter() - t0, mean, len(self.returns)))
+                rows.append(
+                    (self.num_timesteps, time.perf_counter() - t0, mean, len(self.returns), val)
+                )
                 print(
                     f"{run.name}: {self.num_timesteps} steps, "
                     f"{self.num_timesteps / (time.perf_counter() - t0):.0f} steps/s, "
-                    f"mean return {mean:.1f} over {len(self.returns)} episodes",
+                    f"mean return {mean:.2f} over {len(self.returns)} episodes"
+                    + (f", validation {val:.3f} (best {best['value']:.3f})" if val == val else ""),
                     flush=True,
                 )
                 self.returns = []
@@ -126,32 +196,30 @@ def train_one(
             return True
 
     model.learn(total_timesteps=timesteps, callback=Curve())
+    val = checkpoint()
+    rows.append((int(model.num_timesteps), time.perf_counter() - t0, float("nan"), 0, val))
     _write_curve(run / "curve.csv", rows)
     save_agent(
-        run,
+        run / "last",
         model,
         venv,
-        {
-            "name": run.name,
-            "algo": algo.upper(),
-            "seed": seed,
-            "timesteps": int(model.num_timesteps),
-            "env_kwargs": {k: v for k, v in kw.items() if k != "route_set"},
-            "train_env_kwargs": kw,
-            "n_envs": n_envs,
-            "wall_time_s": time.perf_counter() - t0,
-        },
+        {**meta, "timesteps": int(model.num_timesteps), "validation_return": val},
+    )
+    print(
+        f"{run.name}: kept the checkpoint of {best['timesteps']} steps, validation "
+        f"{best['value']:.3f} per route",
+        flush=True,
     )
     venv.close()
     return run
 
 
-def _write_curve(path: Path, rows: list[tuple[int, float, float, int]]) -> None:
+def _write_curve(path: Path, rows: list[tuple[int, float, float, int, float]]) -> None:
     from truckroad_sim.io import atomic_path
 
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["timesteps", "wall_time_s", "mean_return", "episodes"])
+        w.writerow(["timesteps", "wall_time_s", "mean_return", "episodes", "validation_return"])
         w.writerows(rows)
 
 
@@ -169,8 +237,24 @@ def plot_curves(out: Path) -> Path:
         data = np.genfromtxt(f, delimiter=",", names=True)
         if data.size < 2:
             continue
-        ax.plot(data["timesteps"], data["mean_return"], label=f.parent.name)
-    ax.set_xlabel("training env-steps (0.1 s each)")
+        (line,) = ax.plot(
+            data["timesteps"],
+            data["mean_return"],
+            lw=0.8,
+            alpha=0.6,
+            label=f"{f.parent.name} train",
+        )
+        if "validation_return" in data.dtype.names:
+            ok = np.isfinite(data["validation_return"])
+            ax.plot(
+                data["timesteps"][ok],
+                data["validation_return"][ok],
+                "o-",
+                ms=3,
+                color=line.get_color(),
+                label=f"{f.parent.name} validation",
+            )
+    ax.set_xlabel("training agent steps (1 s decisions)")
     ax.set_ylabel("mean episode return [EUR cents per 2 km route]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -187,12 +271,24 @@ def main() -> None:
     ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--timesteps", type=int, default=100_000)
-    ap.add_argument("--n-envs", type=int, default=8)
+    ap.add_argument("--n-envs", type=int, default=16)
+    ap.add_argument(
+        "--eval-every", type=int, default=10_000, help="steps between validation checkpoints"
+    )
     ap.add_argument("--threads", type=int, default=1, help="MuJoCo threads")
     ap.add_argument("--out", type=Path, default=Path("runs"))
     args = ap.parse_args()
     for s in args.seeds:
-        train_one(args.variant, args.algo, s, args.timesteps, args.out, args.n_envs, args.threads)
+        train_one(
+            args.variant,
+            args.algo,
+            s,
+            args.timesteps,
+            args.out,
+            args.n_envs,
+            args.threads,
+            args.eval_every,
+        )
     print(plot_curves(args.out))
 
 
