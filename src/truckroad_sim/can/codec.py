@@ -23,7 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from truckroad_sim.can.dbc import declared_schedule, load_database, pack, unpack
+from truckroad_sim.can.dbc import declared_schedule, layouts, load_database, pack, unpack
 from truckroad_sim.can.frames import CanLogWarning, Frames, pgn_of
 from truckroad_sim.sensors.bus import BusSignals
 
@@ -54,8 +54,19 @@ def _message_values(name: str, bus: BusSignals, ts: NDArray[np.float64]) -> dict
     if name == "CCVS1":
         return {"WheelBasedVehicleSpeed": 3.6 * bus.speed.held(ts)}
     if name == "VW":
+        # One frame per weighed axle and request (the frames of a sample in a row):
+        # the drive axle (axle 2, whole axle), then each trailer axle (3, 4, ...).
+        reps = _frames_per_sample(name, bus)
         w = bus.axle_weight.held(ts) if bus.axle_weight else np.full(ts.size, np.nan)
-        return {"AxleLocation": np.full(ts.size, 0x20), "AxleWeight": w}  # axle 2, whole axle
+        out = {
+            "AxleLocation": np.tile(0x20 + 0x10 * np.arange(reps), ts.size),
+            "AxleWeight": np.repeat(w, reps),
+        }
+        for i, sig in enumerate(bus.trailer_axle_weight):
+            out[f"AxleWeightTrailer{i + 1}"] = np.repeat(sig.held(ts), reps)
+        if bus.trailer_weight is not None:
+            out["TrailerWeight"] = np.repeat(bus.trailer_weight.held(ts), reps)
+        return out
     if name == "ASC1":
         out = {}
         if bus.nominal_level is not None:
@@ -68,6 +79,24 @@ def _message_values(name: str, bus: BusSignals, ts: NDArray[np.float64]) -> dict
             out["RearAxleInBumperRange"] = bus.bumper_range.held(ts)
         return out
     raise KeyError(f"no encoder for message {name!r}")
+
+
+#: Trailer axles the DBC's VW message has a multiplexed AxleWeight signal for.
+VW_TRAILER_AXLES = 3
+
+
+def _frames_per_sample(name: str, bus: BusSignals) -> int:
+    """Frames of message ``name`` per schedule sample (VW: one per weighed axle)."""
+    if name != "VW":
+        return 1
+    n = len(bus.trailer_axle_weight)
+    if n > VW_TRAILER_AXLES:
+        raise ValueError(
+            f"VW: a semitrailer of {n} axles; the DBC defines axle weights for "
+            f"{VW_TRAILER_AXLES} (AxleWeightTrailer1..{VW_TRAILER_AXLES}, AxleLocation "
+            "0x30-0x50); add signals for the others to the DBC"
+        )
+    return 1 + n
 
 
 def encode(
@@ -126,13 +155,16 @@ def encode(
         frame_id = db.get_message_by_name(name).frame_id
         values = _message_values(name, bus, ts)
         notes += _gaps(name, values)
-        data, saturated = pack(name, values, int(sent.sum()))
+        reps = _frames_per_sample(name, bus)
+        data, saturated = pack(name, values, int(sent.sum()) * reps)
         if saturated:
             notes.append(
                 f"{name}: {saturated} values outside the DBC's range were sent saturated "
                 "(at the range's end)"
             )
-        t_parts.append(stamps[sent])
+        # a sample's frames share its stamp; the stable sort keeps their order and the
+        # bus serialisation below puts them one frame time apart
+        t_parts.append(np.repeat(stamps[sent], reps))
         id_parts.append(np.full(data.shape[0], frame_id, np.uint32))
         data_parts.append(data)
         if b.on_request:  # every request is on the bus, also those whose answer is lost
@@ -371,18 +403,27 @@ def decode(
             excluded[key] = excluded.get(key, 0) + int(sel.sum())
             continue
         values = unpack(msg.name, frames.data[sel])
-        t = frames.t[sel]
+        t_all = frames.t[sel]
         decoded += int(sel.sum())
+        lays = {lay.name: lay for lay in layouts(msg.name)}
+        mux = next((lay.name for lay in lays.values() if lay.multiplexer), None)
         for s in msg.signals:
             key = f"{msg.name}.{s.name}"
+            t, v = t_all, values[s.name]
+            mux_id = lays[s.name].mux_id
+            if mux_id is not None:  # only the frames of its multiplexer value carry it
+                on = values[mux] == mux_id
+                if not on.any():  # e.g. no trailer axle weights from a solo tractor
+                    continue
+                t, v = t[on], v[on]
             if key in signals:  # the same PGN from several sources: merge in time order
                 old = signals[key]
                 tt = np.concatenate([old.t, t])
-                vv = np.concatenate([old.value, values[s.name]])
+                vv = np.concatenate([old.value, v])
                 o = np.argsort(tt, kind="stable")
                 signals[key] = DecodedSignal(msg.name, s.name, tt[o], vv[o], s.unit or "")
             else:
-                signals[key] = DecodedSignal(msg.name, s.name, t, values[s.name], s.unit or "")
+                signals[key] = DecodedSignal(msg.name, s.name, t, v, s.unit or "")
     return DecodedLog(
         signals,
         unknown,

@@ -8,7 +8,10 @@ hour of bus traffic encodes in milliseconds. J1939 conventions (Digital Annex):
 * parameters of 8 bits or more: raw above ``0xFA``, ``0xFAFF``, ... is error
   (``0xFB00-0xFEFF`` for 16 bits) or not available (``0xFF00-0xFFFF``);
 * 2-bit status: 2 = error, 3 = not available; 4-bit: 14 = error, 15 = not available;
-* unused bits are sent as 1; a value that is not available (NaN here) is sent as all 1s.
+* unused bits are sent as 1; a value that is not available (NaN here) is sent as all 1s;
+* simple multiplexing (VW: AxleLocation selects whose AxleWeight a frame carries): a
+  multiplexed signal is packed only into the frames of its multiplexer value (its bits are
+  all 1s in the others) and decodes to NaN in them.
 """
 
 from __future__ import annotations
@@ -83,6 +86,10 @@ class SignalLayout:
         Physical unit of the DBC.
     decimals : int
         Decimal places that represent ``scale`` exactly (decoded values are rounded to them).
+    multiplexer : bool
+        The message's multiplexer switch (its value selects the multiplexed signals).
+    mux_id : int or None
+        For a multiplexed signal, the multiplexer value of the frames that carry it.
     """
 
     name: str
@@ -92,6 +99,8 @@ class SignalLayout:
     offset: float
     unit: str
     decimals: int
+    multiplexer: bool = False
+    mux_id: int | None = None
 
     @property
     def mask(self) -> int:
@@ -126,12 +135,37 @@ def layouts(message: str) -> tuple[SignalLayout, ...]:
         if s.byte_order != "little_endian" or s.is_signed:
             raise ValueError(f"{message}.{s.name}: only unsigned Intel signals are supported")
         scale = float(s.scale)
+        ids = s.multiplexer_ids or []
+        if len(ids) > 1:
+            raise ValueError(f"{message}.{s.name}: one multiplexer value per signal is supported")
         out.append(
             SignalLayout(
-                s.name, s.start, s.length, scale, float(s.offset), s.unit or "", _decimals(scale)
+                s.name,
+                s.start,
+                s.length,
+                scale,
+                float(s.offset),
+                s.unit or "",
+                _decimals(scale),
+                bool(s.is_multiplexer),
+                int(ids[0]) if ids else None,
             )
         )
     return tuple(out)
+
+
+def _mux(lays: tuple[SignalLayout, ...]) -> SignalLayout | None:
+    return next((s for s in lays if s.multiplexer), None)
+
+
+def _raw(s: SignalLayout, v: NDArray[np.float64]) -> tuple[NDArray[np.uint64], NDArray]:
+    """Raw values of ``s`` (all 1s where not finite) and where they saturated."""
+    v = np.asarray(v, dtype=float)
+    finite = np.isfinite(v)
+    r = np.round((np.where(finite, v, 0.0) - s.offset) / s.scale)
+    bad = finite & ((r < 0) | (r > s.max_valid))
+    r = np.clip(r, 0, s.max_valid)
+    return np.where(finite, r, s.mask).astype(np.uint64), bad
 
 
 def pack(message: str, values: dict[str, NDArray[np.float64]], n: int) -> tuple[NDArray, int]:
@@ -157,23 +191,36 @@ def pack(message: str, values: dict[str, NDArray[np.float64]], n: int) -> tuple[
     unknown = set(values) - {s.name for s in lays}
     if unknown:
         raise KeyError(f"{message} has no signal(s) {sorted(unknown)}; see the DBC {dbc_path()}")
+    mux = _mux(lays)
+    mux_raw = None
+    if mux is not None:
+        if any(s.mux_id is not None and s.name in values for s in lays) and mux.name not in values:
+            raise KeyError(
+                f"{message}: multiplexed signal(s) given without the multiplexer {mux.name}"
+            )
+        mux_raw = _raw(mux, values[mux.name])[0] if mux.name in values else None
     used = 0
     for s in lays:
-        used |= s.mask << s.start
+        if s.mux_id is None:  # multiplexed bits stay 1 in frames that carry none of them
+            used |= s.mask << s.start
     word = np.full(n, (~used) & 0xFFFFFFFFFFFFFFFF, dtype=np.uint64)  # unused bits = 1
     saturated = 0
     for s in lays:
         v = values.get(s.name)
+        if s.mux_id is not None:
+            if v is None or mux_raw is None:
+                continue
+            raw, bad = _raw(s, v)
+            on = mux_raw == s.mux_id
+            saturated += int((bad & on).sum())
+            field = np.uint64(s.mask << s.start)
+            word[on] = (word[on] & ~field) | (raw[on] << np.uint64(s.start))
+            continue
         if v is None:
             raw = np.full(n, s.mask, dtype=np.uint64)
         else:
-            v = np.asarray(v, dtype=float)
-            finite = np.isfinite(v)
-            r = np.round((np.where(finite, v, 0.0) - s.offset) / s.scale)
-            bad = finite & ((r < 0) | (r > s.max_valid))
+            raw, bad = _raw(s, v)
             saturated += int(bad.sum())
-            r = np.clip(r, 0, s.max_valid)
-            raw = np.where(finite, r, s.mask).astype(np.uint64)
         word |= raw << np.uint64(s.start)
     return word.astype("<u8").view(np.uint8).reshape(n, 8), saturated
 
@@ -181,16 +228,23 @@ def pack(message: str, values: dict[str, NDArray[np.float64]], n: int) -> tuple[
 def unpack(message: str, data: NDArray[np.uint8]) -> dict[str, NDArray[np.float64]]:
     """Decode the data bytes of frames of ``message`` to physical values (DBC units).
 
-    Error and not-available raw values become NaN; values are rounded to the decimals of
-    their scale, so an encoded value decodes to exactly the same decimal.
+    Error and not-available raw values become NaN, and so do multiplexed signals in frames
+    of another multiplexer value; values are rounded to the decimals of their scale, so an
+    encoded value decodes to exactly the same decimal.
     """
     data = np.ascontiguousarray(data, dtype=np.uint8)
     if data.ndim != 2 or data.shape[1] != 8:
         raise ValueError(f"{message}: expected data of shape (n, 8), got {data.shape}")
     word = data.view("<u8").reshape(-1)
+    lays = layouts(message)
+    mux = _mux(lays)
+    mux_raw = None if mux is None else (word >> np.uint64(mux.start)) & np.uint64(mux.mask)
     out = {}
-    for s in layouts(message):
+    for s in lays:
         raw = (word >> np.uint64(s.start)) & np.uint64(s.mask)
         phys = np.round(raw.astype(float) * s.scale + s.offset, s.decimals)
-        out[s.name] = np.where(raw > s.max_valid, np.nan, phys)
+        bad = raw > s.max_valid
+        if s.mux_id is not None:
+            bad |= mux_raw != s.mux_id  # a frame of another multiplexer value
+        out[s.name] = np.where(bad, np.nan, phys)
     return out

@@ -39,6 +39,13 @@ class BusSignals:
         Wheel-based vehicle speed [m/s].
     axle_weight : SampledSignal, optional
         Rear axle weight [kg] (on-board weighing: trailing mean of the tyre forces over 5 s).
+    trailer_axle_weight : tuple of SampledSignal
+        Weight of each semitrailer axle [kg], front axle first (weighed as the rear axle
+        is); empty without a trailer.
+    trailer_weight : SampledSignal, optional
+        Total mass of the semitrailer [kg]: its weighed axle loads plus its static kingpin
+        load (the share of the trailer the fifth wheel carries, fixed by the load layout;
+        ``meta["derived"]["trailer"]["kingpin_force"]`` of the drive, over g).
     nominal_level : SampledSignal, optional
         Rear-axle nominal level code (J1939 ASC1: 1 NL1, 2 NL2, 3 NL3, 4 preset).
     level_change : SampledSignal, optional
@@ -61,6 +68,8 @@ class BusSignals:
     bumper_range: SampledSignal | None = None
     broadcast: dict[str, Broadcast] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    trailer_axle_weight: tuple[SampledSignal, ...] = ()
+    trailer_weight: SampledSignal | None = None
 
     @property
     def t_start(self) -> float:
@@ -96,7 +105,9 @@ def bus_signals_from_drive(
         ``extension`` (n, 4) [m] positive in rebound, ``bellows_pressure`` (n, 2) [Pa],
         ``level_command`` [m], ``valve`` [1/s], ``bumpstop_force`` (n, 4) [N],
         ``tyre_force`` (n, 4) [N], and ``meta["vehicle"]["geometry"]`` (the vehicle
-        parameters the drive was simulated with: where the level sensor and the bellows sit).
+        parameters the drive was simulated with: where the level sensor and the bellows sit);
+        with a semitrailer ``trailer_tyre_force`` (n, 2 a) [N] (its axle weights) and
+        ``meta["derived"]["trailer"]["kingpin_force"]`` [N] (its total weight).
     rng : numpy.random.Generator
         Noise, phases, jitter and drops.
     level_chain, pressure_chain : SignalChain or str
@@ -144,6 +155,8 @@ def bus_signals_from_drive(
         c: pc.internal(t, bp[:, i], rng, speed, unit="Pa") for c, i in (("RL", 0), ("RR", 1))
     }
     rear_load = np.asarray(drive.tyre_force)[:, 2:].sum(axis=1) / G
+    window = max(1, round(5.0 / (t[1] - t[0])))
+    trailer_axles, trailer_weight = _trailer_weights(drive, t, window)
     cmd = np.asarray(drive.level_command, dtype=float)
     valve = np.asarray(drive.valve, dtype=float)
     schedules = {
@@ -157,15 +170,15 @@ def bus_signals_from_drive(
         level=level,
         pressure=pressure,
         speed=_truth(t, speed, "speed", "m/s"),
-        axle_weight=_truth(
-            t, _running_mean(rear_load, max(1, round(5.0 / (t[1] - t[0])))), "axle_weight", "kg"
-        ),
+        axle_weight=_truth(t, _running_mean(rear_load, window), "axle_weight", "kg"),
         nominal_level=_truth(t, np.where(cmd < nl2_threshold, 2.0, 1.0), "nominal_level", "-"),
         level_change=_truth(t, np.sign(valve), "level_change", "-"),
         bumper_range=_truth(
             t, (np.asarray(drive.bumpstop_force)[:, 2:] > 0).any(axis=1), "bumper_range", "-"
         ),
         broadcast=_with_jitter(schedules, jitter),
+        trailer_axle_weight=trailer_axles,
+        trailer_weight=trailer_weight,
         meta={
             "level_chain": lc.name,
             "pressure_chain": pc.name,
@@ -174,6 +187,33 @@ def bus_signals_from_drive(
             "drive": {k: v for k, v in getattr(drive, "meta", {}).items() if k != "vehicle"},
         },
     )
+
+
+def _trailer_weights(
+    drive: Any, t: NDArray, window: int
+) -> tuple[tuple[SampledSignal, ...], SampledSignal | None]:
+    """Weighed semitrailer axles [kg] (trailing mean over ``window`` records, as the rear
+    axle) and the trailer's total weight [kg] (None if the drive lacks its kingpin load)."""
+    force = getattr(drive, "trailer_tyre_force", None)
+    if force is None:
+        return (), None
+    force = np.asarray(force, dtype=float)
+    if force.ndim != 2 or force.shape[0] != t.size or force.shape[1] % 2:
+        raise ValueError(
+            f"the drive's trailer_tyre_force has shape {force.shape}; expected "
+            f"({t.size}, 2 x trailer axles)"
+        )
+    loads = [
+        _running_mean(force[:, 2 * i : 2 * i + 2].sum(axis=1) / G, window)
+        for i in range(force.shape[1] // 2)
+    ]
+    axles = tuple(_truth(t, w, f"trailer_axle_weight_{i + 1}", "kg") for i, w in enumerate(loads))
+    derived = (getattr(drive, "meta", None) or {}).get("derived") or {}
+    kingpin = (derived.get("trailer") or {}).get("kingpin_force")
+    if kingpin is None:
+        return axles, None
+    total = np.sum(loads, axis=0) + float(kingpin) / G
+    return axles, _truth(t, total, "trailer_weight", "kg")
 
 
 def mirrored_sensor_level(drive: Any) -> NDArray[np.float64]:

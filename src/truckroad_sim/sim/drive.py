@@ -13,7 +13,7 @@ import numpy as np
 
 from truckroad_sim.io import FileFormatError, atomic_write_bytes, npz_json, read_npz
 
-__all__ = ["ARRAY_FIELDS", "Drive", "DriveHealth"]
+__all__ = ["ARRAY_FIELDS", "OPTIONAL_FIELDS", "Drive", "DriveHealth"]
 
 #: Channels kept in float64 by ``save(precision="float32")``: time and position need
 #: all digits (float32 resolves only 0.5 mm at 6 km), speed compresses to nothing.
@@ -147,6 +147,10 @@ class Drive:
         at the driver's seat, world frame, gravity excluded.
     acc_axle : (n, 2) [m/s^2]
         Vertical acceleration of the front and rear axle.
+    trailer_tyre_force : (n, 2 a) [N], optional
+        Vertical tyre force of the semitrailer's ``a`` axles, left and right of each axle
+        in turn, front axle first (``VehicleParams.trailer``); ``None`` for a tractor
+        without trailer (absent from its NPZ file too).
     meta : dict
         Case name, scenario, seed, vehicle parameters, simulator options, valve pulses
         and provenance (package versions); with ``VehicleParams.air`` on, ``"air"``: air
@@ -179,6 +183,7 @@ class Drive:
     acc_seat: np.ndarray
     acc_axle: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    trailer_tyre_force: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -186,12 +191,19 @@ class Drive:
         return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """All array fields by name."""
-        return {k: getattr(self, k) for k in ARRAY_FIELDS}
+        """All array fields by name (optional ones only where present)."""
+        out = {k: getattr(self, k) for k in ARRAY_FIELDS}
+        for k in OPTIONAL_FIELDS:
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        return out
 
     def equals(self, other: Drive) -> bool:
         """Bit-identical arrays (NaN-aware) and equal metadata apart from provenance."""
-        for k in ARRAY_FIELDS:
+        for k in OPTIONAL_FIELDS:
+            if (getattr(self, k) is None) != (getattr(other, k) is None):
+                return False
+        for k in (*ARRAY_FIELDS, *(k for k in OPTIONAL_FIELDS if getattr(self, k) is not None)):
             a, b = getattr(self, k), getattr(other, k)
             if a.shape != b.shape or a.dtype != b.dtype or not np.array_equal(a, b, equal_nan=True):
                 return False
@@ -330,12 +342,14 @@ class Drive:
             or arrays too large for the memory limit; the message names the file.
         """
         p = Path(path)
-        z = read_npz(p, ("meta", *ARRAY_FIELDS), what="Drive")
+        z = read_npz(p, ("meta", *ARRAY_FIELDS), OPTIONAL_FIELDS, what="Drive")
         meta = npz_json(z, "meta", p)
         if not isinstance(meta, dict):
             raise FileFormatError(f"{p}: array 'meta' should hold a JSON table")
         arrays = {
-            k: z[k].astype(np.float64) if z[k].dtype == np.float32 else z[k] for k in ARRAY_FIELDS
+            k: z[k].astype(np.float64) if z[k].dtype == np.float32 else z[k]
+            for k in (*ARRAY_FIELDS, *OPTIONAL_FIELDS)
+            if k in z
         }
         n = arrays["t"].shape[:1]
         bad = [f"{k} {a.shape}" for k, a in arrays.items() if a.ndim == 0 or a.shape[:1] != n]
@@ -357,4 +371,9 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
 
-ARRAY_FIELDS = tuple(f.name for f in fields(Drive) if f.name != "meta")
+#: Array fields a Drive may lack (None): channels of optional vehicle parts.
+OPTIONAL_FIELDS = ("trailer_tyre_force",)
+#: Array fields every Drive has.
+ARRAY_FIELDS = tuple(
+    f.name for f in fields(Drive) if f.name != "meta" and f.name not in OPTIONAL_FIELDS
+)

@@ -39,6 +39,7 @@ from truckroad_sim.vehicle.longitudinal import (
     longitudinal_ctrl,
     profile_acceleration,
 )
+from truckroad_sim.vehicle.mjcf import SIDES, trailer_axles
 from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel
 from truckroad_sim.vehicle.params import VehicleParams
 from truckroad_sim.vehicle.tyre import WheelRoad
@@ -193,6 +194,7 @@ class DriveRun:
         # Realism switches of issue 11: tyre footprint/damping (road input), air supply
         # (valve flow), longitudinal load transfer and ECU hold (see vehicle/*).
         self.wheel_road = _wheel_road(road, p)
+        self.trailer_road = _trailer_road(road, p)
         air = None
         if p.air.enabled:
             air = AirSystem(p.air, p.bellows.p_atm, p.bellows.volume, 2, p.ecu.period)
@@ -254,6 +256,12 @@ class DriveRun:
             return np.concatenate([np.arange(sens[s].start, sens[s].stop) for s in names])
 
         self.cols = {name: cols(names) for name, names in _SENSOR_FIELDS}
+        if td is not None:
+            # recorded like the tractor's channels; the wheel heights only for the RK4
+            # record-instant force in finish() (not a Drive field)
+            t_names = [f"{a}_{s}" for a in trailer_axles(p) for s in SIDES]
+            self.cols["trailer_tyre_force"] = cols(tuple(f"tyre_force_{c}" for c in t_names))
+            self.cols["_trailer_wheel"] = cols(tuple(f"wheel_{c}" for c in t_names))
         self.c_ext = self.cols["extension"]
         self.c_leaf = cols(("spring_force_front_left", "spring_force_front_right"))
         self.c_level = sens["level_rear_left"].start
@@ -330,8 +338,19 @@ class DriveRun:
         return self.wheel_road.heights(x_front, self.wb)
 
     def _trailer_heights(self, x_front: np.ndarray) -> np.ndarray:
-        """Road under the trailer's tyres (point contacts), left/right per axle [m]."""
-        return contact_heights(self.road, x_front, self.tm.trailer_offsets[::2])
+        """Road (or effective road, with a tyre footprint) under the trailer's tyres,
+        left/right per axle [m]."""
+        if self.trailer_road is None:
+            return contact_heights(self.road, x_front, self.tm.trailer_offsets[::2])
+        return self.trailer_road.heights_at(x_front, self.tm.trailer_offsets[::2])
+
+    def _trailer_ctrl(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Trailer tyre ctrl at front-axle positions ``x`` [m] and speeds ``v`` [m/s]: the
+        road, plus the tyre damping's road-rate term (``vehicle.tyre.tyre_ctrl``)."""
+        h = self._trailer_heights(x)
+        if self.trailer_road is None:
+            return h
+        return self.trailer_road.ctrl_at(h, x, v, self.tm.trailer_offsets[::2])
 
     def prepare(self) -> int:
         """Fill ``self.ctrl`` for the next chunk; return its number of steps."""
@@ -350,7 +369,9 @@ class DriveRun:
         if self.lon_cols is not None:
             self.ctrl[:ns, self.lon_cols] = self.lon_force[k:stop]
         if self.tctl is not None:
-            self.ctrl[:ns, tm.trailer_tyre_ctrl] = self._trailer_heights(self.kin.x_ctrl[k:stop])
+            self.ctrl[:ns, tm.trailer_tyre_ctrl] = self._trailer_ctrl(
+                self.kin.x_ctrl[k:stop], self.kin.v_row[k:stop]
+            )
             # always written: the trailer valve's columns change only with its pulses
             self.ctrl[:ns, tm.trailer_valve_ctrl] = self.tctl.valve_rate(k, stop)[:, None]
         self.vrate = vrate = self.ctl.valve_rate(k, stop)
@@ -559,6 +580,29 @@ class DriveRun:
             f_row = np.where(f_s > 0.0, f_s + kt * (row_ctrl - road_ctrl), f_row)
         out["tyre_force"][r] = np.clip(f_row, 0.0, BIG_FORCE)
 
+    def _trailer_tyre_force(self, wheel: np.ndarray) -> np.ndarray:
+        """The recorded trailer tyre forces, at the record instant for RK4.
+
+        As :meth:`_tyre_force_at_row` for the tractor: the RK4 ctrl is the road at the
+        mid-step, the sensor's state the step's start; re-evaluated with the road (ctrl)
+        at the record instant, exact for undamped trailer tyres, and exact while loaded
+        for damped ones (where the sensor reported lift-off, without the damping term).
+        """
+        f_s = self.out["trailer_tyre_force"]
+        if not self.midpoint:
+            return f_s
+        t, td = self.tm.params.trailer, self.tm.derived.trailer
+        kt, d0 = t.tyre.stiffness, td.tyre_deflection
+        x_row = self.kin.x_row[self.rec]
+        h_row = self._trailer_heights(x_row)
+        f_row = kt * (h_row - wheel + d0)
+        if t.tyre.damping != 0.0:
+            v = self.kin.v_row[self.rec]
+            ctrl_mid = self._trailer_ctrl(self.kin.x_ctrl[self.rec], v)
+            ctrl_row = self._trailer_ctrl(x_row, v)
+            f_row = np.where(f_s > 0.0, f_s + kt * (ctrl_row - ctrl_mid), f_row)
+        return np.clip(f_row, 0.0, BIG_FORCE)
+
     def finish(self) -> Drive:
         """The Drive, once :attr:`done`."""
         if not self.done:
@@ -574,6 +618,8 @@ class DriveRun:
             out["level_command"][:] = level_targets(
                 self.level, p.ecu, np.zeros(1), self.kin.v_row[:1]
             )[0]
+        if dv.trailer is not None:
+            out["trailer_tyre_force"] = self._trailer_tyre_force(out.pop("_trailer_wheel"))
         road = self.road
         meta = _meta_json(
             {
@@ -610,6 +656,25 @@ class DriveRun:
             meta=meta,
             **out,
         )
+
+
+def _trailer_road(road: RoadLike, p: VehicleParams) -> WheelRoad | None:
+    """Effective road of the semitrailer's tyres (the tractor's footprint switch and the
+    trailer's tyre radius and damping), or None for point contact without tyre damping."""
+    t = p.trailer
+    if not t.enabled or (not p.tyre_footprint.enabled and t.tyre.damping == 0):
+        return None
+    a = len(t.axle_offsets)
+    return WheelRoad(
+        road.x0,
+        road.dx,
+        road.left,
+        road.right,
+        (t.tyre_radius,) * a,
+        p.tyre_footprint,
+        (t.tyre.stiffness,) * a,
+        (t.tyre.damping,) * a,
+    )
 
 
 def _wheel_road(road: RoadLike, p: VehicleParams) -> WheelRoad | None:

@@ -210,11 +210,13 @@ def tyre_ctrl(
 
 
 class WheelRoad:
-    """Road input of the four wheels of a drive: effective heights and the tyre ctrl.
+    """Road input of the wheels of a drive: effective heights and the tyre ctrl.
 
     Built once per drive: each wheel track is filtered by :func:`effective_profile` with
-    its tyre's radius (front and rear differ), so the per-step work stays one
-    interpolation per wheel.
+    its tyre's radius (axles with different tyres differ), so the per-step work stays one
+    interpolation per wheel. The tractor's four wheels are two axles, front and rear
+    (:meth:`heights`, :meth:`ctrl`); a semitrailer's axles are another instance with one
+    entry per trailer axle (:meth:`heights_at`, :meth:`ctrl_at` with their offsets).
 
     Parameters
     ----------
@@ -222,11 +224,11 @@ class WheelRoad:
         Profile grid start and spacing [m].
     left, right : numpy.ndarray
         Road heights [m] of the two wheel tracks.
-    radii : (float, float)
-        Front and rear tyre radii [m].
+    radii : tuple of float
+        Tyre radius [m] of each axle (front and rear for the tractor).
     footprint : TyreFootprint
-    stiffness, damping : (float, float)
-        Front and rear tyre rate [N/m] and damping [Ns/m] (per side).
+    stiffness, damping : tuple of float
+        Tyre rate [N/m] and damping [Ns/m] (per side) of each axle.
     """
 
     def __init__(
@@ -235,50 +237,79 @@ class WheelRoad:
         dx: float,
         left: ArrayLike,
         right: ArrayLike,
-        radii: tuple[float, float],
+        radii: tuple[float, ...],
         footprint: TyreFootprint,
-        stiffness: tuple[float, float],
-        damping: tuple[float, float],
+        stiffness: tuple[float, ...],
+        damping: tuple[float, ...],
     ) -> None:
+        if not len(radii) == len(stiffness) == len(damping) >= 1:
+            raise ValueError(
+                f"WheelRoad: one radius, stiffness and damping per axle, got {len(radii)}, "
+                f"{len(stiffness)} and {len(damping)}"
+            )
         left = np.asarray(left, dtype=float)
         right = np.asarray(right, dtype=float)
         self.x0, self.dx = float(x0), float(dx)
         self.xs = self.x0 + self.dx * np.arange(left.size)
+        # One filtered pair of tracks per distinct radius (a trailer's axles share theirs).
+        cache: dict[float, list[NDArray[np.float64]]] = {}
         tracks = []
         for radius in radii:
-            for h in (left, right):
-                tracks.append(effective_profile(h, dx, radius, footprint))
-        # FL, FR, RL, RR
+            if float(radius) not in cache:
+                cache[float(radius)] = [
+                    effective_profile(h, dx, radius, footprint) for h in (left, right)
+                ]
+            tracks += cache[float(radius)]
+        # left, right of each axle in turn (FL, FR, RL, RR for the tractor)
         self.tracks = tracks
-        self.ratio = np.array([damping[0] / stiffness[0]] * 2 + [damping[1] / stiffness[1]] * 2)
+        self.ratio = np.repeat(np.asarray(damping, float) / np.asarray(stiffness, float), 2)
         self.damped = bool(np.any(self.ratio))
         self.slopes = [np.diff(t) / self.dx for t in tracks] if self.damped else []
 
-    def heights(self, x_front: ArrayLike, wheelbase: float) -> NDArray[np.float64]:
-        """Effective road height [m] under FL, FR, RL, RR, shape (n, 4)."""
+    def _wheel_x(self, x_front: ArrayLike, offsets: ArrayLike) -> list[NDArray[np.float64]]:
         x_front = np.asarray(x_front, dtype=float)
-        xr = x_front - wheelbase
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.size * 2 != len(self.tracks):
+            raise ValueError(
+                f"WheelRoad of {len(self.tracks) // 2} axle(s) given {offsets.size} offsets"
+            )
+        return [x_front - off for off in offsets for _ in (0, 1)]
+
+    def heights_at(self, x_front: ArrayLike, offsets: ArrayLike) -> NDArray[np.float64]:
+        """Effective road height [m] under each wheel, shape (n, 2 a).
+
+        ``offsets`` [m]: each axle's distance behind the front axle, at ``x_front`` [m].
+        """
+        xs = self._wheel_x(x_front, offsets)
         return np.stack(
-            [
-                np.interp(x, self.xs, t)
-                for x, t in zip((x_front, x_front, xr, xr), self.tracks, strict=True)
-            ],
-            axis=-1,
+            [np.interp(x, self.xs, t) for x, t in zip(xs, self.tracks, strict=True)], axis=-1
         )
 
-    def ctrl(
-        self, road: NDArray[np.float64], x_front: ArrayLike, speed: ArrayLike, wheelbase: float
+    def ctrl_at(
+        self,
+        road: NDArray[np.float64],
+        x_front: ArrayLike,
+        speed: ArrayLike,
+        offsets: ArrayLike,
     ) -> NDArray[np.float64]:
-        """Tyre actuator ctrl for the heights ``road`` (n, 4) (adds the damping term)."""
+        """Tyre actuator ctrl for the heights ``road`` (n, 2 a) (adds the damping term)."""
         if not self.damped:
             return road
-        x_front = np.asarray(x_front, dtype=float)
         v = np.asarray(speed, dtype=float)
-        xr = x_front - wheelbase
         n = self.xs.size
         rate = np.empty_like(road)
-        for i, (x, sl) in enumerate(zip((x_front, x_front, xr, xr), self.slopes, strict=True)):
+        for i, (x, sl) in enumerate(zip(self._wheel_x(x_front, offsets), self.slopes, strict=True)):
             # slope of the interpolated segment holding x: the exact d/dx of `heights`
             seg = np.clip(np.floor((x - self.x0) / self.dx).astype(int), 0, n - 2)
             rate[:, i] = sl[seg] * v
         return tyre_ctrl(road, rate, 1.0, self.ratio)
+
+    def heights(self, x_front: ArrayLike, wheelbase: float) -> NDArray[np.float64]:
+        """Effective road height [m] under FL, FR, RL, RR of the tractor, shape (n, 4)."""
+        return self.heights_at(x_front, (0.0, wheelbase))
+
+    def ctrl(
+        self, road: NDArray[np.float64], x_front: ArrayLike, speed: ArrayLike, wheelbase: float
+    ) -> NDArray[np.float64]:
+        """Tyre actuator ctrl of the tractor's four wheels for the heights ``road`` (n, 4)."""
+        return self.ctrl_at(road, x_front, speed, (0.0, wheelbase))
