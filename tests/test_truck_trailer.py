@@ -114,9 +114,8 @@ def test_the_trailer_replaces_the_kingpin_point_mass() -> None:
     with pytest.raises(ValueError, match="replaces the kingpin point mass"):
         derive(p)
     combo = preset("combination_40t")
-    with pytest.raises(ValueError, match=r"not modelled with longitudinal\.enabled"):
-        derive(combo.with_(longitudinal=Longitudinal(enabled=True)))
-    with pytest.raises(ValueError, match=r"not modelled with air\.enabled"):
+    derive(combo.with_(longitudinal=Longitudinal(enabled=True)))  # modelled (test_trailer_*)
+    with pytest.raises(ValueError, match=r"not modelled with air\.enabled yet \(its bellows"):
         derive(combo.with_(air=AirSupply(enabled=True)))
     for name in ("thesis", "unladen", "laden_40t"):
         assert not preset(name).trailer.enabled

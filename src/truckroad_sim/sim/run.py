@@ -35,9 +35,11 @@ from truckroad_sim.vehicle.air import AirSystem
 from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
 from truckroad_sim.vehicle.longitudinal import (
     ACTUATORS,
+    TRAILER_ACTUATOR,
     braking_mask,
     longitudinal_ctrl,
     profile_acceleration,
+    trailer_couple,
 )
 from truckroad_sim.vehicle.mjcf import SIDES, trailer_axles
 from truckroad_sim.vehicle.model import BIG_FORCE, CORNERS, TruckModel
@@ -215,6 +217,21 @@ class DriveRun:
                 (p.geometry.tyre_radius_front, p.geometry.tyre_radius_rear),
                 wb,
             )
+            if dv.trailer is not None:
+                # the trailer's pitch couple (each unit brakes its own mass)
+                t = p.trailer
+                self.lon_cols = np.append(
+                    self.lon_cols,
+                    mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, TRAILER_ACTUATOR[0]),
+                )
+                couple = trailer_couple(
+                    accel,
+                    dv.trailer.sprung_mass,
+                    dv.trailer.cog_height,
+                    len(t.axle_offsets) * t.unsprung_per_axle,
+                    t.tyre_radius,
+                )
+                self.lon_force = np.column_stack([self.lon_force, couple])
             self.hold = braking_mask(accel, lon, dt)
 
         # ECU samples and their targets are known in advance (time and speed only).

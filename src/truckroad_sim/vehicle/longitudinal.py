@@ -24,6 +24,18 @@ The chassis, springs and tyres then carry the quasi-static transfer exactly
 calculation). The forces enter MuJoCo as three motor actuators (chassis pitch, front and
 rear axle heave) added to the compiled model only when the switch is on, so the default
 model and its actuator list are unchanged.
+
+With a semitrailer (``VehicleParams.trailer``) each unit is taken to brake (and be driven
+for) its own mass, so the coupling carries no longitudinal force: the aim of the
+tractor/trailer compatibility bands of UN ECE Regulation 13. The trailer's inertial
+forces (sprung body at its CoG height, axles at the tyre radius) against its brake forces
+at the road are then a pure pitch couple on the trailer, ``C = -a (m_t h_t + sum m_u r)``
+(positive nose-down; the axles' share reaches the body through their links), applied as
+an external torque on the trailer body (:data:`TRAILER_ACTUATOR`). The body, hinged at
+the kingpin, reacts it by moving load from its axle group to the fifth wheel, about
+``C / d`` with ``d`` the kingpin-to-group distance, which the tractor then carries on its
+axles as any kingpin load (:func:`quasi_static_combination`). The tractor's own transfer
+is unchanged (its sprung mass no longer includes a kingpin point mass).
 """
 
 from __future__ import annotations
@@ -43,7 +55,9 @@ __all__ = [
     "braking_mask",
     "longitudinal_ctrl",
     "profile_acceleration",
+    "quasi_static_combination",
     "quasi_static_pitch",
+    "trailer_couple",
 ]
 
 #: Names of the added motor actuators and their joints, in ctrl order.
@@ -52,6 +66,10 @@ ACTUATORS = (
     ("longitudinal_heave_front", "heave_front"),
     ("longitudinal_heave_rear", "heave_rear"),
 )
+
+#: The semitrailer's pitch-couple motor and the site (its sprung CoG) it acts at: a torque
+#: about the site's y axis (positive nose-down), external to the trailer body.
+TRAILER_ACTUATOR = ("longitudinal_pitch_semitrailer", "cm_semitrailer")
 
 
 @dataclass(frozen=True)
@@ -108,13 +126,21 @@ class Longitudinal:
         return model_cog_height if self.cog_height is None else self.cog_height
 
 
-def add_actuators(spec: Any) -> None:
-    """Add the three load-transfer motors (ctrl = joint force [N] or moment [N m])."""
+def add_actuators(spec: Any, trailer: bool = False) -> None:
+    """Add the three load-transfer motors (ctrl = joint force [N] or moment [N m]), and with
+    ``trailer`` the semitrailer's pitch-couple motor (ctrl = torque [N m])."""
     import mujoco  # only the model builder needs it; the parameters stay importable without
 
-    for name, joint in ACTUATORS:
-        a = spec.add_actuator(name=name, target=joint)
-        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    targets = [(name, joint, mujoco.mjtTrn.mjTRN_JOINT) for name, joint in ACTUATORS]
+    if trailer:
+        targets.append((*TRAILER_ACTUATOR, mujoco.mjtTrn.mjTRN_SITE))
+    for name, target, trn in targets:
+        a = spec.add_actuator(name=name, target=target)
+        a.trntype = trn
+        if trn == mujoco.mjtTrn.mjTRN_SITE:
+            # a torque about the site's y axis: the rotational Jacobian maps it onto both
+            # pitch hinges (chassis and trailer), an external couple on the trailer body
+            a.gear = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
         a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
         a.biastype = mujoco.mjtBias.mjBIAS_NONE
         g = np.zeros(10)
@@ -122,6 +148,23 @@ def add_actuators(spec: Any) -> None:
         a.gainprm = g
         a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def trailer_couple(
+    accel: ArrayLike, sprung_mass: float, cog_height: float, unsprung: float, radius: float
+) -> NDArray[np.float64]:
+    """Pitch couple on the semitrailer [N m] (positive nose-down), shape (n,).
+
+    Parameters
+    ----------
+    accel : array_like, shape (n,)
+        Longitudinal acceleration [m/s^2] (negative braking).
+    sprung_mass, cog_height : float
+        Trailer sprung mass [kg] and its CoG height above the road [m].
+    unsprung, radius : float
+        Total unsprung mass of the trailer's axles [kg] and their tyre radius [m].
+    """
+    return -np.asarray(accel, dtype=float) * (sprung_mass * cog_height + unsprung * radius)
 
 
 def profile_acceleration(v_row: ArrayLike, dt: float) -> NDArray[np.float64]:
@@ -228,3 +271,51 @@ def quasi_static_pitch(
     spring_r = ds / (2 * wheel_rates[1]) if rear_rise is None else rear_rise(ds / 2)
     rise_r = spring_r + df / (2 * tyre_rates[1])
     return PitchEstimate(df, ds, (drop_f + rise_r) / wheelbase)
+
+
+@dataclass(frozen=True)
+class CombinationEstimate:
+    """Quasi-static axle-load changes of a tractor-semitrailer [N] (hand calculation)."""
+
+    front: float  # tractor front axle (both tyres)
+    rear: float  # tractor drive axle
+    trailer: float  # the trailer's axle group (all tyres)
+    kingpin: float  # extra load on the fifth wheel
+
+
+def quasi_static_combination(
+    accel: float,
+    tractor_mh: float,
+    trailer_mh: float,
+    wheelbase: float,
+    kingpin_ahead_of_rear: float,
+    group_distance: float,
+) -> CombinationEstimate:
+    """Hand calculation of the braking (driving) load transfer of a combination.
+
+    Each unit brakes its own mass (no coupling force). The trailer's couple
+    ``C = -a (m h)_trailer`` moves ``C / group_distance`` from its axle group to the fifth
+    wheel (the group's load change acting at its centre); the tractor carries its own
+    ``-a (m h)_tractor / L`` from rear to front and the extra kingpin load split by the
+    fifth wheel's position.
+
+    Parameters
+    ----------
+    accel : float
+        [m/s^2], negative braking.
+    tractor_mh, trailer_mh : float
+        ``sum m h`` of each unit [kg m]: sprung mass x CoG height plus the unsprung masses
+        x their tyre radii.
+    wheelbase, kingpin_ahead_of_rear, group_distance : float
+        Tractor wheelbase, fifth wheel ahead of the drive axle, kingpin to the centre of
+        the trailer's axle group [m].
+    """
+    df_tractor = -accel * tractor_mh / wheelbase
+    dk = -accel * trailer_mh / group_distance
+    share = kingpin_ahead_of_rear / wheelbase
+    return CombinationEstimate(
+        front=df_tractor + dk * share,
+        rear=-df_tractor + dk * (1.0 - share),
+        trailer=-dk,
+        kingpin=dk,
+    )

@@ -212,7 +212,7 @@ def build_model(
         # load-transfer motors appended after the MJCF's actuators (vehicle.longitudinal)
         from truckroad_sim.vehicle.longitudinal import add_actuators
 
-        add_actuators(spec)
+        add_actuators(spec, trailer=p.trailer.enabled)
     if timestep is not None:
         spec.option.timestep = float(timestep)
     if integrator is not None:
