@@ -98,3 +98,23 @@ def test_constant_speed_is_unchanged_by_the_switch() -> None:
     on = simulate(road, 15.0, p, duration=1.0, start=15.0)
     np.testing.assert_allclose(on.trailer_tyre_force, off.trailer_tyre_force, rtol=0, atol=1e-6)
     np.testing.assert_allclose(on.tyre_force, off.tyre_force, rtol=0, atol=1e-6)
+
+
+def test_batch_equals_sequential_with_the_trailer_switches_on() -> None:
+    from truckroad_sim.sim import Case, simulate_batch
+    from truckroad_sim.vehicle.tyre import TyreFootprint
+
+    p = preset("combination_40t").with_(
+        longitudinal=Longitudinal(enabled=True), tyre_footprint=TyreFootprint(model="tandem")
+    )
+    rng = np.random.default_rng(5)
+    road = _Flat(6001)
+    road.left = np.cumsum(rng.normal(size=road.left.size)) * 1e-4
+    road.right = np.cumsum(rng.normal(size=road.right.size)) * 1e-4
+    kw = {"duration": 2.0, "start": 15.0, "charge_scale": 0.95}  # the trailer valve pulses
+    cases = [Case(road, _braking(15.0, 0.5, 1.0), p, **kw), Case(road, 12.0, p, **kw)]
+    batch = simulate_batch(cases, nthread=2)
+    seq = [simulate(**c.kwargs(i)) for i, c in enumerate(cases)]
+    for s, b in zip(seq, batch, strict=True):
+        assert s.equals(b)  # every array bit for bit, the metadata too
+        assert s.trailer_tyre_force is not None and s.meta["trailer"]["valve_pulses"]
