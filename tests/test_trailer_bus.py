@@ -143,3 +143,27 @@ def test_a_solo_tractor_sends_one_vw_frame_per_request() -> None:
     assert np.isnan(log["VW.TrailerWeight"].value).all()
     assert not any(k.startswith("VW.AxleWeightTrailer") for k in log.signals)
     assert log["VW.AxleWeight"].t.size == log["VW.AxleLocation"].t.size == t[::500].size
+
+
+def test_rk4_trailer_tyre_force_describes_the_record_instant() -> None:
+    # RK4 feeds the road at mid-step; the recorded force is re-evaluated at the record
+    # instant (as the tractor's). Over a 20 mm cosine bump at 15 m/s, 2 ms agrees with
+    # 0.5 ms within 50 N, where the mid-step road would be off by kt v dt / 2 x slope.
+    class Bump:
+        def __init__(self) -> None:
+            self.x0, self.dx = 0.0, 0.01
+            x = np.arange(8001) * self.dx
+            u = (x - 30.0) / 0.5
+            self.left = np.where(np.abs(u) < 1, 0.02 * (1 + np.cos(np.pi * u)) / 2, 0.0)
+            self.right = self.left.copy()
+            self.slope = float(np.abs(np.diff(self.left)).max() / self.dx)
+
+    road = Bump()
+    kw = {"duration": 2.0, "start": 25.0, "ecu": False, "integrator": "rk4"}
+    coarse = simulate(road, 15.0, "combination_40t", timestep=0.002, **kw)
+    fine = simulate(road, 15.0, "combination_40t", timestep=0.0005, **kw)
+    f, ref = coarse.trailer_tyre_force, fine.trailer_tyre_force[::4]
+    assert np.abs(ref - ref[0]).max() > 10e3  # every trailer tyre rides over it [N]
+    kt = preset("combination_40t").trailer.tyre.stiffness
+    assert kt * 15.0 * 0.001 * road.slope > 500.0
+    assert np.abs(f - ref).max() < 50.0
