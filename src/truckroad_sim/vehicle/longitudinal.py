@@ -82,9 +82,10 @@ class Longitudinal:
         Apply the load transfer of the speed profile's acceleration (default off: today's
         behaviour, constant-speed oracle unchanged).
     cog_height : float, optional
-        Height of the sprung centre of mass above the road [m]; None (default): the
-        model's own, ``Derived.cog_height`` (tractor and kingpin payload, see
-        ``Masses``), so there is one source of truth for it.
+        Height of the tractor's sprung centre of mass above the road [m]; None (default):
+        the model's own, ``Derived.cog_height`` (tractor and kingpin payload, see
+        ``Masses``), so there is one source of truth for it. A semitrailer's is always
+        its own, ``Derived.trailer.cog_height`` (from the payload layout).
     anti_dive : float
         Fraction of the sprung load transfer under braking carried by the links [-] [E].
     anti_squat : float
