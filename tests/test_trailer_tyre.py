@@ -15,19 +15,6 @@ from truckroad_sim.vehicle.tyre import TyreFootprint, rigid_wheel_depth
 V = 10.0  # [m/s]
 
 
-class _Hole:
-    """Flat road with a sharp-edged hole in the left track at 20 m (grid 10 mm)."""
-
-    def __init__(self, length: float, depth: float, n: int = 6001, dx: float = 0.01) -> None:
-        self.x0, self.dx = 0.0, dx
-        x = np.arange(n) * dx
-        inside = (x >= 20.0 - 1e-9) & (x < 20.0 + length - 1e-9)
-        self.left = np.where(inside, -depth, 0.0)
-        self.right = np.zeros(n)
-        # linear interpolation between grid points widens the hole by one interval
-        self.span = (np.count_nonzero(inside) + 1) * dx
-
-
 def _run(road, p, start: float, duration: float) -> DriveRun:
     return DriveRun(
         road,
@@ -47,9 +34,9 @@ def _run(road, p, start: float, duration: float) -> DriveRun:
 
 
 @pytest.mark.parametrize("name", ["empty_trailer", "combination_40t"])
-def test_the_trailer_wheel_bridges_a_hole_shorter_than_its_footprint(name: str) -> None:
+def test_the_trailer_wheel_bridges_a_hole_shorter_than_its_footprint(name: str, hole_road) -> None:
     # 0.15 m x 50 mm hole in the left track at 36 km/h, every trailer axle crossing it.
-    road = _Hole(0.15, 0.05)
+    road = hole_road(0.15, 0.05)
     off = build_model(name).trailer_offsets[::2]
     start = float(off.max()) + 0.5
     duration = (20.5 - 0.5) / V  # until the last trailer axle is past the hole

@@ -12,19 +12,6 @@ from truckroad_sim.vehicle.tyre import HEAVY_TRUCK_TYRE_DAMPING, TyreFootprint, 
 RL = 2  # rear-left corner: the wheel in the hole
 
 
-class _Hole:
-    """Flat road with a sharp-edged hole in the left track at 20 m (grid 10 mm)."""
-
-    def __init__(self, length: float, depth: float, n: int = 6001, dx: float = 0.01) -> None:
-        self.x0, self.dx = 0.0, dx
-        x = np.arange(n) * dx
-        inside = (x >= 20.0 - 1e-9) & (x < 20.0 + length - 1e-9)
-        self.left = np.where(inside, -depth, 0.0)
-        self.right = np.zeros(n)
-        # linear interpolation between grid points widens the hole by one interval
-        self.span = (np.count_nonzero(inside) + 1) * dx
-
-
 def _drive(road, name: str, model: str, **changes):
     p = preset(name).with_(tyre_footprint=TyreFootprint(model=model), **changes)
     # implicitfast at 1 ms: records every 10 mm of road at 10 m/s, so the recorded effective
@@ -36,11 +23,11 @@ def _drive(road, name: str, model: str, **changes):
     )
 
 
-def test_short_hole_is_bridged():
+def test_short_hole_is_bridged(hole_road):
     # 0.15 m x 50 mm hole, unladen truck at 36 km/h. The point contact drops into it and
     # the tyre lifts off; the rigid cam sinks only the geometric depth
     # R - sqrt(R^2 - (L/2)^2) (about 7 mm), the tandem half of that.
-    road = _Hole(0.15, 0.05)
+    road = hole_road(0.15, 0.05)
     out = {m: _drive(road, "unladen", m)[0] for m in ("point", "rigid", "tandem")}
     r = preset("unladen").geometry.tyre_radius_rear
     d_rigid = float(rigid_wheel_depth(road.span, r))
@@ -57,11 +44,11 @@ def test_short_hole_is_bridged():
     assert peak["tandem"] < 0.5 * peak["point"]
 
 
-def test_thesis_pothole_edges_are_enveloped():
+def test_thesis_pothole_edges_are_enveloped(hole_road):
     # The 0.6 m sharp-edged hole (thesis figure 4.1 situation, 50 mm deep): longer than the
     # footprint, so the wheel still reaches the bottom, but the edges become ramps and the
     # far-edge impact is softened.
-    road = _Hole(0.6, 0.05)
+    road = hole_road(0.6, 0.05)
     point, _ = _drive(road, "thesis", "point")
     tandem, _ = _drive(road, "thesis", "tandem")
     assert tandem.road[:, RL].min() == pytest.approx(-0.05, abs=0.005)
@@ -116,11 +103,11 @@ def test_tyre_damping_acts_on_the_deflection_rate():
     assert np.std(d.wheel[tail, RL]) < np.std(plain.wheel[tail, RL])
 
 
-def test_short_cleat_is_enveloped():
+def test_short_cleat_is_enveloped(hole_road):
     # 20 mm x 20 mm cleat (a joint or a stone) at 36 km/h: the point contact is kicked up
     # by the full 20 mm in 2 ms; the tandem sees a ramp of at most 0.7 x 20 mm spread
     # over ~0.45 m, and the tyre-force peak drops accordingly.
-    road = _Hole(0.02, 0.02)
+    road = hole_road(0.02, 0.02)
     road.left = -road.left  # a cleat: the same plateau upwards
     point, _ = _drive(road, "unladen", "point")
     tandem, _ = _drive(road, "unladen", "tandem")
