@@ -69,6 +69,12 @@ def test_the_trailer_wheel_bridges_a_hole_shorter_than_its_footprint(name: str, 
     assert np.all(peak["tandem"] < peak["rigid"])
     # the statics are the same on every model (flat road at the start)
     np.testing.assert_allclose(left["tandem"][0], f0, rtol=1e-12)
+    # Drive.health() sees the trailer tyres too: each left tyre's airborne share
+    lifted = out["point"].health(lift_off_limit=0.0)
+    share = np.array(lifted.trailer_lift_off_fraction)
+    np.testing.assert_array_equal(share, (out["point"].trailer_tyre_force == 0).mean(axis=0))
+    assert np.all(share[::2] > 0) and sum("semitrailer tyre" in f for f in lifted.flags) >= 3
+    assert not any("semitrailer" in f for f in out["tandem"].health(lift_off_limit=0.0).flags)
 
 
 def test_damped_trailer_tyres_get_the_road_rate_term() -> None:

@@ -52,6 +52,9 @@ class DriveHealth:
         static state, ``meta["derived"]``, or ``vehicle.statics.derive`` of
         ``meta["vehicle"]``), or ``"first record (vehicle unknown)"``: the tyre forces at
         ``t = 0``, a fallback for a Drive without vehicle metadata.
+    trailer_lift_off_fraction : tuple of float
+        Share of the records with each semitrailer tyre off the ground (per trailer axle
+        left, right, front axle first) [-]; empty without a trailer.
     """
 
     lift_off_fraction: tuple[float, float, float, float]
@@ -61,6 +64,7 @@ class DriveHealth:
     n_records: int
     flags: tuple[str, ...]
     static_load_source: str = "vehicle statics"
+    trailer_lift_off_fraction: tuple[float, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -249,8 +253,20 @@ class Drive:
                     f"corner's static load (rating {bumpstop_rating:g} x = {1e-3 * lim:.0f} kN): "
                     "beyond what the structure stands"
                 )
+        t_lift = np.zeros(0)
+        if self.trailer_tyre_force is not None and n:
+            t_lift = (self.trailer_tyre_force == 0.0).mean(axis=0)
+            for j, f in enumerate(t_lift):
+                if f > lift_off_limit:
+                    side = "left" if j % 2 == 0 else "right"
+                    flags.append(
+                        f"semitrailer tyre axle {j // 2 + 1} {side} is off the ground {f:.1%} "
+                        f"of the time (limit {lift_off_limit:.0%})"
+                    )
         tup = lambda a: tuple(float(v) for v in a)  # noqa: E731
-        return DriveHealth(tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags), source)
+        return DriveHealth(
+            tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags), source, tup(t_lift)
+        )
 
     def _static_corner_loads(self) -> tuple[np.ndarray, str]:
         """Static tyre force per corner (FL, FR, RL, RR) [N] and where it comes from.
