@@ -50,6 +50,43 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
+def difference_reward(venv: Any, shadow: Any, normal: int) -> Any:
+    """``venv`` whose reward is its own minus that of ``shadow`` held at normal level.
+
+    ``shadow`` is a second fleet with the same seed and arguments: it drives the same
+    routes (the route draws and the preview noise do not depend on the actions) with the
+    action ``normal`` throughout. The difference removes what the level does not change
+    (tyre lift-off and ride comfort on a rough stretch, most of the return's variance)
+    and leaves what it does: the return of a route changes by a constant that does not
+    depend on the policy, so the optimal policy is the same (a control variate with
+    common random numbers; Wolpert and Tumer's difference rewards). Episode returns in
+    ``info["episode"]`` stay the agent's own.
+    """
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Difference(VecEnvWrapper):
+        def reset(self) -> np.ndarray:
+            shadow.reset()
+            return self.venv.reset()
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self.venv.step_async(actions)
+            shadow.step_async(np.full(self.num_envs, normal))
+
+        def step_wait(self) -> Any:
+            obs, rew, done, infos = self.venv.step_wait()
+            _, rew0, done0, _ = shadow.step_wait()
+            if not np.array_equal(done, done0):
+                raise RuntimeError("the shadow fleet fell out of step with the agent's routes")
+            return obs, rew - rew0, done, infos
+
+        def close(self) -> None:
+            shadow.close()
+            self.venv.close()
+
+    return _Difference(venv)
+
+
 def validation_return(agent: Any, env_kwargs: dict[str, Any], nthread: int = 1) -> float:
     """Mean return per route of ``agent`` on the 16 frozen v1 validation routes (seed 0)."""
     from truckroad_sim.env.evaluate import route_names, run_policy
@@ -69,6 +106,9 @@ def train_one(
     n_envs: int = 16,
     nthread: int = 1,
     eval_every: int = 10_000,
+    difference: bool = True,
+    normal_bias: float = 3.0,
+    action_type: str = "discrete",
 ) -> Path:
     """Train one agent; keep the checkpoint best on validation; return its directory."""
     import torch
@@ -83,12 +123,22 @@ def train_one(
     kw = dict(VARIANTS[variant])
     if algo == "sac":
         kw["action_type"] = "continuous"
+    elif action_type != "discrete":
+        kw["action_type"] = action_type
     env_kwargs = {k: v for k, v in kw.items() if k != "route_set"}
     raw = RideHeightSB3VecEnv(n_envs, seed=seed, nthread=nthread, **kw)
-    normal = int(np.argmin(np.abs(raw.venv.level_values)))  # index of normal level
+    # The action that keeps normal level: its index, or "hold" (1) for relative actions
+    # (the shadow fleet starts at normal level and holds it).
+    normal = (
+        1 if kw.get("action_type") == "relative" else int(np.argmin(np.abs(raw.venv.level_values)))
+    )
+    train_env: Any = raw
+    if difference:
+        shadow = RideHeightSB3VecEnv(n_envs, seed=seed, nthread=nthread, **kw)
+        train_env = difference_reward(raw, shadow, normal)
     # gamma 0.98 per 1 s step: a 50 s horizon, longer than the ECU's 5 s filter and a
     # level change (about 10 s) but shorter than a route.
-    venv = VecNormalize(raw, norm_obs=True, norm_reward=True, gamma=0.98)
+    venv = VecNormalize(train_env, norm_obs=True, norm_reward=True, gamma=0.98)
     if algo == "ppo":
         model = PPO(
             "MlpPolicy",
@@ -108,7 +158,9 @@ def train_one(
         with torch.no_grad():
             bias = model.policy.action_net.bias
             bias.zero_()
-            bias[normal] = 3.0  # softmax: e^3 / (e^3 + 3) = 0.87 on normal level
+            # 3 with 4 levels: softmax e^3 / (e^3 + 3) = 0.87 on normal level; with relative
+            # actions the same logit on "hold" keeps a level ~10 s between random changes
+            bias[normal] = normal_bias
     elif algo == "sac":
         model = SAC(
             "MlpPolicy",
@@ -126,7 +178,8 @@ def train_one(
         )
     else:
         raise ValueError(f"algo {algo!r}: ppo or sac")
-    run = out / f"{variant}-{algo}-s{seed}"
+    tag = "" if action_type == "discrete" or algo == "sac" else f"-{action_type}"
+    run = out / f"{variant}-{algo}{tag}-s{seed}"
     run.mkdir(parents=True, exist_ok=True)
     rows: list[tuple[int, float, float, int, float]] = []
     t0 = time.perf_counter()
@@ -137,6 +190,8 @@ def train_one(
         "env_kwargs": env_kwargs,
         "train_env_kwargs": kw,
         "n_envs": n_envs,
+        "difference_reward": difference,
+        "normal_bias": normal_bias,
     }
     best = {"value": -np.inf, "timesteps": 0}
 
@@ -276,6 +331,20 @@ def main() -> None:
         "--eval-every", type=int, default=10_000, help="steps between validation checkpoints"
     )
     ap.add_argument("--threads", type=int, default=1, help="MuJoCo threads")
+    ap.add_argument(
+        "--no-difference",
+        action="store_true",
+        help="train on the plain reward (default: minus a shadow fleet's at normal level)",
+    )
+    ap.add_argument(
+        "--normal-bias", type=float, default=3.0, help="initial logit of normal level/hold (PPO)"
+    )
+    ap.add_argument(
+        "--action-type",
+        choices=("discrete", "relative"),
+        default="discrete",
+        help="PPO's action: a level preset, or one preset lower/hold/higher",
+    )
     ap.add_argument("--out", type=Path, default=Path("runs"))
     args = ap.parse_args()
     for s in args.seeds:
@@ -288,6 +357,9 @@ def main() -> None:
             args.n_envs,
             args.threads,
             args.eval_every,
+            not args.no_difference,
+            args.normal_bias,
+            args.action_type,
         )
     print(plot_curves(args.out))
 

@@ -15,6 +15,7 @@ is a :class:`FileFormatError` naming the file and what is wrong.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -38,10 +39,13 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "clean_stale_temporaries",
     "ensure_output_dir",
+    "file_sha256",
     "npz_json",
     "npz_names",
     "read_npz",
+    "temp_beside",
 ]
 
 #: A leftover temporary of a live process is kept this long at most [s].
@@ -161,6 +165,28 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Atomic JSON file, indented, with a trailing newline."""
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def temp_beside(path: str | Path) -> Path:
+    """A new empty temporary file beside ``path`` for a writer that renames it itself.
+
+    Same folder and suffix, the writer's process id in its name (so
+    :func:`clean_stale_temporaries` can tell a leftover of a killed write), the
+    permissions ``open`` would give; stale temporaries of ``path`` are removed first.
+    """
+    fd, tmp = _mkstemp(Path(path))
+    os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
+    return Path(tmp)
 
 
 @contextlib.contextmanager

@@ -13,18 +13,21 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import hashlib
 import math
-import os
 import re
-import tempfile
 import warnings as _warnings
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+
+# One naming and one cleanup of temporaries for every writer of the project: a log's
+# temporary is io's (``.<name>.<pid>.<random>.tmp<suffix>``).
+from truckroad_sim.io import atomic_path as atomic_log_path
+from truckroad_sim.io import atomic_write_bytes as atomic_write_file
+from truckroad_sim.io import clean_stale_temporaries as clean_stale_temps
+from truckroad_sim.io import file_sha256, temp_beside
 
 __all__ = [
     "CanLogWarning",
@@ -211,8 +214,8 @@ def write_log(
 
     Frame time ``t`` is logged as ``start_time + t`` [s since the epoch]. Temporary files
     that earlier writes of the same log left behind when they were killed are removed
-    first (see :func:`clean_stale_temps`). ``atomic=False`` writes ``path`` directly (for
-    a caller that manages its own temporary file, such as
+    first (:func:`truckroad_sim.io.clean_stale_temporaries`). ``atomic=False`` writes
+    ``path`` directly (for a caller that manages its own temporary file, such as
     :func:`~truckroad_sim.can.truth.export_log`).
     """
     import can
@@ -241,103 +244,6 @@ def write_log(
 
 # Temporary files of this module carry the writer's process id, so a later write can tell
 # the leftovers of a killed writer (process gone) from a write in progress.
-_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[A-Za-z0-9_]+\.tmp(?P<suffix>\.[^.]*)?$")
-
-
-def _temp_prefix(p: Path) -> str:
-    return f".{p.name}.{os.getpid()}."
-
-
-def temp_beside(path: str | Path) -> Path:
-    """A new empty temporary file beside ``path``: same folder, same suffix, the writer's
-    process id in its name (so :func:`clean_stale_temps` can tell a leftover), the
-    permissions ``open`` would give. Stale temporaries of ``path`` are removed first."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    clean_stale_temps(p)
-    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(p), suffix=".tmp" + p.suffix, dir=p.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
-    return Path(tmp)
-
-
-@contextlib.contextmanager
-def atomic_log_path(path: str | Path) -> Iterator[Path]:
-    """A temporary path beside ``path`` (:func:`temp_beside`), renamed onto ``path`` on
-    success and removed on failure."""
-    p = Path(path)
-    tmp = temp_beside(p)
-    try:
-        yield tmp
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_file(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically through :func:`atomic_log_path` (fsynced)."""
-    with atomic_log_path(path) as tmp, open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    return Path(path)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def clean_stale_temps(path: str | Path) -> list[Path]:
-    """Remove the temporary files a killed write of ``path`` left beside it.
-
-    Only this module's temporaries of exactly ``path`` (``.<name>.<pid>.<random>.tmp``)
-    whose writing process no longer runs are removed; a write in progress by a live
-    process is left alone. Process ids are local: on a folder shared between machines a
-    leftover of another host may be kept (never a live write removed).
-
-    Returns
-    -------
-    list of Path
-        The files removed.
-    """
-    p = Path(path)
-    removed = []
-    try:
-        candidates = list(p.parent.glob(f".{_glob_escape(p.name)}.*.tmp*"))
-    except OSError:
-        return removed
-    for c in candidates:
-        m = _TEMP_RE.match(c.name)
-        if not m or m["name"] != p.name or _alive(int(m["pid"])):
-            continue
-        with contextlib.suppress(OSError):
-            c.unlink()
-            removed.append(c)
-    return removed
-
-
-def _glob_escape(name: str) -> str:
-    """``name`` with glob metacharacters escaped."""
-    return re.sub(r"([*?\[])", r"[\1]", name)
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, OSError):
-        return True  # exists (another user) or cannot tell: keep the file
-    return True
-
-
-# One BLF CAN_MESSAGE object: base header, header v1 (nanosecond time) and CAN_MSG, the
-# layout python-can's BLFWriter packs with struct (48 bytes, no padding).
 _BLF_CAN_MESSAGE = np.dtype(
     [
         ("signature", "S4"),
@@ -729,15 +635,6 @@ def read_log(path: str | Path) -> Frames:
 
 def _why(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 (hex) of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _sidecar_mismatch(log: Path) -> list[str]:

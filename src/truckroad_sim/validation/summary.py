@@ -22,7 +22,6 @@ committed summary with the tolerances of :data:`TOLERANCES`.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import math
@@ -34,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.io import atomic_write_json, atomic_write_text
+from truckroad_sim.io import atomic_write_json, atomic_write_text, file_sha256
 from truckroad_sim.validation.claims import CLAIMS, judge_all
 from truckroad_sim.validation.results import Table
 
@@ -237,7 +236,7 @@ def read_provenance(folder: str | Path) -> dict[str, Any]:
 
 def study_digest(path: str | Path) -> str:
     """SHA-256 of a study file's bytes (a changed study invalidates its summary)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return file_sha256(path)
 
 
 def _git(*args: str) -> str | None:
