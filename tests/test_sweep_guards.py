@@ -466,3 +466,16 @@ def test_every_sweep_option_has_help():
             if isinstance(action, argparse._HelpAction):
                 continue
             assert action.help and action.help != argparse.SUPPRESS, (command, action.dest)
+
+
+def test_expected_work_counts_the_identification_drives(repo_root) -> None:
+    """load_mismatch: 2 classes x 3 vehicles x 2 seeds drives of 1.5 km at 20 m/s, and per
+    vehicle and test class the identified response's calibration drives: 3 km on each of
+    the two other classes of B, C, D at 0.75 and 1.25 x 20 m/s."""
+    from truckroad_sim.validation.sweep import expected_work
+
+    n, seconds = expected_work(load_sweep(repo_root / "scenarios/studies/load_mismatch.toml"))
+    drives = 2 * 3 * 2 * 1500.0 / 20.0
+    calibration = 2 * 3 * 2 * (3000.0 / 15.0 + 3000.0 / 25.0)
+    assert n == 2 * 3 * 2 + 2 * 3
+    assert seconds == pytest.approx(drives + calibration)

@@ -142,6 +142,10 @@ class Identification:
         return float(np.mean(self.spread_db[sel])) if np.any(sel) else math.nan
 
 
+#: Length of each calibration drive of :func:`identified_response` [m].
+IDENTIFY_LENGTH = 3000.0
+
+
 def calibration_conditions(
     test_classes: tuple[str, ...], test_speed: float, test_coherence: str
 ) -> tuple[tuple[str, ...], tuple[float, ...], str]:
@@ -159,7 +163,7 @@ def identified_response(
     speeds: tuple[float, ...],
     classes: tuple[str, ...] = ("C",),
     coherence: str = "bormann",
-    length: float = 3000.0,
+    length: float = IDENTIFY_LENGTH,
     seed: int = 8608,
 ) -> Identification:
     """Road-to-level gain of a truck identified from independent calibration drives (cached).

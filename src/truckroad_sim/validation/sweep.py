@@ -469,9 +469,12 @@ def expected_work(sweep: Sweep) -> tuple[int, float]:
     """Distinct drives of a sweep and their total simulated time [s] (rough cost).
 
     Cases that differ only in the signal chain or the estimator share one drive (as the
-    runner groups them); an identified response adds its 5 km identification drive per
-    vehicle and speed.
+    runner groups them); an identified response adds its calibration drives
+    (``validation.case.identified_response``: 3 km per calibration class and speed, once
+    per vehicle and condition set, as its cache).
     """
+    from truckroad_sim.validation.case import IDENTIFY_LENGTH, calibration_conditions
+
     base = to_dict(sweep.base)
     drives: dict[str, float] = {}
     for point in sweep.points():
@@ -483,8 +486,11 @@ def expected_work(sweep: Sweep) -> tuple[int, float]:
         for k in sweep.seed_indices:
             drives[f"{key}/{k}"] = seconds
         if sc.estimator.model == "identified":
-            ident = json.dumps([to_dict(sc.vehicle), d.speed], sort_keys=True)
-            drives[f"identify/{ident}"] = 5000.0 / d.speed
+            test_classes = tuple(sorted({seg.iso_class or "" for seg in sc.road.segments}))
+            cond = calibration_conditions(test_classes, d.speed, sc.road.coherence.model)
+            classes, speeds, _coh = cond
+            ident = json.dumps([to_dict(sc.vehicle), cond], sort_keys=True)
+            drives[f"identify/{ident}"] = sum(IDENTIFY_LENGTH / v for v in speeds) * len(classes)
     return len(drives), sum(drives.values())
 
 
