@@ -5,7 +5,8 @@ decimated to 100 Hz records) against, in the same process and on the same model:
 
 - bare ``mj_step(m, d, nstep=N)`` (constant ctrl, one C call): the ceiling;
 - ``mujoco.rollout`` with the per-step road ctrl array alone (no ECU, no output copy);
-- a Python loop of ``mj_step`` writing the road ctrl each step (the baseline to beat);
+- a Python loop of ``mj_step`` writing the road ctrl each step (the baseline to beat), and
+  the same loop copying the sensordata of each step (what a user's loop would keep);
 - ``scipy.integrate.solve_ivp`` (RK45) of the same model linearised (7-DOF linear ride
   model, continuous time), on a 5 s section;
 - ``simulate_batch`` of ``--batch`` drives (different roads, speeds and loads) with the
@@ -19,6 +20,9 @@ simulated second (median of the repeats) and the model's sizes.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_drive.py [--repeats 3] [--km 10]``.
 Timings are medians over round-robin repeats; ratios are the trustworthy part.
+``simulate()`` rolls the physics on a worker thread while its caller's thread does the
+bookkeeping, so its process-CPU time counts both threads: judge it by wall time (on a
+machine with a free core), the others by either.
 """
 
 from __future__ import annotations
@@ -161,6 +165,20 @@ def main() -> None:
             mujoco.mj_step(m, d)
         return _since(t0) * (n / nl)
 
+    def t_loop_rec() -> np.ndarray:
+        # the loop a user would write to keep what simulate() keeps: the sensors per step
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
+        cols = tm.tyre_ctrl
+        h = heights[:nl]
+        rec = np.empty((nl, m.nsensordata))
+        t0 = _clock()
+        for i in range(nl):
+            d.ctrl[cols] = h[i]
+            mujoco.mj_step(m, d)
+            rec[i] = d.sensordata
+        return _since(t0) * (n / nl)
+
     a_lin, b_lin = linear_model(tm)
     t_ivp_s = 5.0
     n_ivp = int(t_ivp_s / dt)
@@ -222,6 +240,7 @@ def main() -> None:
         "bare mj_step(nstep)": t_bare,
         "rollout, road ctrl only": t_rollout,
         "Python mj_step loop": t_loop,
+        "Python loop + sensordata copy": t_loop_rec,
         "solve_ivp linear 7-DOF": t_ivp,
         f"simulate_batch, {nb} drives, 2 thr": t_batch,
         f"Batch.rollout bare, {nb}, 2 thr": t_batch_bare,
@@ -268,6 +287,14 @@ def main() -> None:
         f"simulate() / rollout with road ctrl only: wall {med_w[ro] / med_w['simulate()']:.3f},"
         f" CPU {med_c[ro] / med_c['simulate()']:.3f},"
         f" best CPU {min_c[ro] / min_c['simulate()']:.3f}"
+    )
+    lp = "Python mj_step loop"
+    min_w = {k: min(float(v[0]) for v in vals) for k, vals in times.items()}
+    print(
+        f"simulate() / Python loop (> 1: simulate faster): wall "
+        f"{med_w[lp] / med_w['simulate()']:.3f},"
+        f" best wall {min_w[lp] / min_w['simulate()']:.3f}; simulate() / bare: best wall "
+        f"{min_w['bare mj_step(nstep)'] / min_w['simulate()']:.3f}"
     )
     kb, ks = f"Batch.rollout bare, {nb}, 2 thr", f"simulate_batch, {nb} drives, 2 thr"
     print(
