@@ -13,7 +13,7 @@ import numpy as np
 
 from truckroad_sim.io import FileFormatError, atomic_write_bytes, npz_json, read_npz
 
-__all__ = ["ARRAY_FIELDS", "Drive", "DriveHealth"]
+__all__ = ["ARRAY_FIELDS", "OPTIONAL_FIELDS", "Drive", "DriveHealth"]
 
 #: Channels kept in float64 by ``save(precision="float32")``: time and position need
 #: all digits (float32 resolves only 0.5 mm at 6 km), speed compresses to nothing.
@@ -52,6 +52,9 @@ class DriveHealth:
         static state, ``meta["derived"]``, or ``vehicle.statics.derive`` of
         ``meta["vehicle"]``), or ``"first record (vehicle unknown)"``: the tyre forces at
         ``t = 0``, a fallback for a Drive without vehicle metadata.
+    trailer_lift_off_fraction : tuple of float
+        Share of the records with each semitrailer tyre off the ground (per trailer axle
+        left, right, front axle first) [-]; empty without a trailer.
     """
 
     lift_off_fraction: tuple[float, float, float, float]
@@ -61,6 +64,7 @@ class DriveHealth:
     n_records: int
     flags: tuple[str, ...]
     static_load_source: str = "vehicle statics"
+    trailer_lift_off_fraction: tuple[float, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -147,6 +151,10 @@ class Drive:
         at the driver's seat, world frame, gravity excluded.
     acc_axle : (n, 2) [m/s^2]
         Vertical acceleration of the front and rear axle.
+    trailer_tyre_force : (n, 2 a) [N], optional
+        Vertical tyre force of the semitrailer's ``a`` axles, left and right of each axle
+        in turn, front axle first (``VehicleParams.trailer``); ``None`` for a tractor
+        without trailer (absent from its NPZ file too).
     meta : dict
         Case name, scenario, seed, vehicle parameters, simulator options, valve pulses
         and provenance (package versions); with ``VehicleParams.air`` on, ``"air"``: air
@@ -179,6 +187,7 @@ class Drive:
     acc_seat: np.ndarray
     acc_axle: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    trailer_tyre_force: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -186,12 +195,19 @@ class Drive:
         return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """All array fields by name."""
-        return {k: getattr(self, k) for k in ARRAY_FIELDS}
+        """All array fields by name (optional ones only where present)."""
+        out = {k: getattr(self, k) for k in ARRAY_FIELDS}
+        for k in OPTIONAL_FIELDS:
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        return out
 
     def equals(self, other: Drive) -> bool:
         """Bit-identical arrays (NaN-aware) and equal metadata apart from provenance."""
-        for k in ARRAY_FIELDS:
+        for k in OPTIONAL_FIELDS:
+            if (getattr(self, k) is None) != (getattr(other, k) is None):
+                return False
+        for k in (*ARRAY_FIELDS, *(k for k in OPTIONAL_FIELDS if getattr(self, k) is not None)):
             a, b = getattr(self, k), getattr(other, k)
             if a.shape != b.shape or a.dtype != b.dtype or not np.array_equal(a, b, equal_nan=True):
                 return False
@@ -237,8 +253,20 @@ class Drive:
                     f"corner's static load (rating {bumpstop_rating:g} x = {1e-3 * lim:.0f} kN): "
                     "beyond what the structure stands"
                 )
+        t_lift = np.zeros(0)
+        if self.trailer_tyre_force is not None and n:
+            t_lift = (self.trailer_tyre_force == 0.0).mean(axis=0)
+            for j, f in enumerate(t_lift):
+                if f > lift_off_limit:
+                    side = "left" if j % 2 == 0 else "right"
+                    flags.append(
+                        f"semitrailer tyre axle {j // 2 + 1} {side} is off the ground {f:.1%} "
+                        f"of the time (limit {lift_off_limit:.0%})"
+                    )
         tup = lambda a: tuple(float(v) for v in a)  # noqa: E731
-        return DriveHealth(tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags), source)
+        return DriveHealth(
+            tup(lift), tup(load), tup(bump), tup(limit), n, tuple(flags), source, tup(t_lift)
+        )
 
     def _static_corner_loads(self) -> tuple[np.ndarray, str]:
         """Static tyre force per corner (FL, FR, RL, RR) [N] and where it comes from.
@@ -330,12 +358,14 @@ class Drive:
             or arrays too large for the memory limit; the message names the file.
         """
         p = Path(path)
-        z = read_npz(p, ("meta", *ARRAY_FIELDS), what="Drive")
+        z = read_npz(p, ("meta", *ARRAY_FIELDS), OPTIONAL_FIELDS, what="Drive")
         meta = npz_json(z, "meta", p)
         if not isinstance(meta, dict):
             raise FileFormatError(f"{p}: array 'meta' should hold a JSON table")
         arrays = {
-            k: z[k].astype(np.float64) if z[k].dtype == np.float32 else z[k] for k in ARRAY_FIELDS
+            k: z[k].astype(np.float64) if z[k].dtype == np.float32 else z[k]
+            for k in (*ARRAY_FIELDS, *OPTIONAL_FIELDS)
+            if k in z
         }
         n = arrays["t"].shape[:1]
         bad = [f"{k} {a.shape}" for k, a in arrays.items() if a.ndim == 0 or a.shape[:1] != n]
@@ -357,4 +387,9 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
 
-ARRAY_FIELDS = tuple(f.name for f in fields(Drive) if f.name != "meta")
+#: Array fields a Drive may lack (None): channels of optional vehicle parts.
+OPTIONAL_FIELDS = ("trailer_tyre_force",)
+#: Array fields every Drive has.
+ARRAY_FIELDS = tuple(
+    f.name for f in fields(Drive) if f.name != "meta" and f.name not in OPTIONAL_FIELDS
+)
