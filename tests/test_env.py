@@ -807,3 +807,36 @@ def test_tune_grids_contain_never_lower_and_resume(tmp_path, monkeypatch):
     ns: dict = {"math": __import__("math"), "Any": object}
     exec(src, ns)  # the printed TUNED block is valid Python with the best point
     assert ns["TUNED"]["speed_rule"] == out["speed_rule"]["best"]
+
+
+def test_split_step_re_runs_a_truck_whose_pulse_starts_before_the_split():
+    """Vector core: truck 0's ECU is busy for 0.2 s more and then due a pulse (the step is
+    rolled in two parts, split at that pulse's start); truck 1 decides a pulse at its
+    first sample, which starts before the split. Truck 1 still gets the same physics and
+    pulses as a single env in the same state."""
+    from truckroad_sim.env.routes import RouteSpec
+
+    spec = RouteSpec("s", ((400.0, "C", 60 / 3.6),), "unladen", road_seed=3, wobble=0.0)
+    venv = RideHeightVectorEnv(2, nthread=1, version="v1")
+    env = RideHeightEnv(version="v1")
+    venv.reset(seed=0, options={"route": spec})
+    env.reset(seed=1, options={"route": spec})
+    for _ in range(12):  # past the start, no pulse pending
+        venv.step(np.full(2, 2))
+        env.step(2)
+    vc, sc = venv.core.ctl, env.core.ctl
+    k0 = int(venv.core.k[0])
+    assert k0 == env.core.k[0] and (vc.p_stop <= k0).all() and sc.p_stop[0] <= k0
+    vc.busy[0], vc.y[0] = k0 + 100, vc.target[0] + 0.02  # due at its first free sample
+    nl2 = float(env.level_values[1])  # truck 1 is commanded NL2 (-25 mm) in this step
+    for c in (vc, sc):  # just inside NL2's dead band; the level (near 0) pulls it out
+        j = 1 if c is vc else 0
+        c.busy[j] = 0
+        c.y[j] = nl2 + c.ecu.deadband_drive - 1e-6
+    _, rv, *_, iv = venv.step(np.array([2, 1]))
+    _, rs, *_, is_ = env.step(1)
+    assert rv[1] == rs
+    assert iv["level"][1] == is_["level"]
+    assert (int(vc.p_start[1]), int(vc.p_stop[1])) == (int(sc.p_start[0]), int(sc.p_stop[0]))
+    assert k0 < vc.p_start[1] < k0 + 175  # the case in question: a pulse before the split
+    assert k0 + 175 <= vc.p_start[0]  # truck 0's pulse, where the split was

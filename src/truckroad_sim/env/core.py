@@ -661,8 +661,14 @@ class TruckCore:
             r1 = rows[rows < split]
             x1 = sd[:, r1, self.c_level]
             new = ctl.scan(ids, x1, k0[:, None] + r1[None, :], moving[:, : r1.size])
-            for mask, start, _stop, _rate in new:
-                used += mask & (start < k0 + h)
+            # Another truck's pulse may start before the split (decided early, with the
+            # old plan simulated past its start): it stays unsimulated (used 0) and the
+            # loop below re-runs that truck from its start.
+            early = np.zeros(n, dtype=bool)
+            for t, (mask, start, _stop, _rate) in enumerate(new):
+                if t == 0:
+                    early = mask & (start < k0 + split)
+                used += mask & ~early & (start < k0 + h)
             plan = [(m & (t < used), *r) for t, (m, *r) in enumerate(new)]
             vrate = self._valve(ecu0[2:], k0, h, plan)
             if vrate is not None:
