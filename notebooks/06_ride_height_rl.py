@@ -43,7 +43,8 @@ register_envs()  # `import truckroad_sim` does this once the package hook is wir
 #
 # One step of v0 is 0.1 s (v1: 1 s, the `decision_period` option): the agent commands
 # a target level, the truck's own level controller (dead band, filtered level, valve
-# flow limits, dead time) carries it out over 50 physics steps of RK4 at 2 ms. The observation holds only what the ECU can know.
+# flow limits, dead time) carries it out over 50 physics steps of RK4 at 2 ms. The
+# observation holds only what the ECU can know.
 
 # %%
 env = gym.make(ENV_ID)
