@@ -28,6 +28,11 @@ say) it is the best open-loop schedule this search found, not a proof of optimal
 :meth:`BoundResult.check` lists runs that beat it; such a run's trace can be passed
 back in (``traces=``) to tighten it. The DP and the splice are what make it more than
 the best of the candidates (:attr:`BoundResult.scores` says by how much per route).
+
+Measured on the 40 v1 test routes (seed 0, ``results/ride_height``): -11.89 ct per
+route, 0.11 [0.07, 0.16] ct above the fixed normal level (the tuned rules' value); a
+DP or splice schedule is the best on 27 of the 40 routes, fixed NL2 on 6, normal on 7;
+no baseline run beats it on any route.
 """
 
 from __future__ import annotations
