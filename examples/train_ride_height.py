@@ -39,11 +39,13 @@ from typing import Any
 
 import numpy as np
 
+# decision_period explicit: a saved agent is evaluated with the arguments it was trained on
 VARIANTS: dict[str, dict[str, Any]] = {
-    "v1": {"version": "v1", "route_set": "train"},
+    "v1": {"version": "v1", "route_set": "train", "decision_period": 1.0},
     "preview": {
         "version": "v1",
         "route_set": "train",
+        "decision_period": 1.0,
         "preview_range": 30.0,
         "preview_points": 20,
     },
