@@ -15,11 +15,12 @@ Ratios env / ceiling are printed (what the ECU, features, costs and Python cost,
 re-run of the rest of a step after a valve pulse the ECU decided inside it).
 Run: ``python benchmarks/bench_env.py [--envs 16] [--threads 2] [--seconds 200]``.
 
-Measured 2026-12-15 (2 shared cores, other jobs running, so the 2-thread ceiling was
-at times no faster than 1 thread), ratio env / ceiling at the 1 s decision period:
-single 0.89-0.93, vector 16 x 1 thread 0.93-0.94, 16 x 2 threads 0.84-0.94 (about
-95 env-steps/s single = 95x real time; 170 with two free cores); at 0.1 s: single
-0.61-0.66 (Python per step is then a fifth of the 1 ms of physics), vector 0.80-0.88.
+Measured 2026-12-15 (2 shared cores, other jobs running), ratio env / ceiling at the
+1 s decision period, with both cores free for the 2-thread case (08:47 UTC, after the
+last speed-up): single 0.90 (96 env-steps/s = 96x real time), vector 16 x 1 thread
+0.92, 16 x 2 threads 0.90 (187 env-steps/s); earlier runs on a busier machine gave
+0.89-0.93, 0.93-0.94 and 0.84-0.94. At 0.1 s: single 0.61-0.66 (Python per step is then
+a fifth of the 1 ms of physics), vector 0.80-0.88.
 """
 
 from __future__ import annotations
