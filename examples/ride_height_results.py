@@ -2,11 +2,12 @@
 on the 40 frozen v1 test routes, for ``RideHeight-v1`` and ``RideHeightPreview-v1``.
 
 Each variant is exactly ``truckroad env evaluate --version v1 [--preview] --tuned --bound
---json results/ride_height/<variant>.json`` (seed 0, the default v1 policies: fixed
-normal, -40 mm and +40 mm, and the three tuned rules); then ``summary.json`` and
-``summary.csv`` are written from both JSON files: per variant and policy the mean return
-per route with its 95 % bootstrap interval, each cost per 100 km, and the bound's gain
-over the best baseline (paired bootstrap over routes), with provenance. Run::
+--policy <agent> ... --json results/ride_height/<variant>.json`` (seed 0, the default v1
+policies: fixed normal, -40 mm and +40 mm, the three tuned rules, and the variant's three
+shipped agents, :data:`AGENTS`); then ``summary.json`` and ``summary.csv`` are written
+from both JSON files: per variant and policy the mean return per route with its 95 %
+bootstrap interval, each cost per 100 km, the bound's gain over the best baseline and the
+best agent's difference to it (paired bootstrap over routes), with provenance. Run::
 
     python examples/ride_height_results.py --variant v1        # ~5-10 min on 2 cores
     python examples/ride_height_results.py --variant preview
@@ -33,10 +34,17 @@ from truckroad_sim.provenance import provenance
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "ride_height"
 VARIANTS = {"v1": [], "preview": ["--preview"]}
+#: The shipped agents (``truckroad_sim/env/policies``) evaluated with each variant.
+AGENTS = {
+    "v1": [f"v1-ppo-s{s}" for s in range(3)],
+    "preview": [f"preview-ppo-s{s}" for s in range(3)],
+}
 
 
 def run_variant(name: str, threads: int) -> list[str]:
     argv = ["env", "evaluate", "--version", "v1", *VARIANTS[name], "--tuned", "--bound"]
+    for agent in AGENTS[name]:
+        argv += ["--policy", agent]
     argv += ["--threads", str(threads), "--json", str(OUT / f"{name}.json")]
     parser = argparse.ArgumentParser()
     cli_env.register(parser.add_subparsers(dest="command", required=True))
@@ -85,9 +93,25 @@ def summary(commands: dict[str, list[str]]) -> None:
                 row[f"{k}_per_100km"] = v / km[p] * 100.0
             rows.append(row)
         bound = np.array(data["bound"]["returns"])
-        best = max(per_route, key=lambda p: np.mean(list(per_route[p].values())))
-        diff = bound - np.array([per_route[best][r] for r in routes])
+        means = {p: float(np.mean(list(v.values()))) for p, v in per_route.items()}
+        mean = means.__getitem__
+        agents = [p for p in per_route if p in AGENTS[name]]
+        best = max((p for p in per_route if p not in agents), key=mean)
+        base = np.array([per_route[best][r] for r in routes])
+        diff = bound - base
         m, lo, hi = bootstrap_mean(diff, np.random.default_rng(0))
+        agent_row: dict[str, object] = {}
+        if agents:
+            top = max(agents, key=mean)
+            d_a = np.array([per_route[top][r] for r in routes]) - base
+            am, alo, ahi = bootstrap_mean(d_a, np.random.default_rng(0))
+            agent_row = {
+                "best_agent": top,
+                "agent_minus_best_baseline": am,
+                "ci": [alo, ahi],
+                "beats_best_baseline": bool(alo > 0),
+                "gap_to_bound_closed": am / m if m > 0 else None,
+            }
         gains[name] = {
             "best_baseline": best,
             "bound_minus_best": m,
@@ -99,6 +123,7 @@ def summary(commands: dict[str, list[str]]) -> None:
                 c: data["bound"]["choice"].count(c) for c in sorted(set(data["bound"]["choice"]))
             },
             "violations": data["bound"]["violations"],
+            "agents": agent_row,
         }
     keys = list(dict.fromkeys(k for r in rows for k in r))
     buf = io.StringIO()

@@ -1,0 +1,56 @@
+"""The README's ride-height numbers come from ``results/ride_height/summary.json``.
+
+``examples/ride_height_results.py`` regenerates the summary (about 15 min per variant,
+not run here); this test fails when the README's table or sentences and the committed
+summary disagree, and checks the summary's own invariants: the bound is above every
+baseline and agent in mean, and no run beats it on any route.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+@pytest.fixture
+def summary(repo_root):
+    return json.loads((repo_root / "results/ride_height/summary.json").read_text())
+
+
+def _rows(summary, variant):
+    return {r["policy"]: r for r in summary["rows"] if r["variant"] == variant}
+
+
+def _ci(r) -> str:
+    return f"{r['return']:.2f} [{r['return_lo']:.2f}, {r['return_hi']:.2f}]"
+
+
+def test_readme_table_is_the_committed_summary(summary, repo_root) -> None:
+    readme = (repo_root / "README.md").read_text()
+    rows = _rows(summary, "v1")
+    bound = _ci(rows["clairvoyant_bound"])
+    assert f"| clairvoyant bound (best simulated schedule, see below) | {bound} |" in readme
+    assert f"| fixed normal level | {_ci(rows['fixed_normal'])} |" in readme
+    hi, lo = rows["fixed_highest"]["return"], rows["fixed_lowest"]["return"]
+    assert f"| fixed +40 mm / -40 mm | {hi:.2f} / {lo:.2f} |" in readme
+    g = summary["bound"]["v1"]
+    assert (
+        f"{g['bound_minus_best']:.2f} [{g['ci'][0]:.2f}, {g['ci'][1]:.2f}] ct per route" in readme
+    )
+    for variant in ("v1", "preview"):
+        a = summary["bound"][variant]["agents"]
+        text = f"{a['agent_minus_best_baseline']:.2f} [{a['ci'][0]:.2f}, {a['ci'][1]:.2f}]"
+        assert text in readme, (variant, text)
+        assert ("no agent beats" in readme) == (not a["beats_best_baseline"])
+
+
+def test_summary_covers_both_variants_agents_and_the_bound_bounds(summary) -> None:
+    for variant in ("v1", "preview"):
+        rows = _rows(summary, variant)
+        agents = [p for p in rows if "-ppo-" in p]
+        assert len(agents) == 3, (variant, sorted(rows))
+        bound = rows["clairvoyant_bound"]["return"]
+        assert all(r["return"] <= bound for p, r in rows.items() if p != "clairvoyant_bound")
+        assert summary["bound"][variant]["violations"] == []
+        assert all(r["routes"] == 40 for r in rows.values())
