@@ -426,6 +426,17 @@ class DriveRun:
             )
         return _Inputs(k, stop, road_chunk, ctrl)
 
+    def touch(self, inp: _Inputs) -> None:
+        """Fault in the Drive memory the chunk of ``inp`` will write (direct mode).
+
+        The Drive's sensordata block is allocated untouched; the first write of each page
+        costs a page fault and zeroing. Done here, overlapped with the rolling chunk, the
+        physics thread does not pay it (measured: the rollout's per-step cost within 1-3 %
+        of bare ``mj_step`` instead of 7-9 % over a 400 s drive).
+        """
+        if self.direct:
+            self.sens_all[inp.k : inp.stop].fill(0.0)
+
     def follows(self, inp: _Inputs | None) -> bool:
         """Whether ``inp`` are the inputs of the next chunk (its start and span)."""
         return inp is not None and inp.k == self.k and inp.stop == min(self.n, self.k + self.span)

@@ -194,6 +194,8 @@ def simulate(
             inputs[nxt] = (
                 run.inputs(run.stop, run.next_span(), ctrls[nxt]) if run.stop < run.n else None
             )
+            if inputs[nxt] is not None:
+                run.touch(inputs[nxt])
             sd = rolling.result()
             warned = warning_names(np.array([w.number for w in warnings]))
             pending = run.scan(sd, warned)
