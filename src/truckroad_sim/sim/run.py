@@ -347,6 +347,8 @@ class DriveRun:
         # and ramped runs fall out of step (measured slower there).
         self.first_span = max(1, self.chunk // _RAMP) if ecu and ramp else self.chunk
         self.span = self.first_span  # steps of the next chunk (<= chunk)
+        # The filter's settling after the start (3 tau while driving): chunks stay short.
+        self.settle = round(3.0 * p.ecu.tau_drive / dt) if ecu and ramp else 0
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         # A batch passes a zeroed view of its own (nsim, chunk, nu) control block.
         if ctrl is None:
@@ -470,7 +472,12 @@ class DriveRun:
 
     def next_span(self) -> int:
         """Length of the chunk after the current one if this one runs to its end."""
-        return min(self.chunk, 2 * self.span)
+        span = min(self.chunk, 2 * self.span)
+        if self.stop < self.settle:
+            # While the level filter settles after the start, its first correction may
+            # come at any time: short chunks keep the steps a pulse discards small.
+            span = min(span, self.first_span)
+        return span
 
     def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
         """The error naming this case, its vehicle and integrator."""
