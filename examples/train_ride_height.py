@@ -118,7 +118,7 @@ def train_one(
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from truckroad_sim.env.agents import Agent, save_agent
+    from truckroad_sim.env.agents import Agent, norm_arrays, save_agent
     from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
 
     torch.set_num_threads(1)
@@ -198,13 +198,7 @@ def train_one(
     best = {"value": -np.inf, "timesteps": 0}
 
     def checkpoint() -> float:
-        norm = {
-            "mean": venv.obs_rms.mean,
-            "var": venv.obs_rms.var,
-            "clip": np.array(venv.clip_obs),
-            "epsilon": np.array(venv.epsilon),
-        }
-        val = validation_return(Agent(model, norm, meta), env_kwargs, nthread)
+        val = validation_return(Agent(model, norm_arrays(venv), meta), env_kwargs, nthread)
         if val > best["value"]:
             best.update(value=val, timesteps=int(model.num_timesteps))
             save_agent(

@@ -141,3 +141,24 @@ def test_shipped_agents_load_and_step():
             agent, ["v1-validation-000"], 0, nthread=1, max_episode_steps=30, **agent.env_kwargs
         )
         assert res.policy == agent.name and np.isfinite(res.reward)
+
+
+def test_saved_agent_acts_as_the_model_on_normalised_observations(tmp_path):
+    """save_agent -> load_agent: same normalisation arrays, same deterministic actions."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from truckroad_sim.env.agents import load_agent, norm_arrays, save_agent
+    from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
+
+    venv = VecNormalize(RideHeightSB3VecEnv(2, seed=0, version="v1", route_length=300.0))
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=32)  # moves the running mean away from 0
+    save_agent(tmp_path / "a", model, venv, {"name": "a", "env_kwargs": {"version": "v1"}})
+    agent = load_agent(tmp_path / "a")
+    for k, v in norm_arrays(venv).items():
+        np.testing.assert_array_equal(agent.norm[k], v)
+    raw = venv.get_original_obs()
+    np.testing.assert_allclose(agent.normalise(raw), venv.normalize_obs(raw), rtol=1e-6)
+    want, _ = model.predict(venv.normalize_obs(raw), deterministic=True)
+    np.testing.assert_array_equal(agent(raw, {}, np.zeros(2, dtype=bool)), want)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Agent", "load_agent", "save_agent", "shipped_agents"]
+__all__ = ["Agent", "load_agent", "norm_arrays", "save_agent", "shipped_agents"]
 
 POLICY_DIR = Path(__file__).parent / "policies"
 _ALGOS = ("PPO", "SAC", "TD3")
@@ -49,6 +49,17 @@ class Agent:
         return np.asarray(act)
 
 
+def norm_arrays(venv_norm: Any) -> dict[str, np.ndarray]:
+    """The observation normalisation of an SB3 ``VecNormalize`` as :class:`Agent` takes it."""
+    rms = venv_norm.obs_rms
+    return {
+        "mean": rms.mean,
+        "var": rms.var,
+        "clip": np.array(venv_norm.clip_obs),
+        "epsilon": np.array(venv_norm.epsilon),
+    }
+
+
 def save_agent(path: str | Path, model: Any, venv_norm: Any, meta: dict[str, Any]) -> Path:
     """Write ``model.zip``, ``vecnormalize.npz`` and ``agent.json`` into ``path``."""
     from truckroad_sim.io import atomic_path
@@ -59,15 +70,8 @@ def save_agent(path: str | Path, model: Any, venv_norm: Any, meta: dict[str, Any
     with atomic_path(out / "model.zip") as tmp:
         model.save(str(tmp))  # the temporary keeps the .zip suffix: SB3 writes it as is
     if venv_norm is not None:
-        rms = venv_norm.obs_rms
         with atomic_path(out / "vecnormalize.npz") as tmp, open(tmp, "wb") as fh:
-            np.savez(
-                fh,
-                mean=rms.mean,
-                var=rms.var,
-                clip=np.array(venv_norm.clip_obs),
-                epsilon=np.array(venv_norm.epsilon),
-            )
+            np.savez(fh, **norm_arrays(venv_norm))
     meta = {**meta, "provenance": provenance()}
     with atomic_path(out / "agent.json") as tmp:
         Path(tmp).write_text(json.dumps(meta, indent=1, default=str))
