@@ -68,6 +68,10 @@ PAYLOADS = ("unladen", "part_load", "laden_40t")
 SENSORS = ("level", "pressure_left", "pressure_right")
 _CORNERS = ("front_left", "front_right", "rear_left", "rear_right")
 _SINCE_CAP = 60.0
+#: A truck standing within this distance of its dock [m] is at the dock.
+_DOCK_REACH = 0.5
+#: Cap of the dock distance observation [m].
+DOCK_FAR = 5000.0
 
 
 @dataclass(frozen=True)
@@ -124,10 +128,25 @@ SCALAR_ENTRIES: tuple[ObsEntry, ...] = (
 OBSERVATION: tuple[ObsEntry, ...] = _sensor_entries() + SCALAR_ENTRIES
 
 
+#: Dock entries (``dock_horizon``): the route's destination as navigation knows it.
+DOCK_ENTRIES: tuple[ObsEntry, ...] = (
+    ObsEntry(
+        "dock_distance",
+        "m",
+        0.0,
+        DOCK_FAR,
+        "distance of the front axle to the dock "
+        f"(capped at {DOCK_FAR:.0f}; the cap when the route has none)",
+    ),
+    ObsEntry("dock_height", "mm", -200.0, 200.0, "dock height relative to normal level"),
+)
+
+
 def observation_table(
-    mode: str, raw_samples: int = 200, preview_points: int = 0
+    mode: str, raw_samples: int = 200, preview_points: int = 0, dock: bool = False
 ) -> tuple[ObsEntry, ...]:
-    """The observation entries of ``mode`` (``features`` or ``raw``) and a preview."""
+    """The observation entries of ``mode`` (``features`` or ``raw``), the dock entries
+    (``dock``) and a preview."""
     if mode == "features":
         head = _sensor_entries()
     elif mode == "raw":
@@ -153,7 +172,7 @@ def observation_table(
         ObsEntry(f"preview_valid_{j}", "-", 0.0, 1.0, f"preview point {j} valid (0/1)")
         for j in range(preview_points)
     )
-    return head + SCALAR_ENTRIES + prev
+    return head + SCALAR_ENTRIES + (DOCK_ENTRIES if dock else ()) + prev
 
 
 def observation_doc(entries: tuple[ObsEntry, ...] = OBSERVATION) -> str:
@@ -329,11 +348,15 @@ class CoreConfig:
     reservoir_pressure: float = 12.5e5
     #: Isothermal efficiency of the compressor [-].
     compressor_efficiency: float = 0.5
-    #: Height window: lowest and highest true rear level while moving [m], and the
-    #: tolerance around normal level at standstill (ramp, dock, coupling) [m].
+    #: Height window: lowest and highest true rear level while driving faster than
+    #: ``window_speed`` [m/s] (slower, as when manoeuvring, any level is allowed) [m],
+    #: and the tolerance around the dock height while standing at a route's dock [m].
     window_low: float = -0.060
     window_high: float = 0.060
+    window_speed: float = 30.0 / 3.6
     ramp_tolerance: float = 0.015
+    #: Observe the route's dock (distance and height, as navigation gives them).
+    dock_horizon: bool = False
     #: Road preview: range [m], number of points, noise std [m], dropout probability.
     preview_range: float = 0.0
     preview_points: int = 0
@@ -476,6 +499,9 @@ class TruckCore:
         self.kt = np.zeros((n, 4))  # tyre stiffness [N/m] and static deflection [m]
         self.d0 = np.zeros((n, 4))
         self.tyre_damped = np.zeros(n, dtype=bool)
+        self.has_dock = np.zeros(n, dtype=bool)  # the route ends at a dock
+        self.dock_x = np.zeros(n)  # its front-axle position [m]
+        self.dock_h = np.zeros(n)  # its height relative to normal level [m]
 
     @property
     def target(self) -> np.ndarray:
@@ -495,6 +521,9 @@ class TruckCore:
             self.batch.set_models([t.model for t in self.models])
         self.routes[i] = route
         self.rngs[i] = rng
+        dock = route.spec.dock
+        self.has_dock[i] = bool(dock)
+        self.dock_x[i], self.dock_h[i] = (dock[0], dock[1]) if dock else (0.0, 0.0)
         heights = road_heights(route, np.array([route.x_ctrl[0]]), self.wb)[0]
         row, sd0 = _start_state(route.spec.payload, tuple(float(h) for h in heights))
         self.batch.state[i] = row
@@ -773,11 +802,19 @@ class TruckCore:
         # ISO 2631-1 Wk-weighted seat vertical acceleration (gravity is a constant the
         # weighting's high-pass removes; the filter starts in steady state at rest).
         aw, self.wk_zi[ids] = _sosfilt_rows(self.wk, sd[:, :, self.c_seat], self.wk_zi[ids])
-        moving_now = np.repeat(v > ctl.ecu.standstill_speed, nsub, axis=1)
+        # Standing at the dock: within the ramp tolerance of its height. Driving faster
+        # than window_speed: inside the driving window. Otherwise (slow, or a stop in
+        # traffic) any level is allowed.
+        at_dock = (
+            self.has_dock[ids, None]
+            & (v <= ctl.ecu.standstill_speed)
+            & (np.abs(xs[:, :-1] - self.dock_x[ids, None]) < _DOCK_REACH)
+        )
+        fast = np.repeat(v > cfg.window_speed, nsub, axis=1)
         outside = np.where(
-            moving_now,
-            (lv < cfg.window_low) | (lv > cfg.window_high),
-            np.abs(lv) > cfg.ramp_tolerance,
+            np.repeat(at_dock, nsub, axis=1),
+            np.abs(lv - self.dock_h[ids, None]) > cfg.ramp_tolerance,
+            fast & ((lv < cfg.window_low) | (lv > cfg.window_high)),
         )
         self.k[ids] += h
         self.step_i[ids] += periods
@@ -858,7 +895,7 @@ class TruckCore:
 
     def table(self, mode: str) -> tuple[ObsEntry, ...]:
         """The observation entries of ``mode`` (``features`` or ``raw``)."""
-        return observation_table(mode, self.w_raw, self.preview_x.size)
+        return observation_table(mode, self.w_raw, self.preview_x.size, self.cfg.dock_horizon)
 
     def feature_names(self, mode: str) -> list[str]:
         """Names of the observation entries in ``mode`` (``features`` or ``raw``)."""
@@ -911,6 +948,12 @@ class TruckCore:
             axis=-1,
         )
         parts.append(scal)
+        if self.cfg.dock_horizon:
+            x_now = np.array(
+                [self.routes[i].x_ctrl[min(self.step_i[i], self.n_steps[i])] for i in ids]
+            )
+            dist = np.where(self.has_dock[ids], self.dock_x[ids] - x_now, DOCK_FAR)
+            parts.append(np.stack([dist, self.dock_h[ids] * 1e3], axis=-1))
         if self.preview_x.size:
             parts.append(self._preview(ids))
         obs = np.concatenate(parts, axis=1)

@@ -33,6 +33,7 @@ from truckroad_sim.env.core import (
 from truckroad_sim.env.routes import (
     DEFAULT_CLASS_PROBS,
     DEFAULT_CLASS_SPEEDS,
+    DOCK_RANGE,
     Route,
     RouteSpec,
     frozen_route,
@@ -131,7 +132,9 @@ class EnvConfig:
     compressor_efficiency: float = CoreConfig.compressor_efficiency
     window_low: float = CoreConfig.window_low
     window_high: float = CoreConfig.window_high
+    window_speed: float = CoreConfig.window_speed
     ramp_tolerance: float = CoreConfig.ramp_tolerance
+    dock_horizon: bool | None = None
     preview_range: float = CoreConfig.preview_range
     preview_points: int = CoreConfig.preview_points
     preview_noise: float = CoreConfig.preview_noise
@@ -190,6 +193,8 @@ class EnvConfig:
         kw["decision_period"] = float(dp)
         if kw.get("reward_scale") is None:
             kw["reward_scale"] = 1.0 if version == "v0" else 100.0
+        if kw.get("dock_horizon") is None:
+            kw["dock_horizon"] = version == "v1"
         cfg = cls(**kw)
         if cfg.action_type not in ("discrete", "relative", "continuous"):
             raise ValueError(f"action_type {cfg.action_type!r}: discrete, relative or continuous")
@@ -218,6 +223,11 @@ class EnvConfig:
             raise ValueError(
                 f"preview_dropout {cfg.preview_dropout!r} must be in [0, 1) and preview_noise "
                 f"{cfg.preview_noise!r} m >= 0"
+            )
+        if not (np.isfinite(cfg.window_speed) and cfg.window_speed >= 0.0):
+            raise ValueError(
+                f"window_speed {cfg.window_speed!r} m/s: give a finite speed >= 0 (the "
+                "driving window applies above it)"
             )
         if not cfg.window_low < 0.0 < cfg.window_high or cfg.ramp_tolerance <= 0:
             raise ValueError(
@@ -253,27 +263,44 @@ class EnvLogic:
         lo, hi = core.bounds(cfg.obs_mode)
         self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
         self.feature_names = core.feature_names(cfg.obs_mode)
+        # With the dock horizon the discrete action has one more entry, the last: the
+        # dock height of the route (a memory level, as the ramp button of a remote).
+        self.dock_index = self.level_values.size if cfg.dock_horizon else -1
+        if cfg.dock_horizon:
+            self.span = (
+                min(self.level_values[0], DOCK_RANGE[0]),
+                max(self.level_values[-1], DOCK_RANGE[1]),
+            )
+        else:
+            self.span = (float(self.level_values[0]), float(self.level_values[-1]))
         if cfg.action_type == "discrete":
-            self.action_space: spaces.Space = spaces.Discrete(self.level_values.size)
+            self.action_space: spaces.Space = spaces.Discrete(
+                self.level_values.size + bool(cfg.dock_horizon)
+            )
         elif cfg.action_type == "relative":
             self.action_space = spaces.Discrete(3)
         else:
             self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
 
-    def targets(self, actions: np.ndarray, index: np.ndarray, current: np.ndarray) -> tuple:
-        """(target [m], new preset index) per truck for ``actions``."""
+    def targets(self, actions: np.ndarray, index: np.ndarray, ids: np.ndarray) -> tuple:
+        """(target [m], new preset index) of trucks ``ids`` for their ``actions``."""
         lv = self.level_values
         if self.cfg.action_type == "discrete":
             idx = np.asarray(actions, dtype=np.int64).reshape(-1)
-            return lv[idx], idx
+            if self.dock_index < 0:
+                return lv[idx], idx
+            dock = idx == self.dock_index
+            return np.where(dock, self.core.dock_h[ids], lv[np.where(dock, 0, idx)]), idx
         if self.cfg.action_type == "relative":
             idx = np.clip(
                 index + np.asarray(actions, dtype=np.int64).reshape(-1) - 1, 0, lv.size - 1
             )
             return lv[idx], idx
         a = np.clip(np.asarray(actions, dtype=float).reshape(-1), -1.0, 1.0)
-        # Continuous command between the lowest and highest preset, 1 mm steps.
-        tgt = np.round((lv[0] + 0.5 * (a + 1.0) * (lv[-1] - lv[0])) * 1e3) * 1e-3
+        # Continuous command between the lowest and highest preset (with the dock
+        # horizon: and dock height), 1 mm steps.
+        lo, hi = self.span
+        tgt = np.round((lo + 0.5 * (a + 1.0) * (hi - lo)) * 1e3) * 1e-3
         return tgt, np.argmin(np.abs(lv[None, :] - tgt[:, None]), axis=1)
 
     def reward(self, out: dict[str, np.ndarray], changed: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -690,7 +717,7 @@ class RideHeightEnv(gym.Env):
                 "diverged simulation): call reset() before step()"
             )
         core = self.core
-        tgt, idx = self._logic.targets(np.asarray(action)[None], self._index, core.target)
+        tgt, idx = self._logic.targets(np.asarray(action)[None], self._index, self._ids)
         changed = np.abs(tgt - core.target[self._ids]) > 5e-4
         self._index[:] = idx
         core.since_change[self._ids] = np.where(changed, 0.0, core.since_change[self._ids])

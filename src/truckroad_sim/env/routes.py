@@ -27,6 +27,7 @@ __all__ = [
     "CLASSES",
     "DEFAULT_CLASS_PROBS",
     "DEFAULT_CLASS_SPEEDS",
+    "DOCK_RANGE",
     "FROZEN_ROUTES",
     "Route",
     "RouteSpec",
@@ -89,6 +90,16 @@ EVENT_SPEED = {"speed_bump": 20.0 / 3.6, "railway_crossing": 40.0 / 3.6}
 #: Stops per km on urban roads and roadworks, dwell range [s].
 _STOP_RATE = {"urban": 1.5, "roadworks": 0.8}
 _STOP_DWELL = (5.0, 40.0)
+#: v1 destination dock (loading dock or trailer coupling) at the route end: the share of
+#: docks at normal height, the range of the other dock heights relative to normal level
+#: [m] and the dwell range [s]. The dock height is known in advance (the navigation's
+#: destination, as a fleet's dispatch system gives it) and stays within the rear
+#: suspension's travel (bump stop 75 mm below, rebound stop 100 mm above normal level).
+DOCK_NORMAL_SHARE = 0.25
+DOCK_RANGE = (-0.060, 0.080)
+_DOCK_DWELL = (30.0, 90.0)
+#: The dock stands this far before the route end [m] (the front axle's stop).
+DOCK_BEFORE_END = 1.5
 
 
 def _road_events(pos: float, kind: str, size: float) -> tuple[Pothole | Bump, ...]:
@@ -134,7 +145,12 @@ class RouteSpec:
     events : tuple of (float, str, float)
         v1: localised events ``(position [m], kind, size [m])``, kinds in :data:`EVENTS`.
     stops : tuple of (float, float)
-        v1: stops ``(position [m], dwell [s])`` (traffic lights, junctions, ramps).
+        v1: stops ``(position [m], dwell [s])`` (traffic lights, junctions): no height
+        is asked of the truck there.
+    dock : tuple of (float, float, float)
+        v1: the destination dock ``(position [m], height [m] relative to normal level,
+        dwell [s])``, a stop at which the truck must stand within the ramp tolerance of
+        the dock height; empty: none.
     """
 
     name: str
@@ -146,6 +162,7 @@ class RouteSpec:
     speeds: tuple[tuple[float, float], ...] = ()
     events: tuple[tuple[float, str, float], ...] = ()
     stops: tuple[tuple[float, float], ...] = ()
+    dock: tuple[float, float, float] | tuple[()] = ()
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RouteSpec:
@@ -157,7 +174,20 @@ class RouteSpec:
         for key in ("segments", "speeds", "events", "stops"):
             if key in d:
                 d[key] = tuple(tuple(x) for x in d[key])
+        if "dock" in d:
+            d["dock"] = tuple(float(x) for x in d["dock"])
+            if len(d["dock"]) not in (0, 3):
+                raise ValueError(
+                    f"route: dock {d['dock']!r} needs (position [m], height [m], dwell [s])"
+                )
         return cls(**d)
+
+    @property
+    def all_stops(self) -> tuple[tuple[float, float], ...]:
+        """Every stop ``(position [m], dwell [s])``, the dock among them, in route order."""
+        if not self.dock:
+            return self.stops
+        return tuple(sorted((*self.stops, (self.dock[0], self.dock[2]))))
 
     @property
     def length(self) -> float:
@@ -296,7 +326,9 @@ def sample_route_v1(
     Class segments (:data:`V1_CLASS_LENGTH`, :data:`V1_CLASS_PROBS`) and road-type
     speed segments (:data:`ROAD_TYPES`) are two independent sequences; events
     (:data:`EVENTS`) and stops fall on the road types where they occur. The first
-    150 m carry no event or stop (start-up).
+    150 m carry no event or stop (start-up). The route ends at a dock
+    (:data:`DOCK_RANGE`, :data:`DOCK_NORMAL_SHARE`), drawn after everything else, so
+    the roads, speeds, events and stops are those drawn without it.
 
     Parameters
     ----------
@@ -367,6 +399,13 @@ def sample_route_v1(
     payload = str(payloads[int(rng.integers(len(payloads)))])
     road_seed = int(rng.integers(2**62))
     wobble_seed = int(rng.integers(2**62))
+    at_normal = float(rng.random()) < DOCK_NORMAL_SHARE
+    height = round(float(rng.uniform(*DOCK_RANGE)), 3)
+    dock = (
+        length - DOCK_BEFORE_END,
+        0.0 if at_normal else height,
+        float(rng.uniform(*_DOCK_DWELL)),
+    )
     return RouteSpec(
         name,
         tuple(segs),
@@ -377,6 +416,7 @@ def sample_route_v1(
         tuple(speeds),
         tuple(events),
         tuple(stops),
+        dock,
     )
 
 
@@ -435,7 +475,7 @@ def _speed_profile(spec: RouteSpec, x: np.ndarray) -> np.ndarray:
         w = np.sin(2 * np.pi * x[:, None] / lam + ph).sum(axis=1) / 3.0
         v = v * (1.0 + spec.wobble * w)
     v2 = np.maximum(v, 1.0) ** 2
-    for pos, _dwell in spec.stops:
+    for pos, _dwell in spec.all_stops:
         v2 = np.where(np.abs(x - pos) < 0.5 * ROAD_DX + 1e-9, 0.0, v2)
     # Acceleration limit forward, braking limit backward, on v^2 (uniform acceleration
     # over distance): v2f[i] = min_j<=i (v2[j] + 2 a (x_i - x_j)), vectorised as a cummin.
@@ -481,7 +521,7 @@ def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
     # standstill speed).
     vmid = np.maximum(v[1:] + v[:-1], 1e-3)
     dt_cell = 2.0 * np.diff(x) / vmid
-    for pos, dwell in spec.stops:
+    for pos, dwell in spec.all_stops:
         dt_cell[min(max(round(pos / ROAD_DX), 0), dt_cell.size - 1)] += float(dwell)
     t_of_x = np.concatenate([[0.0], np.cumsum(dt_cell)])
     t_of_x -= np.interp(x_start, x, t_of_x)

@@ -144,7 +144,7 @@ class RideHeightVectorEnv(VectorEnv):
         for i in reset_ids:
             per_env[i] = self._reset_one(int(i), None)
         if step_ids.size:
-            tgt, idx = self._logic.targets(actions[step_ids], self._index[step_ids], core.target)
+            tgt, idx = self._logic.targets(actions[step_ids], self._index[step_ids], step_ids)
             changed = np.abs(tgt - core.target[step_ids]) > 5e-4
             self._index[step_ids] = idx
             core.since_change[step_ids] = np.where(changed, 0.0, core.since_change[step_ids])
