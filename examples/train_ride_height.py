@@ -89,6 +89,75 @@ def difference_reward(venv: Any, shadow: Any, normal: int) -> Any:
     return _Difference(venv)
 
 
+class DockTeacher:
+    """The dock-approach rule as a teacher: normal level, the dock action once the dock is
+    within ``distance`` [m] and the speed at most ``speed`` [m/s] (observed features)."""
+
+    def __init__(self, names: list[str], normal: int, dock: int, distance: float, speed: float):
+        self.di, self.si = names.index("dock_distance"), names.index("speed")
+        self.normal, self.dock, self.distance, self.speed = normal, dock, distance, speed
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        near = (obs[:, self.di] <= self.distance) & (obs[:, self.si] <= self.speed)
+        return np.where(near, self.dock, self.normal)
+
+
+def behaviour_clone(
+    model: Any, venv: Any, teacher: DockTeacher, steps: int, gamma: float, epochs: int = 30
+) -> dict[str, float]:
+    """Start ``model`` from ``teacher``: roll the teacher in ``venv`` (a ``VecNormalize``,
+    whose observation and return statistics it updates as training would), then fit the
+    policy to its actions (cross-entropy, classes weighted to balance) and the value net
+    to its discounted normalised returns (mean squared error). Training routes only.
+    Returns the fit's final losses and the teacher's agreement [-]."""
+    import torch
+
+    n = venv.num_envs
+    venv.reset()
+    raw_obs, acts, rews, dones = [], [], [], []
+    for _ in range(max(1, steps // n)):
+        raw = venv.get_original_obs()
+        a = teacher(raw)
+        raw_obs.append(raw)
+        acts.append(a)
+        _, _, done, _ = venv.step(a)
+        rews.append(venv.get_original_reward())
+        dones.append(done)
+    r = np.array(rews)
+    d = np.array(dones)
+    scale = np.sqrt(venv.ret_rms.var + venv.epsilon)
+    ret = np.zeros_like(r)
+    acc = np.zeros(n)
+    for t in range(r.shape[0] - 1, -1, -1):
+        acc = r[t] / scale + gamma * acc * (~d[t])
+        ret[t] = acc
+    x = venv.normalize_obs(np.concatenate(raw_obs)).astype(np.float32)
+    y = np.concatenate(acts).astype(np.int64)
+    v = np.clip(ret.reshape(-1), -venv.clip_reward / (1 - gamma), venv.clip_reward / (1 - gamma))
+    counts = np.bincount(y, minlength=int(model.action_space.n)).astype(float)
+    w = np.where(counts > 0, counts.sum() / np.maximum(counts, 1.0) / (counts > 0).sum(), 0.0)
+    pol = model.policy
+    opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
+    xt, yt = torch.as_tensor(x), torch.as_tensor(y)
+    vt, wt = torch.as_tensor(v, dtype=torch.float32), torch.as_tensor(w[y], dtype=torch.float32)
+    gen = torch.Generator().manual_seed(int(model.seed or 0))
+    ce = vl = float("nan")
+    for _ in range(epochs):
+        perm = torch.randperm(len(yt), generator=gen)
+        for b in range(0, len(yt), 256):
+            idx = perm[b : b + 256]
+            values, logp, _ = pol.evaluate_actions(xt[idx], yt[idx])
+            loss_pi = -(wt[idx] * logp).sum() / wt[idx].sum()
+            loss_v = torch.mean((values.flatten() - vt[idx]) ** 2)
+            opt.zero_grad()
+            (loss_pi + 0.5 * loss_v).backward()
+            opt.step()
+            ce, vl = float(loss_pi.detach()), float(loss_v.detach())
+    with torch.no_grad():
+        pred = pol.get_distribution(xt).distribution.probs.argmax(dim=1).numpy()
+    return {"policy_loss": ce, "value_loss": vl, "agreement": float(np.mean(pred == y))}
+
+
 def validation_return(agent: Any, env_kwargs: dict[str, Any], nthread: int = 1) -> float:
     """Mean return per route of ``agent`` on the 16 frozen v1 validation routes (seed 0)."""
     from truckroad_sim.env.evaluate import route_names, run_policy
@@ -111,6 +180,9 @@ def train_one(
     difference: bool = True,
     normal_bias: float = 3.0,
     action_type: str = "discrete",
+    teacher: tuple[float, float] | None = None,
+    teacher_steps: int = 8000,
+    learning_rate: float = 3e-4,
 ) -> Path:
     """Train one agent; keep the checkpoint best on validation; return its directory."""
     import torch
@@ -148,7 +220,7 @@ def train_one(
             n_steps=128,
             batch_size=512,
             n_epochs=10,
-            learning_rate=3e-4,
+            learning_rate=learning_rate,
             gamma=0.98,
             gae_lambda=0.95,
             ent_coef=0.003,
@@ -194,6 +266,10 @@ def train_one(
         "n_envs": n_envs,
         "difference_reward": difference,
         "normal_bias": normal_bias,
+        "teacher": None
+        if teacher is None
+        else {"rule": "dock_approach", "distance_m": teacher[0], "speed_m_s": teacher[1]},
+        "learning_rate": learning_rate,
     }
     best = {"value": -np.inf, "timesteps": 0}
 
@@ -246,6 +322,20 @@ def train_one(
                 _write_curve(run / "curve.csv", rows)
             return True
 
+    if teacher is not None:
+        if algo != "ppo" or kw.get("action_type", "discrete") != "discrete":
+            raise ValueError("--teacher needs PPO with the discrete action")
+        lv = raw.venv.level_values
+        fit = behaviour_clone(
+            model,
+            venv,
+            DockTeacher(raw.venv.feature_names, normal, int(lv.size), *teacher),
+            teacher_steps,
+            gamma=0.98,
+        )
+        meta["teacher_fit"] = fit
+        print(f"{run.name}: behaviour cloning of the teacher {fit}", flush=True)
+        rows.append((0, time.perf_counter() - t0, float("nan"), 0, checkpoint()))
     model.learn(total_timesteps=timesteps, callback=Curve())
     val = checkpoint()
     rows.append((int(model.num_timesteps), time.perf_counter() - t0, float("nan"), 0, val))
@@ -341,6 +431,16 @@ def main() -> None:
         default="discrete",
         help="PPO's action: a level preset, or one preset lower/hold/higher",
     )
+    ap.add_argument(
+        "--teacher",
+        type=float,
+        nargs=2,
+        metavar=("DISTANCE_M", "SPEED_M_S"),
+        help="start PPO from the dock-approach rule with these thresholds (behaviour cloning "
+        "on training routes before the first update)",
+    )
+    ap.add_argument("--teacher-steps", type=int, default=8000, help="teacher steps to clone")
+    ap.add_argument("--learning-rate", type=float, default=3e-4, help="PPO learning rate")
     ap.add_argument("--out", type=Path, default=Path("runs"))
     args = ap.parse_args()
     for s in args.seeds:
@@ -356,6 +456,9 @@ def main() -> None:
             not args.no_difference,
             args.normal_bias,
             args.action_type,
+            None if args.teacher is None else tuple(args.teacher),
+            args.teacher_steps,
+            args.learning_rate,
         )
     print(plot_curves(args.out))
 

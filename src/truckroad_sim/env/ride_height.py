@@ -488,7 +488,11 @@ class RideHeightEnv(gym.Env):
     ``("-40 mm", "NL2" = -25 mm, "normal" = 0, "NL3" = +40 mm)`` relative to normal
     level 1. ``"relative"``: ``Discrete(3)``, 0 one preset lower, 1 hold, 2 one higher.
     ``"continuous"``: ``Box(-1, 1, (1,))`` mapped linearly onto the lowest..highest
-    preset, rounded to 1 mm.
+    preset, rounded to 1 mm. With the dock horizon (v1, ``dock_horizon=True``) the
+    discrete action has one more entry, the last: the route's dock height (a memory
+    level, as the ramp button of an air-suspension remote), and the continuous range
+    also covers the dock heights (-60..+80 mm); ``"relative"`` steps through the
+    presets only.
 
     ## Observation Space
 
@@ -569,7 +573,17 @@ class RideHeightEnv(gym.Env):
     not give the roughness away; potholes, expansion joints, speed bumps and railway
     crossings fall on the road types where they occur (the driver slows for the last
     two), urban roads and roadworks have stops of 5-40 s, and speed changes follow
-    0.5 m/s^2 acceleration and 1 m/s^2 braking limits. Episodes draw a fresh route from
+    0.5 m/s^2 acceleration and 1 m/s^2 braking limits. Every route ends at a
+    destination dock (a loading dock or a trailer to couple; ``RouteSpec.dock``):
+    a quarter at normal height, the others -60..+80 mm from it, a dwell of 30-90 s.
+    The truck must stand within 15 mm of the dock height there; until it does, the
+    time is lost (the ``window`` cost). The dock is known ahead, as a dispatch system
+    or navigation gives the destination: the observation carries ``dock_distance``
+    [m] and ``dock_height`` [mm] after the 8 scalars (``dock_horizon``, default on
+    in v1). A driver who presses the dock button on arrival waits for the ECU (3-9 s);
+    the driving ECU is slow (5 s filter, 3 s pulses, 10 s hold-off), so an early
+    change pays, but a raise beyond +60 mm is allowed only below 30 km/h and a
+    lowered truck meets its bump stops sooner. Episodes draw a fresh route from
     ``np_random`` (``route_set="random"``) or one of the 200 frozen training routes
     (``route_set="train"``); the frozen ``validation`` (16) and ``test`` (40) sets,
     ``reset(options={"route": "v1-test-007"})``, are for tuning and evaluation only.
@@ -591,8 +605,11 @@ class RideHeightEnv(gym.Env):
     * ``comfort`` [m^2/s^3]: integral of the squared ISO 2631-1 Wk-weighted vertical
       acceleration at the driver's seat mount (its RMS over a run is
       ``sqrt(sum / duration)``);
-    * ``window`` [s]: time the true rear level is outside the height window (moving:
-      -60..+60 mm; at standstill, as at a ramp or dock: within 15 mm of normal);
+    * ``window`` [s]: time the true rear level is outside the height window: standing
+      at the route's dock, farther than ``ramp_tolerance`` (15 mm) from the dock
+      height; driving faster than ``window_speed`` (30 km/h), outside
+      ``window_low..window_high`` (-60..+60 mm); slower (manoeuvring) or standing in
+      traffic, never;
     * ``level_change`` [1]: changes of the commanded level.
 
     *Default weights* (``DEFAULT_WEIGHTS_V1``, euros per unit; ``reward_scale=100``
@@ -630,7 +647,8 @@ class RideHeightEnv(gym.Env):
     ``drag_per_10mm`` [-], ``near_miss_margin`` [m], ``lookahead`` [m] (of
     ``info["class_ahead"]``, the oracle's knowledge), ``weights``, ``reward_scale``,
     ``reservoir_pressure`` [Pa], ``compressor_efficiency``, ``window_low``/
-    ``window_high``/``ramp_tolerance`` [m], ``preview_range`` [m], ``preview_points``,
+    ``window_high``/``ramp_tolerance`` [m], ``window_speed`` [m/s], ``dock_horizon``
+    (default: on in v1), ``preview_range`` [m], ``preview_points``,
     ``preview_noise`` [m], ``preview_dropout``, ``width``/``height`` of ``rgb_array``
     frames [px]; and ``render_mode`` (``None`` or ``"rgb_array"``). Unknown or invalid
     arguments raise an error naming them.
@@ -655,6 +673,13 @@ class RideHeightEnv(gym.Env):
       counts only the bump stop (the tendon sensor also carried the rebound stop).
     * v1: routes that hide the answer, costs in units, frozen train/validation/test
       sets, optional road preview (``RideHeightPreview-v1``).
+    * v1, dock (before any v1 result was published as won): every v1 route ends at a
+      destination dock with a height, observed ahead (``dock_distance``,
+      ``dock_height``) and commanded by a fifth discrete action; the ramp window
+      applies at the dock only (a traffic stop asks no height; before, every
+      standstill asked for normal level +-15 mm) and the driving window only above
+      ``window_speed``. The routes' roads, speeds, events and stops are unchanged (the
+      dock is drawn last).
     * ``decision_period`` (both versions; default v0 0.1 s, v1 1 s): one agent step is
       that many control periods, rewards and info terms summed; ``info["near_miss"]``
       counts control periods, ``reset`` info ``n_steps`` counts agent steps.
