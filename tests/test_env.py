@@ -108,14 +108,15 @@ def test_v1_reward_is_the_sum_of_its_info_terms_and_costs_have_units():
             break
     # the costs that any 300 m drive with random levels incurs
     assert {"aero", "comfort", "level_change"} <= seen
-    # the compressor term prices free air: 101325 Pa * 1 l * ln(12.5 bar / 1 atm) / 0.5
-    assert env.core.air_work == pytest.approx(101325e-3 * np.log(12.5e5 / 101325) / 0.5)
+    # the compressor term prices free air isentropically (gamma 1.4) to 13.5 bar absolute
+    # at 20 C with an overall efficiency of 0.6, per normal litre (1.204 g at 20 C)
+    k = 0.4 / 1.4
+    isentropic = 287.05 * 293.15 * ((13.5e5 / 101325) ** k - 1) / k / 0.6  # J/kg
+    assert env.core.air_work == pytest.approx(isentropic * 101325e-3 / (287.05 * 293.15), rel=2e-3)
 
 
-def test_env_compressor_cost_against_the_truck_air_system():
-    # The docstring's comparison: the truck's isentropic compressor work (vehicle.air, to
-    # the governor's cut-out, overall efficiency 0.6) per normal litre of free air is
-    # 27 % above the env's isothermal price, and compressor_efficiency=0.393 matches it.
+def test_env_compressor_cost_is_the_truck_air_systems():
+    # One model: the env's price per normal litre is vehicle.air's compressor work.
     from truckroad_sim.vehicle.air import GAS_CONSTANT_AIR, AirSupply, compressor_work
 
     s, p_atm = AirSupply(), 101325.0
@@ -123,9 +124,11 @@ def test_env_compressor_cost_against_the_truck_air_system():
     work = compressor_work(s.cut_out + p_atm, p_atm, s.temperature, s.compressor_efficiency)
     truck = kg_per_nl * float(work)  # [J/NL]
     base = RideHeightEnv(version="v1", route_length=300.0).unwrapped.core.air_work
-    assert truck / base == pytest.approx(1.27, abs=0.005)
-    matched = RideHeightEnv(version="v1", route_length=300.0, compressor_efficiency=0.393)
-    assert matched.unwrapped.core.air_work == pytest.approx(truck, rel=1e-3)
+    assert base == pytest.approx(truck, rel=1e-12)
+    assert 640.0 < base < 655.0  # the docstring's 648 J per normal litre
+    # and the options still act: half the efficiency, twice the price
+    half = RideHeightEnv(version="v1", route_length=300.0, compressor_efficiency=0.3)
+    assert half.unwrapped.core.air_work == pytest.approx(2 * truck, rel=1e-12)
 
 
 def test_bad_env_options_give_clear_errors():

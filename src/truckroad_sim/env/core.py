@@ -50,6 +50,7 @@ from truckroad_sim.sim.truck import (
     road_heights,
 )
 from truckroad_sim.vehicle import Masses, TruckModel, VehicleParams, build_model, preset
+from truckroad_sim.vehicle.air import GAS_CONSTANT_AIR, AirSupply, compressor_work
 
 __all__ = [
     "OBSERVATION",
@@ -68,6 +69,7 @@ PAYLOADS = ("unladen", "part_load", "laden_40t")
 SENSORS = ("level", "pressure_left", "pressure_right")
 _CORNERS = ("front_left", "front_right", "rear_left", "rear_right")
 _SINCE_CAP = 60.0
+_SUPPLY = AirSupply()
 #: A truck standing within this distance of its dock [m] is at the dock.
 _DOCK_REACH = 0.5
 #: Cap of the dock distance observation [m].
@@ -344,10 +346,11 @@ class CoreConfig:
     drag_per_10mm: float = 0.0025
     near_miss_margin: float = 0.010
     lookahead: float = 300.0
-    #: Reservoir pressure the compressor works against [Pa absolute].
-    reservoir_pressure: float = 12.5e5
-    #: Isothermal efficiency of the compressor [-].
-    compressor_efficiency: float = 0.5
+    #: Pressure the compressor delivers to [Pa absolute] and its overall efficiency
+    #: [-]: the truck's air system's (``vehicle.air.AirSupply``: governor cut-out
+    #: 12.5 bar gauge, isentropic x mechanical efficiency 0.6).
+    reservoir_pressure: float = _SUPPLY.cut_out + 101325.0
+    compressor_efficiency: float = _SUPPLY.compressor_efficiency
     #: Height window: lowest and highest true rear level while driving faster than
     #: ``window_speed`` [m/s] (slower, as when manoeuvring, any level is allowed) [m],
     #: and the tolerance around the dock height while standing at a route's dock [m].
@@ -444,12 +447,17 @@ class TruckCore:
         self.zi_unit = scipy.signal.sosfilt_zi(self.sos)  # (nsec, 2)
         self.wk = wk_sos(1.0 / dt)
         self.wk_zi_unit = scipy.signal.sosfilt_zi(self.wk)
-        # Compressor work per normal litre of free air raised into the bellows [J/NL].
-        self.air_work = (
-            p.bellows.p_atm
-            * 1e-3
-            * np.log(config.reservoir_pressure / p.bellows.p_atm)
-            / config.compressor_efficiency
+        # Compressor work per normal litre of free air raised into the bellows [J/NL]:
+        # the truck's air-system model (isentropic compression from the atmosphere).
+        p_atm = p.bellows.p_atm
+        kg_per_nl = p_atm * 1e-3 / (GAS_CONSTANT_AIR * _SUPPLY.temperature)
+        self.air_work = kg_per_nl * float(
+            compressor_work(
+                config.reservoir_pressure,
+                p_atm,
+                _SUPPLY.temperature,
+                config.compressor_efficiency,
+            )
         )
         self.preview_x = (
             np.linspace(

@@ -593,13 +593,11 @@ class RideHeightEnv(gym.Env):
     ``reward_<term>`` entries, ``-reward_scale * sum(weight * cost)``:
 
     * ``aero`` [MJ]: aero energy relative to normal level (negative when lowered);
-    * ``compressor`` [MJ]: compressor work for the air fed in while raising:
-      ``p_atm V ln(p_reservoir / p_atm) / efficiency`` per free-air volume V (12.5 bar
-      reservoir, isothermal efficiency 0.5: 509 J per normal litre). This is the env's
-      own, simpler cost: the truck's air system (``vehicle.air``, off in the env's
-      truck) prices compression isentropically with an overall efficiency of 0.6 to its
-      13.5 bar absolute cut-out, 648 J per normal litre (27 % more; the env's
-      ``compressor_efficiency=0.393`` matches it);
+    * ``compressor`` [MJ]: compressor work for the air fed in while raising, priced
+      by the truck's air-system model (``vehicle.air.compressor_work``: isentropic
+      compression of free air to ``reservoir_pressure``, the governor's 13.5 bar
+      absolute cut-out, overall ``compressor_efficiency`` 0.6): 648 J per normal
+      litre (until the dock revision the env used its own isothermal price, 509 J);
     * ``bump`` and ``rebound`` [kN s]: impulse of the rear bump stops and rebound stops;
     * ``lift_off`` [s]: tyre lift-off time, summed over the four wheels;
     * ``comfort`` [m^2/s^3]: integral of the squared ISO 2631-1 Wk-weighted vertical
