@@ -162,3 +162,39 @@ def test_saved_agent_acts_as_the_model_on_normalised_observations(tmp_path):
     np.testing.assert_allclose(agent.normalise(raw), venv.normalize_obs(raw), rtol=1e-6)
     want, _ = model.predict(venv.normalize_obs(raw), deterministic=True)
     np.testing.assert_array_equal(agent(raw, {}, np.zeros(2, dtype=bool)), want)
+
+
+def test_behaviour_cloning_starts_ppo_at_the_dock_teacher():
+    # examples/train_ride_height.py --teacher: the PPO policy fitted to the dock-approach
+    # rule on training-style routes acts as the rule on routes it has not seen.
+    import importlib.util
+    from pathlib import Path
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_ride_height.py"
+    spec = importlib.util.spec_from_file_location("train_ride_height", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    kw = {"version": "v1", "route_length": 400.0}
+    raw = RideHeightSB3VecEnv(4, seed=3, nthread=1, **kw)
+    venv = VecNormalize(raw, gamma=0.98)
+    model = PPO("MlpPolicy", venv, n_steps=64, seed=0, device="cpu")
+    normal = int(np.argmin(np.abs(raw.venv.level_values)))
+    teacher = mod.DockTeacher(raw.venv.feature_names, normal, raw.venv.level_values.size, 100, 30)
+    fit = mod.behaviour_clone(model, venv, teacher, steps=1600, gamma=0.98, epochs=40)
+    assert fit["agreement"] > 0.97
+    # fresh routes (other seeds): the clone's deterministic action is the teacher's
+    test = RideHeightSB3VecEnv(4, seed=99, nthread=1, **kw)
+    obs = test.reset()
+    same = total = 0
+    for _ in range(120):
+        a_teacher = teacher(obs)
+        a_model, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+        same += int((a_model == a_teacher).sum())
+        total += a_teacher.size
+        obs, _, _, _ = test.step(a_teacher)
+    assert same / total > 0.95
