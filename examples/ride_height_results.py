@@ -22,7 +22,6 @@ import argparse
 import csv
 import io
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +30,7 @@ from truckroad_sim.cli import env as cli_env
 from truckroad_sim.env.evaluate import bootstrap_mean
 from truckroad_sim.io import atomic_write_json, atomic_write_text
 from truckroad_sim.provenance import provenance
+from truckroad_sim.validation.summary import code_commit
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "ride_height"
 VARIANTS = {"v1": [], "preview": ["--preview"]}
@@ -52,16 +52,6 @@ def run_variant(name: str, threads: int) -> list[str]:
     args.func(args)
     root = OUT.parents[1]
     return ["truckroad", *argv[:-1], str((OUT / f"{name}.json").relative_to(root))]
-
-
-def _commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=OUT, capture_output=True, text=True, check=True
-        )
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return out.stdout.strip()
 
 
 def summary(commands: dict[str, list[str]]) -> None:
@@ -132,7 +122,7 @@ def summary(commands: dict[str, list[str]]) -> None:
     w.writerows(rows)
     atomic_write_text(OUT / "summary.csv", buf.getvalue())
     meta = provenance(
-        commit=_commit(),
+        commit=code_commit()["commit"],
         seed=0,
         routes="v1-test (40)",
         commands=commands,

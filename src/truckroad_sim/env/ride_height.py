@@ -405,36 +405,14 @@ _STEP_INFO = (
 )
 
 
-def step_infos(
-    out: dict[str, np.ndarray],
-    terms: dict[str, np.ndarray],
-    target: np.ndarray,
-    changed: np.ndarray,
-    j: int,
-) -> dict[str, Any]:
-    """The info dict of truck ``j`` of a core step (Python scalars)."""
-    info: dict[str, Any] = {}
-    for key in _STEP_INFO:
-        val = out[key][j]
-        info[key] = (
-            bool(val) if val.dtype == bool else (int(val) if val.dtype.kind == "i" else float(val))
-        )
-    info["level_command"] = float(target[j])
-    info["level_change"] = bool(changed[j])
-    for key, val in terms.items():
-        info[key] = float(val[j])
-    info["sim_diverged"] = bool(out["sim_diverged"][j])
-    return info
-
-
 def step_info_arrays(
     out: dict[str, np.ndarray],
     terms: dict[str, np.ndarray],
     target: np.ndarray,
     changed: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """:func:`step_infos` of all trucks of a core step at once: one array per key, of the
-    dtype Gymnasium's vector info gives the Python scalars (bool, int64, float64)."""
+    """The info of all trucks of a core step: one array per key, of the dtype Gymnasium's
+    vector info gives the Python scalars (bool, int64, float64)."""
     info: dict[str, np.ndarray] = {}
     for key in _STEP_INFO:
         val = out[key]
@@ -446,6 +424,18 @@ def step_info_arrays(
         info[key] = np.asarray(val, dtype=float)
     info["sim_diverged"] = out["sim_diverged"].astype(bool)
     return info
+
+
+def step_infos(
+    out: dict[str, np.ndarray],
+    terms: dict[str, np.ndarray],
+    target: np.ndarray,
+    changed: np.ndarray,
+    j: int,
+) -> dict[str, Any]:
+    """The info dict of truck ``j`` of a core step (Python scalars of
+    :func:`step_info_arrays`)."""
+    return {k: v[j].item() for k, v in step_info_arrays(out, terms, target, changed).items()}
 
 
 def reset_info(route: Route, periods: int = 1) -> dict[str, Any]:
