@@ -240,6 +240,20 @@ def _start_state(payload: str, heights: tuple[float, ...]) -> tuple[np.ndarray, 
     return row, np.array(d.sensordata)
 
 
+def decision_periods(decision_period: Any, control_period: float, who: str = "") -> int:
+    """Control periods in one agent step of ``decision_period`` [s]; a clear error unless
+    it is a whole number (>= 1) of ``control_period`` [s]."""
+    dp = decision_period
+    ok = isinstance(dp, (int, float)) and bool(np.isfinite(dp))
+    periods = round(dp / control_period) if ok else 0
+    if not (ok and periods >= 1 and abs(periods * control_period - dp) <= 1e-9 * dp):
+        raise ValueError(
+            f"{who}decision_period {dp!r} s: give a whole number (>= 1) of control periods "
+            f"of {control_period} s, e.g. 0.1, 0.5 or 1.0"
+        )
+    return periods
+
+
 class ChunkLevelController(VectorLevelController):
     """:class:`~truckroad_sim.sim.truck.VectorLevelController` over a whole agent step.
 
@@ -387,17 +401,7 @@ class TruckCore:
         self.nsub = nsub = round(config.control_period / dt)
         if abs(nsub * dt - config.control_period) > 1e-12 * nsub:
             raise ValueError("control_period must be a whole number of physics steps")
-        self.periods = periods = round(config.decision_period / config.control_period)
-        if not (
-            np.isfinite(config.decision_period)
-            and periods >= 1
-            and abs(periods * config.control_period - config.decision_period)
-            <= 1e-9 * config.decision_period
-        ):
-            raise ValueError(
-                f"decision_period {config.decision_period!r} s: give a whole number (>= 1) of "
-                f"control periods of {config.control_period} s, e.g. 0.1, 0.5 or 1.0"
-            )
+        self.periods = periods = decision_periods(config.decision_period, config.control_period)
         self.horizon = periods * nsub  # physics steps per agent step
         p = tm.params
         self.ctl = ChunkLevelController(n, p.ecu, p.valve, dt)

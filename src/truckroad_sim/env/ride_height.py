@@ -27,6 +27,7 @@ from truckroad_sim.env.core import (
     PAYLOADS,
     CoreConfig,
     TruckCore,
+    decision_periods,
     observation_doc,
     truck_model,
 )
@@ -179,17 +180,7 @@ class EnvConfig:
         if kw.get("decision_period") is None:
             kw["decision_period"] = 0.1 if version == "v0" else 1.0
         dp = kw["decision_period"]
-        cp = CoreConfig.control_period
-        if not (
-            isinstance(dp, (int, float))
-            and np.isfinite(dp)
-            and round(dp / cp) >= 1
-            and abs(round(dp / cp) * cp - dp) <= 1e-9 * dp
-        ):
-            raise ValueError(
-                f"RideHeight-{version} decision_period {dp!r} s: give a whole number (>= 1) "
-                f"of control periods of {cp} s, e.g. 0.1, 0.5 or 1.0"
-            )
+        decision_periods(dp, CoreConfig.control_period, f"RideHeight-{version} ")
         kw["decision_period"] = float(dp)
         if kw.get("reward_scale") is None:
             kw["reward_scale"] = 1.0 if version == "v0" else 100.0
