@@ -13,6 +13,9 @@ best agent's difference to it (paired bootstrap over routes), with provenance. R
     python examples/ride_height_results.py --variant preview
     python examples/ride_height_results.py                      # summary only
 
+The two variants may run as two processes at once (``--threads 1`` each), then the
+summary-only call.
+
 A variant whose JSON exists is kept (``--force`` drives it again).
 """
 
@@ -146,7 +149,10 @@ def main() -> None:
         if (OUT / f"{name}.json").exists() and not args.force:
             print(f"{name}: kept {OUT / f'{name}.json'} (--force to drive again)")
             continue
-        commands[name] = run_variant(name, args.threads)
+        cmd = run_variant(name, args.threads)
+        # re-read: another process may have driven the other variant meanwhile
+        commands = json.loads(cmds_path.read_text()) if cmds_path.exists() else {}
+        commands[name] = cmd
         atomic_write_json(cmds_path, commands)
     summary(commands)
     print(f"wrote {OUT / 'summary.json'} and {OUT / 'summary.csv'}")
