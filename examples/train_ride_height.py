@@ -102,16 +102,24 @@ class DockTeacher:
         return np.where(near, self.dock, self.normal)
 
 
+def _discounted(r: np.ndarray, done: np.ndarray, gamma: float) -> np.ndarray:
+    """Discounted returns of rewards ``r`` (steps, trucks), restarting after ``done``."""
+    ret = np.zeros_like(r)
+    acc = np.zeros(r.shape[1])
+    for t in range(r.shape[0] - 1, -1, -1):
+        acc = r[t] + gamma * acc * (~done[t])
+        ret[t] = acc
+    return ret
+
+
 def behaviour_clone(
     model: Any, venv: Any, teacher: DockTeacher, steps: int, gamma: float, epochs: int = 30
 ) -> dict[str, float]:
     """Start ``model`` from ``teacher``: roll the teacher in ``venv`` (a ``VecNormalize``,
     whose observation and return statistics it updates as training would), then fit the
-    policy to its actions (cross-entropy, classes weighted to balance) and the value net
-    to its discounted normalised returns (mean squared error). Training routes only.
-    Returns the fit's final losses and the teacher's agreement [-]."""
-    import torch
-
+    policy to its actions and the value net to its discounted normalised returns
+    (:func:`fit_teacher`). Training routes only. Returns the fit's final losses and the
+    agreement with the teacher [-]."""
     n = venv.num_envs
     venv.reset()
     raw_obs, acts, rews, dones = [], [], [], []
@@ -123,17 +131,79 @@ def behaviour_clone(
         _, _, done, _ = venv.step(a)
         rews.append(venv.get_original_reward())
         dones.append(done)
-    r = np.array(rews)
-    d = np.array(dones)
     scale = np.sqrt(venv.ret_rms.var + venv.epsilon)
-    ret = np.zeros_like(r)
-    acc = np.zeros(n)
-    for t in range(r.shape[0] - 1, -1, -1):
-        acc = r[t] / scale + gamma * acc * (~d[t])
-        ret[t] = acc
+    ret = _discounted(np.array(rews) / scale, np.array(dones), gamma)
     x = venv.normalize_obs(np.concatenate(raw_obs)).astype(np.float32)
-    y = np.concatenate(acts).astype(np.int64)
-    v = np.clip(ret.reshape(-1), -venv.clip_reward / (1 - gamma), venv.clip_reward / (1 - gamma))
+    return fit_teacher(model, x, np.concatenate(acts), ret.reshape(-1), venv, gamma, epochs)
+
+
+def labelled_teacher_data(
+    labels_path: Path, env_kwargs: dict[str, Any], venv: Any, gamma: float, nthread: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drive every labelled training route once with its own dock trigger (the
+    privileged teacher of ``examples/dock_teacher_labels.py``): normal level, the dock
+    action from the route's label [m] before the dock. Updates the observation and return
+    statistics of ``venv`` (a ``VecNormalize``) as training would and returns the
+    normalised observations, the teacher's actions and the discounted normalised
+    returns, one row per truck step."""
+    import json
+
+    from truckroad_sim.env.vector import RideHeightVectorEnv
+
+    labels = json.loads(Path(labels_path).read_text())["routes"]
+    names = sorted(labels)
+    if any(not n.startswith("v1-train-") for n in names):
+        raise ValueError(f"{labels_path}: teacher labels must be of v1 training routes only")
+    env = RideHeightVectorEnv(len(names), nthread=nthread, autoreset=False, **env_kwargs)
+    obs, _ = env.reset(seed=0, options={"routes": names})
+    fn = env.feature_names
+    di, si = fn.index("dock_distance"), fn.index("speed")
+    lv = env.level_values
+    normal, dock = int(np.argmin(np.abs(lv))), int(lv.size)
+    trig = np.array([max(float(labels[n]["label_m"]), 2.0) for n in names])
+    on_arrival = trig <= 2.0
+    alive = np.ones(len(names), dtype=bool)
+    xs, acts, rews, alive_rows = [], [], [], []
+    while alive.any():
+        near = (obs[:, di] <= trig) & (~on_arrival | (obs[:, si] <= 0.5))
+        a = np.where(near, dock, normal)
+        xs.append(obs)
+        acts.append(a)
+        alive_rows.append(alive.copy())
+        obs, r, _, trunc, _ = env.step(a)
+        rews.append(np.where(alive, r, 0.0))
+        alive &= ~trunc
+    live = np.array(alive_rows)  # (steps, trucks)
+    r = np.array(rews)
+    # return statistics as VecNormalize accumulates them, then normalised returns
+    acc = np.zeros(len(names))
+    for t in range(r.shape[0]):
+        acc = acc * gamma + r[t]
+        venv.ret_rms.update(acc[live[t]])
+        acc = np.where(live[t], acc, 0.0)
+    x_raw = np.array(xs)[live]
+    venv.obs_rms.update(x_raw)
+    scale = np.sqrt(venv.ret_rms.var + venv.epsilon)
+    ret = _discounted(r / scale, ~live, gamma)[live]
+    return venv.normalize_obs(x_raw).astype(np.float32), np.array(acts)[live], ret
+
+
+def fit_teacher(
+    model: Any,
+    x: np.ndarray,
+    y: np.ndarray,
+    ret: np.ndarray,
+    venv: Any,
+    gamma: float,
+    epochs: int = 30,
+) -> dict[str, float]:
+    """Fit the PPO policy to actions ``y`` (cross-entropy, classes weighted to balance)
+    and its value net to returns ``ret`` (mean squared error) at observations ``x``."""
+    import torch
+
+    y = np.asarray(y, dtype=np.int64)
+    cap = venv.clip_reward / (1 - gamma)
+    v = np.clip(ret, -cap, cap)
     counts = np.bincount(y, minlength=int(model.action_space.n)).astype(float)
     w = np.where(counts > 0, counts.sum() / np.maximum(counts, 1.0) / (counts > 0).sum(), 0.0)
     pol = model.policy
@@ -155,7 +225,12 @@ def behaviour_clone(
             ce, vl = float(loss_pi.detach()), float(loss_v.detach())
     with torch.no_grad():
         pred = pol.get_distribution(xt).distribution.probs.argmax(dim=1).numpy()
-    return {"policy_loss": ce, "value_loss": vl, "agreement": float(np.mean(pred == y))}
+    return {
+        "policy_loss": ce,
+        "value_loss": vl,
+        "agreement": float(np.mean(pred == y)),
+        "samples": int(y.size),
+    }
 
 
 def validation_return(agent: Any, env_kwargs: dict[str, Any], nthread: int = 1) -> float:
@@ -182,6 +257,8 @@ def train_one(
     action_type: str = "discrete",
     teacher: tuple[float, float] | None = None,
     teacher_steps: int = 8000,
+    teacher_labels: Path | None = None,
+    bc_epochs: int = 30,
     learning_rate: float = 3e-4,
 ) -> Path:
     """Train one agent; keep the checkpoint best on validation; return its directory."""
@@ -322,9 +399,18 @@ def train_one(
                 _write_curve(run / "curve.csv", rows)
             return True
 
-    if teacher is not None:
-        if algo != "ppo" or kw.get("action_type", "discrete") != "discrete":
-            raise ValueError("--teacher needs PPO with the discrete action")
+    if (teacher is not None or teacher_labels is not None) and (
+        algo != "ppo" or kw.get("action_type", "discrete") != "discrete"
+    ):
+        raise ValueError("--teacher and --teacher-labels need PPO with the discrete action")
+    if teacher_labels is not None:
+        x, y, ret = labelled_teacher_data(teacher_labels, env_kwargs, venv, 0.98, nthread)
+        fit = fit_teacher(model, x, y, ret, venv, 0.98, bc_epochs)
+        meta["teacher_fit"] = fit
+        meta["teacher"] = {"labels": str(teacher_labels), "epochs": bc_epochs}
+        print(f"{run.name}: behaviour cloning of the labelled teacher {fit}", flush=True)
+        rows.append((0, time.perf_counter() - t0, float("nan"), 0, checkpoint()))
+    elif teacher is not None:
         lv = raw.venv.level_values
         fit = behaviour_clone(
             model,
@@ -440,6 +526,13 @@ def main() -> None:
         "on training routes before the first update)",
     )
     ap.add_argument("--teacher-steps", type=int, default=8000, help="teacher steps to clone")
+    ap.add_argument(
+        "--teacher-labels",
+        type=Path,
+        help="start PPO from the privileged teacher of examples/dock_teacher_labels.py: "
+        "each labelled training route driven with its own best dock trigger, cloned",
+    )
+    ap.add_argument("--bc-epochs", type=int, default=30, help="epochs of the cloning fit")
     ap.add_argument("--learning-rate", type=float, default=3e-4, help="PPO learning rate")
     ap.add_argument("--out", type=Path, default=Path("runs"))
     args = ap.parse_args()
@@ -456,9 +549,11 @@ def main() -> None:
             not args.no_difference,
             args.normal_bias,
             args.action_type,
-            None if args.teacher is None else tuple(args.teacher),
-            args.teacher_steps,
-            args.learning_rate,
+            teacher=None if args.teacher is None else tuple(args.teacher),
+            teacher_steps=args.teacher_steps,
+            learning_rate=args.learning_rate,
+            teacher_labels=args.teacher_labels,
+            bc_epochs=args.bc_epochs,
         )
     print(plot_curves(args.out))
 
