@@ -730,13 +730,16 @@ def test_bound_contains_its_candidates_and_replays_them_exactly():
     rule = make_baseline("speed_rule", probe, lower_above=70.0, raise_below=60.0)
     res = run_policy(rule, routes, 0, name="rule", nthread=1, trace=True, version="v1")
     bound = clairvoyant_bound(
-        routes, sections=(100.0,), leads=(3.0,), splice=5, traces=res, nthread=1, version="v1"
-    )
+        routes, sections=(100.0,), leads=(3.0,), splice=5, traces=res, nthread=1, version="v1",
+        verify=True,
+    )  # fmt: skip
     assert bound.candidates[:1] == ("rule",)
     # (the rule lowers at once and stays low here: its run also serves as preset 0)
     assert {"fixed:1", "fixed:2", "fixed:3", "dp:100m:3s", "splice"} <= set(bound.candidates)
     assert (bound.returns[None, :] >= bound.scores).all()
-    assert (bound.returns >= [r.reward for r in res]).all()
+    # a candidate scores its trace's reward sum (not its run's reward copied in): equal
+    # to the run's return up to the summation order
+    np.testing.assert_allclose(bound.scores[0], [r.reward for r in res], rtol=0, atol=1e-9)
     assert bound.check(res) == []
     assert (bound.gain_over(["rule"]) >= 0).all()
     again = run_policy(
@@ -749,19 +752,22 @@ def test_bound_contains_its_candidates_and_replays_them_exactly():
 
 @pytest.mark.slow
 def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
-    """The clairvoyant bound on the 40 v1 test routes (about 10 min on 2 cores), with the
-    tuned rules' and fixed presets' runs as candidates: per route and in mean it is >=
-    every baseline, also the random one, which is not among its candidates."""
+    """The clairvoyant bound on the 40 v1 test routes (about 30 min on 2 cores), with
+    only the fixed presets' runs passed in (its DP inputs): per route and in mean it is
+    >= every baseline, the tuned dock-aware rules and the random one, none of which is
+    among its candidates; its schedules replay to it (verify)."""
     from truckroad_sim.env.bound import clairvoyant_bound
     from truckroad_sim.env.evaluate import evaluate, route_names
     from truckroad_sim.env.tune import tuned_params
 
     routes = route_names("v1-test")
-    rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
+    rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule", "dock_approach")
     params = {p: tuned_params(p) for p in rules}
-    names = ("fixed_normal", "fixed_lowest", "fixed_highest", *rules)
+    fixed = ("fixed_normal", "fixed_lowest", "fixed_highest")
+    names = (*fixed, "dock_at_stop", *rules)
     res = evaluate(names, routes, (0,), nthread=2, params=params, trace=True, version="v1")
-    bound = clairvoyant_bound(routes, traces=res, nthread=2, version="v1")
+    given = [r for r in res if r.policy in fixed]
+    bound = clairvoyant_bound(routes, traces=given, nthread=2, version="v1", verify=True)
     res += evaluate(("random",), routes, (0,), nthread=2, version="v1")
     assert bound.check(res) == []
     for name in (*names, "random"):

@@ -16,7 +16,8 @@ __all__ = ["register"]
 
 _V0_POLICIES = "fixed_normal,fixed_lowest,speed_rule,speed_rule_inhibited,oracle,random"
 _V1_POLICIES = (
-    "fixed_normal,fixed_lowest,fixed_highest,speed_rule,speed_rule_inhibited,level_roughness_rule"
+    "fixed_normal,fixed_lowest,fixed_highest,speed_rule,speed_rule_inhibited,level_roughness_rule,"
+    "dock_at_stop,dock_approach"
 )
 
 

@@ -8,6 +8,18 @@ discrete action (index into the env's ``level_values``) per sub-env. They need t
 default ``action_type="discrete"`` and, except the fixed and random ones,
 ``obs_mode="features"``. The rules read only the observation; the oracle also reads
 ``info["class_ahead"]`` (ground truth) and is an upper bound, not a deployable rule.
+
+Dock handling (v1, an env with the dock horizon: feature ``dock_distance``): the rule
+baselines (speed rule, roughness-inhibited speed rule, level-roughness rule) and the
+dock baselines command the env's dock action (the last discrete index, the route's dock
+height) once the front axle is within ``dock_distance`` [m] of the dock and the speed
+at most ``dock_speed`` [m/s]; the command then holds to the episode end (a driver's
+press of the memory-level button). The defaults, 2 m and 0.5 m/s, are "at standstill on
+arrival", what a driver does today. ``dock_at_stop`` is the normal level with that
+default; ``dock_approach`` the normal level with the distance and speed tuned on the
+validation routes (``env.tune``). The fixed presets never dock: they are references
+and the inputs of the clairvoyant bound's DP. An env without the dock horizon (v0) is
+driven as before.
 """
 
 from __future__ import annotations
@@ -19,6 +31,9 @@ import numpy as np
 
 __all__ = [
     "BASELINES",
+    "DOCK_DISTANCE",
+    "DOCK_SPEED",
+    "DockLevel",
     "FixedLevel",
     "LevelRoughnessRule",
     "Oracle",
@@ -36,8 +51,18 @@ def batch_info(info: Mapping[str, Any]) -> dict[str, np.ndarray]:
     return {k: np.asarray([v]) for k, v in info.items() if not k.startswith("_")}
 
 
+#: Default dock trigger: within this distance of the dock [m] ...
+DOCK_DISTANCE = 2.0
+#: ... and at most this speed [m/s]: at standstill on arrival.
+DOCK_SPEED = 0.5
+
+
 class Policy:
-    """Base class: ``level_values`` [m] of the env and its ``feature_names``."""
+    """Base class: ``level_values`` [m] of the env and its ``feature_names``.
+
+    ``dock`` is the env's dock action (``len(level_values)``) when the observation has
+    the dock horizon (feature ``dock_distance``), else -1.
+    """
 
     name = "policy"
 
@@ -47,6 +72,34 @@ class Policy:
         self.normal = int(np.argmin(np.abs(self.levels)))
         self.lowest = 0
         self.highest = self.levels.size - 1
+        self.dock = self.levels.size if "dock_distance" in self.names else -1
+        self.dock_distance, self.dock_speed = DOCK_DISTANCE, DOCK_SPEED
+        self.docked = np.zeros(0, dtype=bool)
+
+    def set_dock(self, dock_distance: float, dock_speed: float) -> None:
+        """Dock trigger: within ``dock_distance`` [m] of the dock at <= ``dock_speed`` [m/s]."""
+        for key, val, hint in (
+            ("dock_distance", dock_distance, "distance of the front axle to the dock [m]"),
+            ("dock_speed", dock_speed, "speed [m/s], e.g. 0.5 for standstill, 8.3 for 30 km/h"),
+        ):
+            if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0.0):
+                raise ValueError(
+                    f"baseline {self.name!r}: {key} = {val!r}: give a finite number >= 0 ({hint})"
+                )
+        self.dock_distance, self.dock_speed = float(dock_distance), float(dock_speed)
+
+    def with_dock(self, act: np.ndarray, obs: np.ndarray, first: np.ndarray) -> np.ndarray:
+        """``act`` with the dock action where the trigger has fired in the episode."""
+        if self.dock < 0:
+            return act
+        n = obs.shape[0]
+        if self.docked.size != n:
+            self.docked = np.zeros(n, dtype=bool)
+        self.docked[first] = False
+        near = self.feature(obs, "dock_distance") <= self.dock_distance
+        slow = self.feature(obs, "speed") <= self.dock_speed
+        self.docked |= near & slow
+        return np.where(self.docked, self.dock, act).astype(np.int64)
 
     def feature(self, obs: np.ndarray, name: str) -> np.ndarray:
         """Column ``name`` of the observations."""
@@ -74,6 +127,32 @@ class FixedLevel(Policy):
         return np.full(obs.shape[0], self.index, dtype=np.int64)
 
 
+class DockLevel(Policy):
+    """Normal level, and the dock action once within ``dock_distance`` [m] of the dock
+    at no more than ``dock_speed`` [m/s] (``dock_at_stop``: the defaults, on arrival;
+    ``dock_approach``: tuned). Needs an env with the dock horizon (v1)."""
+
+    name = "dock_level"
+
+    def __init__(
+        self,
+        level_values,
+        feature_names,
+        dock_distance: float = DOCK_DISTANCE,
+        dock_speed: float = DOCK_SPEED,
+    ) -> None:
+        super().__init__(level_values, feature_names)
+        if self.dock < 0:
+            raise ValueError(
+                "dock baselines need an env with the dock horizon (feature dock_distance): "
+                "use version='v1' (dock_horizon=True)"
+            )
+        self.set_dock(dock_distance, dock_speed)
+
+    def __call__(self, obs, info, first):
+        return self.with_dock(np.full(obs.shape[0], self.normal, dtype=np.int64), obs, first)
+
+
 class SpeedRule(Policy):
     """Production speed-dependent lowering: lower above ``lower_above``, back to normal
     below ``raise_below`` [km/h] (hysteresis), at most one change per ``dwell`` [s].
@@ -95,8 +174,11 @@ class SpeedRule(Policy):
         raise_below: float = 60.0,
         dwell: float = 10.0,
         lower_level: float | None = None,
+        dock_distance: float = DOCK_DISTANCE,
+        dock_speed: float = DOCK_SPEED,
     ) -> None:
         super().__init__(level_values, feature_names)
+        self.set_dock(dock_distance, dock_speed)
         self.lower_above, self.raise_below = lower_above / 3.6, raise_below / 3.6
         self.dwell = dwell
         self.low = self.lowest if lower_level is None else self.index_of(lower_level)
@@ -106,7 +188,7 @@ class SpeedRule(Policy):
         v = self.feature(obs, "speed")
         return np.where(v > self.lower_above, True, np.where(v < self.raise_below, False, lowered))
 
-    def __call__(self, obs, info, first):
+    def _levels(self, obs, info, first):
         n = obs.shape[0]
         if self.lowered.size != n:
             self.lowered = np.zeros(n, dtype=bool)
@@ -117,6 +199,9 @@ class SpeedRule(Policy):
         may = (since >= self.dwell) | first
         self.lowered = np.where(may, want, self.lowered)
         return np.where(self.lowered, self.low, self.normal).astype(np.int64)
+
+    def __call__(self, obs, info, first):
+        return self.with_dock(self._levels(obs, info, first), obs, first)
 
 
 #: The inhibited speed rule's default roughness anchors: (mean bellows pressure [bar],
@@ -168,10 +253,10 @@ class RoughnessInhibitedSpeedRule(SpeedRule):
         self.rough = np.where(
             idx > thr, True, np.where(idx < self.release * thr, False, self.rough)
         )
-        act = super().__call__(obs, info, first)
+        act = super()._levels(obs, info, first)
         # Inhibit at once (no dwell): safety first, as the patent's rule.
         self.lowered &= ~self.rough
-        return np.where(self.rough, self.normal, act).astype(np.int64)
+        return self.with_dock(np.where(self.rough, self.normal, act), obs, first)
 
 
 class LevelRoughnessRule(Policy):
@@ -202,8 +287,11 @@ class LevelRoughnessRule(Policy):
         p_ref: float = 4.0,
         low_level: float | None = None,
         high_level: float | None = None,
+        dock_distance: float = DOCK_DISTANCE,
+        dock_speed: float = DOCK_SPEED,
     ) -> None:
         super().__init__(level_values, feature_names)
+        self.set_dock(dock_distance, dock_speed)
         if not 0 <= smooth < rough:
             raise ValueError(f"need 0 <= smooth < rough, got {smooth!r}, {rough!r}")
         self.smooth, self.rough, self.hyst = smooth, rough, hysteresis
@@ -231,9 +319,8 @@ class LevelRoughnessRule(Policy):
         # lowering waits for the dwell; raising (safety) never does
         may = (want > b) | (since >= self.dwell) | first
         self.band = np.where(may, want, b)
-        return np.where(
-            self.band == 1, self.high, np.where(self.band == -1, self.low, self.normal)
-        ).astype(np.int64)
+        act = np.where(self.band == 1, self.high, np.where(self.band == -1, self.low, self.normal))
+        return self.with_dock(act, obs, first)
 
 
 class Oracle(Policy):
@@ -298,11 +385,17 @@ class RandomLevel(Policy):
         return self.current.copy()
 
 
+#: ``dock_approach``'s defaults (before tuning; ``env.tune.TUNED`` has the tuned ones):
+#: 100 m, 30 km/h (the speed below which any level is allowed while driving).
+DOCK_APPROACH: dict[str, float] = {"dock_distance": 100.0, "dock_speed": 30.0 / 3.6}
+
 #: Baseline name -> factory(level_values, feature_names, seed).
 BASELINES: dict[str, Callable[..., Policy]] = {
     "fixed_normal": lambda lv, fn, seed=0: FixedLevel(lv, fn, "normal"),
     "fixed_lowest": lambda lv, fn, seed=0: FixedLevel(lv, fn, "lowest"),
     "fixed_highest": lambda lv, fn, seed=0: FixedLevel(lv, fn, "highest"),
+    "dock_at_stop": lambda lv, fn, seed=0: DockLevel(lv, fn),
+    "dock_approach": lambda lv, fn, seed=0, **kw: DockLevel(lv, fn, **{**DOCK_APPROACH, **kw}),
     "speed_rule": lambda lv, fn, seed=0, **kw: SpeedRule(lv, fn, **kw),
     "speed_rule_inhibited": lambda lv, fn, seed=0, **kw: RoughnessInhibitedSpeedRule(lv, fn, **kw),
     "level_roughness_rule": lambda lv, fn, seed=0, **kw: LevelRoughnessRule(lv, fn, **kw),

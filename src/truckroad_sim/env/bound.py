@@ -20,14 +20,31 @@ achievable; the bound of a route is the best of them:
 4. **splice**: a second DP over all runs so far, choosing per block of ``splice``
    agent steps which run's actions to follow, with its realised block rewards and a
    level-change cost where the commands differ at a switch; the spliced sequence is
-   driven and scored like the others.
+   driven and scored like the others;
+5. **dock timing** (an env with the dock horizon, v1): two cruises per route, the
+   route's best schedule so far with its final dock commands replaced by the level it
+   cruised at, and the normal level throughout (the dock rules' cruise), each with a
+   switch to the dock action ``t`` seconds before the front axle reaches the
+   dock (within 0.5 m of it), for ``t`` on ``dock_leads`` and then every whole agent
+   step between the best one's neighbours on that grid. Each candidate is simulated:
+   the route is driven once with the cruise, and each switch continues from a copy of
+   the vector env taken at its switch step (the others trucks paused), which is exact
+   (the env is deterministic and a copy continues bit-identically).
+
+With the dock horizon the fixed presets include "dock" (the dock action throughout)
+and the DP's options are the presets and the dock height, ordered by height per route
+(``max_jump`` counts in that order).
 
 So the bound is above every policy whose actions are among the candidates, by
-construction, and above the fixed presets; against other policies (trained agents,
-say) it is the best open-loop schedule this search found, not a proof of optimality.
-:meth:`BoundResult.check` lists runs that beat it; such a run's trace can be passed
-back in (``traces=``) to tighten it. The DP and the splice are what make it more than
-the best of the candidates (:attr:`BoundResult.scores` says by how much per route).
+construction, and above the fixed presets; against other policies (the rule baselines
+when their traces are not passed, trained agents) it is the best open-loop schedule
+this search found, not a proof of optimality. :meth:`BoundResult.check` lists runs
+that beat it; such a run's trace can be passed back in (``traces=``) to tighten it.
+Every score is the simulated return of the schedule (a trace's own reward sum for
+runs passed in); ``verify=True`` drives the winning schedules again and checks that
+they return the bound. The DP, the splice and the dock timing are what make it more
+than the best of the candidates (:attr:`BoundResult.scores` says by how much per
+route).
 
 Measured on the 40 v1 test routes (seed 0, ``results/ride_height``): -11.89 ct per
 route, 0.11 [0.07, 0.16] ct above the fixed normal level (the tuned rules' value); a
@@ -37,6 +54,7 @@ no baseline run beats it on any route.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -47,7 +65,7 @@ from truckroad_sim.env.evaluate import RunResult, run_policy
 from truckroad_sim.env.routes import RouteSpec, frozen_route
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
-__all__ = ["BoundResult", "clairvoyant_bound", "dp_schedule"]
+__all__ = ["DOCK_LEADS", "BoundResult", "clairvoyant_bound", "dp_schedule", "fan_out_switches"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +79,10 @@ class BoundResult:
     choice: tuple[str, ...]  # per route: the candidate that gave the bound
     dp_predicted: np.ndarray  # (routes,) DP objective of the first section length
     schedules: tuple[np.ndarray, ...]  # per route: the actions of the bound's schedule
+    #: per route: the dock timing search's best lead [s] before arrival (nan: no dock
+    #: or no search) and its return (nan likewise)
+    dock_lead: np.ndarray | None = None
+    dock_return: np.ndarray | None = None
 
     def check(self, results: Sequence[RunResult], tol: float = 1e-9) -> list[dict[str, Any]]:
         """Runs of ``results`` on these routes that score above the bound (empty: none).
@@ -184,6 +206,98 @@ class _Follow:
         return out
 
 
+#: Dock timing search: coarse leads [s] before arrival at the dock, refined at every
+#: agent step between the best one's neighbours.
+DOCK_LEADS: tuple[float, ...] = (0.0, 2.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
+
+
+def _cruise(actions: np.ndarray, dock: int) -> np.ndarray:
+    """``actions`` with their final run of dock commands replaced by the command before it
+    (the level the schedule cruised at; -1 if it docked throughout)."""
+    a = np.asarray(actions, dtype=np.int64).copy()
+    j = a.size
+    while j > 0 and a[j - 1] == dock:
+        j -= 1
+    if j < a.size:
+        a[j:] = a[j - 1] if j > 0 else -1
+    return a
+
+
+def _arrival_step(x: np.ndarray, dock_x: float) -> int:
+    """First agent step whose start has the front axle within 0.5 m of the dock (or past)."""
+    idx = np.flatnonzero(x >= dock_x - 0.5)
+    return int(idx[0]) if idx.size else int(x.size - 1)
+
+
+def fan_out_switches(
+    specs: Sequence[RouteSpec],
+    cruise: Sequence[np.ndarray],
+    switches: Sequence[Sequence[int]],
+    action: int,
+    seed: int | Sequence[int] = 0,
+    nthread: int = 0,
+    **env_kwargs: Any,
+) -> list[dict[int, float]]:
+    """Returns of ``cruise`` schedules switched to ``action`` from given agent steps on.
+
+    Route ``i`` is driven with ``cruise[i]`` (one action per agent step) and, for each
+    step ``s`` of ``switches[i]``, from a copy of the env taken before step ``s``, with
+    ``action`` from ``s`` to the end. All routes run in one vector env (sub-env ``i``
+    reset with ``seed + i``, as :func:`~truckroad_sim.env.evaluate.run_policy`, or with
+    ``seed[i]`` for a sequence: a route listed twice keeps its own seed); a truck
+    waiting for the others' switch steps is paused (not stepped), which leaves its state
+    untouched, and the rewards are summed in the order ``run_policy`` sums them, so each
+    return equals a ``run_policy`` drive of the switched schedule to the bit.
+
+    Returns, per route, ``{switch step: return}``.
+    """
+    n = len(specs)
+    env = RideHeightVectorEnv(n, nthread=nthread, autoreset=False, **env_kwargs)
+    seeds = [seed + i for i in range(n)] if isinstance(seed, int) else [int(x) for x in seed]
+    env.reset(seed=seeds, options={"routes": list(specs)})
+    plans = [sorted({int(s) for s in sw}) for sw in switches]
+    ranks = max((len(p) for p in plans), default=0)
+    k = np.zeros(n, dtype=np.int64)  # agent steps done per truck
+    acc = np.zeros(n)
+    ended = np.zeros(n, dtype=bool)
+    out: list[dict[int, float]] = [{} for _ in range(n)]
+
+    def act_of(plan_k: np.ndarray, switched: np.ndarray) -> np.ndarray:
+        a = np.empty(n, dtype=np.int64)
+        for i in range(n):
+            c = cruise[i]
+            a[i] = action if switched[i] else c[min(int(plan_k[i]), c.size - 1)]
+        return a
+
+    def run(e: RideHeightVectorEnv, stop: np.ndarray, kk: np.ndarray, rr: np.ndarray,
+            done: np.ndarray, switched: np.ndarray) -> None:  # fmt: skip
+        """Step ``e`` until each truck has done ``stop`` steps or ended (``stop < 0``:
+        to the end), pausing those that got there."""
+        while True:
+            live = ~done & ((stop < 0) | (kk < stop))
+            if not live.any():
+                return
+            e.finished[:] = ~live
+            _o, r, term, trunc, _i = e.step(act_of(kk, switched))
+            rr[live] += r[live]
+            kk[live] += 1
+            done |= live & (term | trunc)
+
+    for rank in range(ranks):
+        stop = np.array([p[rank] if rank < len(p) else -2 for p in plans], dtype=np.int64)
+        has = stop >= 0
+        # the cruise to this rank's switch steps (trucks without one wait)
+        run(env, np.where(has, stop, k), k, acc, ended, np.zeros(n, dtype=bool))
+        branch = copy.deepcopy(env)
+        bk, bacc, bdone = k.copy(), acc.copy(), ended | ~has
+        run(branch, np.full(n, -1), bk, bacc, bdone, np.ones(n, dtype=bool))
+        branch.close()
+        for i in np.flatnonzero(has):
+            out[i][int(stop[i])] = float(bacc[i])
+    env.close()
+    return out
+
+
 def clairvoyant_bound(
     routes: Sequence[str | RouteSpec],
     *,
@@ -191,11 +305,13 @@ def clairvoyant_bound(
     leads: Sequence[float] = (3.0, 6.0),
     max_jump: int = 1,
     splice: int = 10,
+    dock_leads: Sequence[float] = DOCK_LEADS,
     candidates: Mapping[str, Callable[..., np.ndarray]] | None = None,
     traces: Sequence[RunResult] = (),
     seed: int = 0,
     nthread: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
+    verify: bool = False,
     **env_kwargs: Any,
 ) -> BoundResult:
     """The clairvoyant bound on ``routes`` (see the module docstring).
@@ -209,22 +325,30 @@ def clairvoyant_bound(
     leads : sequence of float
         Anticipation times [s] with which each DP schedule is driven.
     max_jump : int
-        Most presets of change between neighbouring DP sections.
+        Most options (presets and, with the dock horizon, the dock height, in height
+        order) of change between neighbouring DP sections.
     splice : int
         Agent steps per block of the splice DP (0: no splice).
+    dock_leads : sequence of float
+        Coarse grid of the dock timing search [s before arrival at the dock], refined
+        around its best (empty: no search).
     candidates : mapping of str to policy, optional
         Causal policies (``policy(obs, info, first)``, discrete actions) whose realised
         schedules are candidates; each is driven once here.
     traces : sequence of RunResult
         Runs already driven with ``trace=True`` on these routes with this ``seed`` and
-        env (e.g. by the evaluation), used as candidates without driving them again; a
-        run whose actions are one preset throughout also serves as that fixed preset.
+        env (e.g. by the evaluation), used as candidates without driving them again
+        (scored by their trace's reward sum); a run whose actions are one preset (or
+        the dock action) throughout also serves as that fixed preset.
     seed : int
         Reset seed (as the evaluation's).
     nthread : int
         MuJoCo threads.
     progress : callable, optional
         ``progress(label, done_steps, total_steps)``.
+    verify : bool
+        Drive each route's winning schedule again and raise ``RuntimeError`` unless it
+        returns the bound (to 1e-9).
     **env_kwargs
         Env arguments (``version``, ``weights``, ...); discrete actions.
     """
@@ -234,8 +358,13 @@ def clairvoyant_bound(
     env_kwargs = {**env_kwargs, "action_type": "discrete"}
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
     nl = probe.level_values.size
+    # with the dock horizon the dock action is the last discrete index
+    dock = nl if "dock_distance" in probe.feature_names else -1
+    nopt = nl + (dock >= 0)  # fixed options: the presets and the dock action
     change_w = probe.config.weights.get("level_change", 0.0) * probe.config.reward_scale
     speed_i = probe.feature_names.index("speed")
+    period = probe.config.decision_period
+    levels = probe.level_values.copy()
     probe.close()
 
     def drive(label: str, policy: Callable[..., np.ndarray]) -> list[dict[str, np.ndarray]]:
@@ -256,7 +385,7 @@ def clairvoyant_bound(
         if set(names) <= set(rr):
             runs[pname] = [rr[nm].trace for nm in names]  # type: ignore[misc]
     fixed: list[list[dict[str, np.ndarray]]] = []
-    for lv in range(nl):
+    for lv in range(nopt):
         got = next(
             (
                 r
@@ -266,27 +395,31 @@ def clairvoyant_bound(
             None,
         )
         if got is None:
-            got = drive(f"bound: fixed preset {lv}", lambda o, i, f, lv=lv: np.full(len(o), lv))
-            runs[f"fixed:{lv}"] = got
+            what = "dock" if lv == dock else f"preset {lv}"
+            got = drive(f"bound: fixed {what}", lambda o, i, f, lv=lv: np.full(len(o), lv))
+            runs["fixed:dock" if lv == dock else f"fixed:{lv}"] = got
         fixed.append(got)
     for cname, pol in (candidates or {}).items():
         if cname not in runs:
             runs[cname] = drive(f"bound: candidate {cname}", pol)
 
     x0 = [fixed[0][i]["x"] for i in range(n)]
+    # DP options per route in height order (the dock's height is the route's own)
+    dock_h = [float(s.dock[1]) if s.dock else 0.0 for s in specs]
+    orders = [np.argsort(np.append(levels, dock_h[i])[:nopt], kind="stable") for i in range(n)]
     predicted = np.zeros(n)
     for si, sec in enumerate(sections):
         edges, scheds = [], []
         for i in range(n):
             x = x0[i]
             e = np.arange(x[0], x[-1] + sec, sec)
-            gains = np.zeros((nl, e.size))
-            for lv in range(nl):
+            gains = np.zeros((nopt, e.size))
+            for lv in range(nopt):
                 idx = np.clip(np.searchsorted(e, fixed[lv][i]["x"], side="right") - 1, 0, None)
                 np.add.at(gains[lv], idx, fixed[lv][i]["reward"])
-            sched, obj = dp_schedule(gains, change_w, max_jump)
+            sched, obj = dp_schedule(gains[orders[i]], change_w, max_jump)
             edges.append(e)
-            scheds.append(sched)
+            scheds.append(orders[i][sched])
             if si == 0:
                 predicted[i] = obj
         for lead in leads:
@@ -298,19 +431,92 @@ def clairvoyant_bound(
         ]
         acts = [_splice([r[i] for r in usable], splice, change_w) for i in range(n)]
         runs["splice"] = drive("bound: splice", _Schedule(acts))
-    labels = tuple(runs)
+    labels = list(runs)
     scores = np.array([[float(t["reward"].sum()) for t in runs[c]] for c in labels])
-    for pname, rr in by_policy.items():
-        if pname in runs:
-            # a run passed in counts with its own return (its trace sums to it)
-            scores[labels.index(pname)] = [rr[nm].reward for nm in names]
+    schedules = {c: [np.asarray(t["action"]) for t in runs[c]] for c in labels}
+
+    lead_best = np.full(n, np.nan)
+    lead_ret = np.full(n, np.nan)
+    with_dock = [i for i in range(n) if specs[i].dock] if dock >= 0 and len(dock_leads) else []
+    if with_dock:
+        # Two cruises per route: the best schedule's, and the normal level (what the
+        # dock rules cruise at); a route's second is skipped where they are the same.
+        best0 = np.argmax(scores, axis=0)
+        normal = int(np.argmin(np.abs(levels)))
+        cruise, arrive = [], []
+        for i in range(n):
+            c = _cruise(schedules[labels[best0[i]]][i], dock)
+            if c.size and c[0] < 0:  # docked throughout: cruise at normal level
+                c[:] = normal
+            cruise.append(c)
+            arrive.append(_arrival_step(x0[i], float(specs[i].dock[0])) if specs[i].dock else 0)
+        for i in range(n):
+            cruise.append(np.full(cruise[i].size, normal, dtype=np.int64))
+        twice = [specs[i % n] for i in range(2 * n)]
+        seeds2 = [seed + i % n for i in range(2 * n)]
+        searched = [
+            (j % n) in with_dock and (j < n or not np.array_equal(cruise[j], cruise[j - n]))
+            for j in range(2 * n)
+        ]
+
+        def steps_of(t: Sequence[float], j: int) -> list[int]:
+            i = j % n
+            return sorted({max(arrive[i] - round(tt / period), 0) for tt in t})
+
+        coarse = [steps_of(dock_leads, j) if searched[j] else [] for j in range(2 * n)]
+        if progress is not None:
+            progress("bound: dock timing (coarse)", 0, 1)
+        got = fan_out_switches(twice, cruise, coarse, dock, seeds2, nthread, **env_kwargs)
+        fine: list[list[int]] = []
+        for j in range(2 * n):
+            if not got[j]:
+                fine.append([])
+                continue
+            sw = sorted(got[j])
+            b = sw.index(max(sw, key=lambda s, g=got[j]: g[s]))
+            lo, hi = sw[max(b - 1, 0)], sw[min(b + 1, len(sw) - 1)]
+            fine.append([s for s in range(lo, hi + 1) if s not in got[j]])
+        if any(fine):
+            if progress is not None:
+                progress("bound: dock timing (fine)", 0, 1)
+            more = fan_out_switches(twice, cruise, fine, dock, seeds2, nthread, **env_kwargs)
+            for j in range(2 * n):
+                got[j].update(more[j])
+        row = scores.min(axis=0).copy()  # routes without a search: never the best
+        sched_dock = [np.asarray(schedules[labels[best0[i]]][i]) for i in range(n)]
+        for i in with_dock:
+            cands = [(got[j][s], s, j) for j in (i, i + n) for s in got[j]]
+            val, s_best, j_best = max(cands)
+            row[i] = val
+            lead_best[i] = (arrive[i] - s_best) * period
+            lead_ret[i] = val
+            a = cruise[j_best].copy()
+            a[s_best:] = dock
+            sched_dock[i] = a
+        labels.append("dock_timing")
+        scores = np.vstack([scores, row])
+        schedules["dock_timing"] = sched_dock
     best = np.argmax(scores, axis=0)
-    return BoundResult(
+    result = BoundResult(
         tuple(names),
         scores[best, np.arange(n)],
-        labels,
+        tuple(labels),
         scores,
         tuple(labels[b] for b in best),
         predicted,
-        tuple(np.asarray(runs[labels[b]][i]["action"]) for i, b in enumerate(best)),
+        tuple(np.asarray(schedules[labels[b]][i]) for i, b in enumerate(best)),
+        lead_best,
+        lead_ret,
     )
+    if verify:
+        again = run_policy(
+            _Schedule(list(result.schedules)), specs, seed, nthread=nthread, **env_kwargs
+        )
+        bad = [
+            (nm, r.reward, float(b))
+            for nm, r, b in zip(names, again, result.returns, strict=True)
+            if abs(r.reward - b) > 1e-9
+        ]
+        if bad:
+            raise RuntimeError(f"clairvoyant bound: replayed schedules do not return it: {bad}")
+    return result

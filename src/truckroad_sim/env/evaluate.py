@@ -41,7 +41,17 @@ __all__ = [
 
 #: The held-out v0 test routes (never drawn in training: fixed seeds 90000+).
 TEST_ROUTES = tuple(name for name in FROZEN_ROUTES if name.startswith("test-"))
-_DETERMINISTIC = {"fixed_normal", "fixed_lowest", "speed_rule", "speed_rule_inhibited", "oracle"}
+_DETERMINISTIC = {
+    "fixed_normal",
+    "fixed_lowest",
+    "fixed_highest",
+    "speed_rule",
+    "speed_rule_inhibited",
+    "level_roughness_rule",
+    "dock_at_stop",
+    "dock_approach",
+    "oracle",
+}
 
 
 def route_names(which: str, count: int | None = None) -> tuple[str, ...]:

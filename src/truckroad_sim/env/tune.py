@@ -23,7 +23,7 @@ from truckroad_sim.env.baselines import INHIBIT_ANCHORS, make_baseline
 from truckroad_sim.env.evaluate import route_names, run_policy
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
-__all__ = ["GRIDS", "TUNED", "format_tuned", "tune", "tuned_params"]
+__all__ = ["DOCKED", "DOCK_GRID", "GRIDS", "TUNED", "format_tuned", "tune", "tuned_params"]
 
 #: A speed threshold above every v1 route speed (88 km/h): the rule never lowers.
 NEVER = 200.0
@@ -33,15 +33,30 @@ def _scaled(f: float) -> tuple[tuple[float, float], ...]:
     return tuple((p, round(t * f, 3)) for p, t in INHIBIT_ANCHORS)
 
 
+#: Dock trigger grid of ``dock_approach`` (distance [m] to the dock, speed [m/s]), first
+#: "at standstill on arrival" (2 m, 0.5 m/s: ``dock_at_stop``), so on ties the tuned
+#: rule is what a driver does today. 30 km/h = 8.33 m/s is the speed below which the
+#: driving window no longer applies; 30 m/s never binds.
+DOCK_GRID: list[dict[str, Any]] = [{"dock_distance": 2.0, "dock_speed": 0.5}] + [
+    {"dock_distance": d, "dock_speed": v}
+    for v in (4.0, 8.3, 12.0, 30.0)
+    for d in (25.0, 50.0, 75.0, 100.0, 150.0, 200.0, 300.0)
+]
+
 #: Threshold grids per rule (speeds in km/h, levels in m, roughness in mm of band-passed
-#: level RMS); each starts with its "never lower" point (= fixed normal level).
+#: level RMS); each rule's starts with its "never lower" point (= fixed normal level).
+#: The rules' grids are the lowering points to -25 mm of the v1 grids tuned before the
+#: dock (2026-12-15, without a dock, -40 mm and raising lost to every -25 mm point by
+#: 1.4-17 ct per route, so they are left out to keep the search at a half hour on two
+#: cores). ``dock_approach`` is tuned first; each rule's points are then driven with
+#: its best dock trigger (``DOCKED``): the dock part is tuned separately, once.
 GRIDS: dict[str, list[dict[str, Any]]] = {
+    "dock_approach": DOCK_GRID,
     "speed_rule": [{"lower_above": NEVER, "raise_below": NEVER - 10.0}]
     + [
-        {"lower_above": a, "raise_below": a - d, "dwell": 10.0, "lower_level": lv}
-        for a in (60.0, 70.0, 80.0, 85.0)
+        {"lower_above": a, "raise_below": a - d, "dwell": 10.0, "lower_level": -0.025}
+        for a in (70.0, 80.0, 85.0)
         for d in (5.0, 15.0)
-        for lv in (-0.025, -0.040)
     ],
     "speed_rule_inhibited": [{"lower_above": NEVER, "raise_below": NEVER - 10.0}]
     + [
@@ -50,43 +65,22 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
             "release": 0.8,
             "lower_above": a,
             "raise_below": a - 10.0,
-            "lower_level": lv,
-        }
-        for f in (0.7, 1.0, 1.4)
-        for a in (60.0, 75.0)
-        for lv in (-0.025, -0.040)
-    ]
-    + [
-        {
-            "anchors": _scaled(1.0),
-            "release": 0.6,
-            "lower_above": 75.0,
-            "raise_below": 65.0,
-            "lower_level": lv,
-        }
-        for lv in (-0.025, -0.040)
-    ]
-    + [
-        {
-            "anchors": _scaled(f),
-            "release": 0.8,
-            "lower_above": a,
-            "raise_below": a - 10.0,
             "lower_level": -0.025,
         }
-        for f, a in ((0.5, 75.0), (0.35, 75.0), (0.5, 85.0), (0.7, 85.0))
+        for f, a in ((0.7, 75.0), (1.0, 75.0), (0.5, 85.0), (0.7, 85.0))
     ],
     "level_roughness_rule": [
         {"smooth": 0.0, "rough": math.inf},
         {"smooth": 0.0, "rough": 8.0},
     ]
     + [
-        {"smooth": sm, "rough": ro, "hysteresis": 0.2, "min_speed": 60.0, "low_level": lv}
-        for sm in (1.5, 2.5, 3.5)
-        for ro in (8.0, math.inf)
-        for lv in (-0.025, -0.040)
+        {"smooth": sm, "rough": math.inf, "hysteresis": 0.2, "min_speed": 60.0, "low_level": lv}
+        for sm in (1.5, 2.5)
+        for lv in (-0.025,)
     ],
 }
+#: Rules whose grid points are driven with the tuned dock trigger of ``dock_approach``.
+DOCKED = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
 
 #: Result of ``truckroad env tune`` (16 v1 validation routes, seed 0, default v1
 #: weights, 1 s decisions, RK4; measured 2026-12-15, scores of every point in
@@ -97,6 +91,7 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
 #: (-25 mm below 1.5 mm index, never raise); lowering to -40 mm or raising always loses
 #: more (-11.7 to -27.5).
 TUNED: dict[str, dict[str, Any]] = {
+    "dock_approach": {"dock_distance": 100.0, "dock_speed": 8.3},
     "speed_rule": {"lower_above": 200.0, "raise_below": 190.0},
     "speed_rule_inhibited": {"lower_above": 200.0, "raise_below": 190.0},
     "level_roughness_rule": {"smooth": 0.0, "rough": math.inf},
@@ -157,14 +152,23 @@ def tune(
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
     if "fixed_normal" not in scores:
         scores["fixed_normal"] = {"{}": drive("fixed_normal", {}, "tune fixed_normal")}
-    for name in names:
-        if name not in GRIDS:
-            raise KeyError(f"no grid for {name!r}; grids: {', '.join(GRIDS)}")
+    unknown = [n for n in names if n not in GRIDS]
+    if unknown:
+        raise KeyError(f"no grid for {unknown}; grids: {', '.join(GRIDS)}")
+    # The dock trigger first: the other rules' points are driven with its best.
+    order = sorted(names, key=lambda n: n != "dock_approach")
+    grids: dict[str, list[dict[str, Any]]] = {}
+    for name in order:
+        grid = GRIDS[name]
+        if name in DOCKED:
+            dock = _best_dock(scores)
+            grid = [{**p, **dock} for p in grid]
+        grids[name] = grid
         got = scores.setdefault(name, {})
-        for j, params in enumerate(GRIDS[name]):
+        for j, params in enumerate(grid):
             if _key(params) in got:
                 continue
-            got[_key(params)] = drive(name, params, f"tune {name} {j + 1}/{len(GRIDS[name])}")
+            got[_key(params)] = drive(name, params, f"tune {name} {j + 1}/{len(grid)}")
             if resume is not None:
                 atomic_write_text(resume, json.dumps(out, indent=1))
     probe.close()
@@ -172,10 +176,19 @@ def tune(
         atomic_write_text(resume, json.dumps(out, indent=1))
     out["fixed_normal"] = scores["fixed_normal"]["{}"]
     for name in names:
-        grid = [(p, scores[name][_key(p)]) for p in GRIDS[name]]
+        grid = [(p, scores[name][_key(p)]) for p in grids[name]]
         best = max(grid, key=lambda s: s[1])  # the first of equals: "never lower" first
         out[name] = {"best": best[0], "return": best[1], "grid": grid}
     return out
+
+
+def _best_dock(scores: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """The best dock trigger scored for ``dock_approach`` (else the shipped tuned one)."""
+    got = scores.get("dock_approach", {})
+    done = [(p, got[_key(p)]) for p in DOCK_GRID if _key(p) in got]
+    if len(done) < len(DOCK_GRID):
+        return {k: TUNED["dock_approach"][k] for k in ("dock_distance", "dock_speed")}
+    return dict(max(done, key=lambda s: s[1])[0])
 
 
 def format_tuned(out: dict[str, Any], names: Sequence[str] = tuple(GRIDS)) -> str:
