@@ -27,6 +27,7 @@ from truckroad_sim.env.core import (
     PAYLOADS,
     CoreConfig,
     TruckCore,
+    decision_periods,
     observation_doc,
     truck_model,
 )
@@ -179,17 +180,7 @@ class EnvConfig:
         if kw.get("decision_period") is None:
             kw["decision_period"] = 0.1 if version == "v0" else 1.0
         dp = kw["decision_period"]
-        cp = CoreConfig.control_period
-        if not (
-            isinstance(dp, (int, float))
-            and np.isfinite(dp)
-            and round(dp / cp) >= 1
-            and abs(round(dp / cp) * cp - dp) <= 1e-9 * dp
-        ):
-            raise ValueError(
-                f"RideHeight-{version} decision_period {dp!r} s: give a whole number (>= 1) "
-                f"of control periods of {cp} s, e.g. 0.1, 0.5 or 1.0"
-            )
+        decision_periods(dp, CoreConfig.control_period, f"RideHeight-{version} ")
         kw["decision_period"] = float(dp)
         if kw.get("reward_scale") is None:
             kw["reward_scale"] = 1.0 if version == "v0" else 100.0
@@ -405,36 +396,14 @@ _STEP_INFO = (
 )
 
 
-def step_infos(
-    out: dict[str, np.ndarray],
-    terms: dict[str, np.ndarray],
-    target: np.ndarray,
-    changed: np.ndarray,
-    j: int,
-) -> dict[str, Any]:
-    """The info dict of truck ``j`` of a core step (Python scalars)."""
-    info: dict[str, Any] = {}
-    for key in _STEP_INFO:
-        val = out[key][j]
-        info[key] = (
-            bool(val) if val.dtype == bool else (int(val) if val.dtype.kind == "i" else float(val))
-        )
-    info["level_command"] = float(target[j])
-    info["level_change"] = bool(changed[j])
-    for key, val in terms.items():
-        info[key] = float(val[j])
-    info["sim_diverged"] = bool(out["sim_diverged"][j])
-    return info
-
-
 def step_info_arrays(
     out: dict[str, np.ndarray],
     terms: dict[str, np.ndarray],
     target: np.ndarray,
     changed: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """:func:`step_infos` of all trucks of a core step at once: one array per key, of the
-    dtype Gymnasium's vector info gives the Python scalars (bool, int64, float64)."""
+    """The info of all trucks of a core step: one array per key, of the dtype Gymnasium's
+    vector info gives the Python scalars (bool, int64, float64)."""
     info: dict[str, np.ndarray] = {}
     for key in _STEP_INFO:
         val = out[key]
@@ -446,6 +415,18 @@ def step_info_arrays(
         info[key] = np.asarray(val, dtype=float)
     info["sim_diverged"] = out["sim_diverged"].astype(bool)
     return info
+
+
+def step_infos(
+    out: dict[str, np.ndarray],
+    terms: dict[str, np.ndarray],
+    target: np.ndarray,
+    changed: np.ndarray,
+    j: int,
+) -> dict[str, Any]:
+    """The info dict of truck ``j`` of a core step (Python scalars of
+    :func:`step_info_arrays`)."""
+    return {k: v[j].item() for k, v in step_info_arrays(out, terms, target, changed).items()}
 
 
 def reset_info(route: Route, periods: int = 1) -> dict[str, Any]:
@@ -488,7 +469,11 @@ class RideHeightEnv(gym.Env):
     ``("-40 mm", "NL2" = -25 mm, "normal" = 0, "NL3" = +40 mm)`` relative to normal
     level 1. ``"relative"``: ``Discrete(3)``, 0 one preset lower, 1 hold, 2 one higher.
     ``"continuous"``: ``Box(-1, 1, (1,))`` mapped linearly onto the lowest..highest
-    preset, rounded to 1 mm.
+    preset, rounded to 1 mm. With the dock horizon (v1, ``dock_horizon=True``) the
+    discrete action has one more entry, the last: the route's dock height (a memory
+    level, as the ramp button of an air-suspension remote), and the continuous range
+    also covers the dock heights (-60..+80 mm); ``"relative"`` steps through the
+    presets only.
 
     ## Observation Space
 
@@ -569,7 +554,17 @@ class RideHeightEnv(gym.Env):
     not give the roughness away; potholes, expansion joints, speed bumps and railway
     crossings fall on the road types where they occur (the driver slows for the last
     two), urban roads and roadworks have stops of 5-40 s, and speed changes follow
-    0.5 m/s^2 acceleration and 1 m/s^2 braking limits. Episodes draw a fresh route from
+    0.5 m/s^2 acceleration and 1 m/s^2 braking limits. Every route ends at a
+    destination dock (a loading dock or a trailer to couple; ``RouteSpec.dock``):
+    a quarter at normal height, the others -60..+80 mm from it, a dwell of 30-90 s.
+    The truck must stand within 15 mm of the dock height there; until it does, the
+    time is lost (the ``window`` cost). The dock is known ahead, as a dispatch system
+    or navigation gives the destination: the observation carries ``dock_distance``
+    [m] and ``dock_height`` [mm] after the 8 scalars (``dock_horizon``, default on
+    in v1). A driver who presses the dock button on arrival waits for the ECU (3-9 s);
+    the driving ECU is slow (5 s filter, 3 s pulses, 10 s hold-off), so an early
+    change pays, but a raise beyond +60 mm is allowed only below 30 km/h and a
+    lowered truck meets its bump stops sooner. Episodes draw a fresh route from
     ``np_random`` (``route_set="random"``) or one of the 200 frozen training routes
     (``route_set="train"``); the frozen ``validation`` (16) and ``test`` (40) sets,
     ``reset(options={"route": "v1-test-007"})``, are for tuning and evaluation only.
@@ -579,20 +574,21 @@ class RideHeightEnv(gym.Env):
     ``reward_<term>`` entries, ``-reward_scale * sum(weight * cost)``:
 
     * ``aero`` [MJ]: aero energy relative to normal level (negative when lowered);
-    * ``compressor`` [MJ]: compressor work for the air fed in while raising:
-      ``p_atm V ln(p_reservoir / p_atm) / efficiency`` per free-air volume V (12.5 bar
-      reservoir, isothermal efficiency 0.5: 509 J per normal litre). This is the env's
-      own, simpler cost: the truck's air system (``vehicle.air``, off in the env's
-      truck) prices compression isentropically with an overall efficiency of 0.6 to its
-      13.5 bar absolute cut-out, 648 J per normal litre (27 % more; the env's
-      ``compressor_efficiency=0.393`` matches it);
+    * ``compressor`` [MJ]: compressor work for the air fed in while raising, priced
+      by the truck's air-system model (``vehicle.air.compressor_work``: isentropic
+      compression of free air to ``reservoir_pressure``, the governor's 13.5 bar
+      absolute cut-out, overall ``compressor_efficiency`` 0.6): 648 J per normal
+      litre (until the dock revision the env used its own isothermal price, 509 J);
     * ``bump`` and ``rebound`` [kN s]: impulse of the rear bump stops and rebound stops;
     * ``lift_off`` [s]: tyre lift-off time, summed over the four wheels;
     * ``comfort`` [m^2/s^3]: integral of the squared ISO 2631-1 Wk-weighted vertical
       acceleration at the driver's seat mount (its RMS over a run is
       ``sqrt(sum / duration)``);
-    * ``window`` [s]: time the true rear level is outside the height window (moving:
-      -60..+60 mm; at standstill, as at a ramp or dock: within 15 mm of normal);
+    * ``window`` [s]: time the true rear level is outside the height window: standing
+      at the route's dock, farther than ``ramp_tolerance`` (15 mm) from the dock
+      height; driving faster than ``window_speed`` (30 km/h), outside
+      ``window_low..window_high`` (-60..+60 mm); slower (manoeuvring) or standing in
+      traffic, never;
     * ``level_change`` [1]: changes of the commanded level.
 
     *Default weights* (``DEFAULT_WEIGHTS_V1``, euros per unit; ``reward_scale=100``
@@ -630,7 +626,8 @@ class RideHeightEnv(gym.Env):
     ``drag_per_10mm`` [-], ``near_miss_margin`` [m], ``lookahead`` [m] (of
     ``info["class_ahead"]``, the oracle's knowledge), ``weights``, ``reward_scale``,
     ``reservoir_pressure`` [Pa], ``compressor_efficiency``, ``window_low``/
-    ``window_high``/``ramp_tolerance`` [m], ``preview_range`` [m], ``preview_points``,
+    ``window_high``/``ramp_tolerance`` [m], ``window_speed`` [m/s], ``dock_horizon``
+    (default: on in v1), ``preview_range`` [m], ``preview_points``,
     ``preview_noise`` [m], ``preview_dropout``, ``width``/``height`` of ``rgb_array``
     frames [px]; and ``render_mode`` (``None`` or ``"rgb_array"``). Unknown or invalid
     arguments raise an error naming them.
@@ -655,6 +652,13 @@ class RideHeightEnv(gym.Env):
       counts only the bump stop (the tendon sensor also carried the rebound stop).
     * v1: routes that hide the answer, costs in units, frozen train/validation/test
       sets, optional road preview (``RideHeightPreview-v1``).
+    * v1, dock (before any v1 result was published as won): every v1 route ends at a
+      destination dock with a height, observed ahead (``dock_distance``,
+      ``dock_height``) and commanded by a fifth discrete action; the ramp window
+      applies at the dock only (a traffic stop asks no height; before, every
+      standstill asked for normal level +-15 mm) and the driving window only above
+      ``window_speed``. The routes' roads, speeds, events and stops are unchanged (the
+      dock is drawn last).
     * ``decision_period`` (both versions; default v0 0.1 s, v1 1 s): one agent step is
       that many control periods, rewards and info terms summed; ``info["near_miss"]``
       counts control periods, ``reset`` info ``n_steps`` counts agent steps.
