@@ -31,6 +31,7 @@ import numpy as np
 
 __all__ = [
     "BASELINES",
+    "DOCK_BASELINES",
     "DOCK_DISTANCE",
     "DOCK_SPEED",
     "DockLevel",
@@ -402,6 +403,10 @@ BASELINES: dict[str, Callable[..., Policy]] = {
     "oracle": lambda lv, fn, seed=0, **kw: Oracle(lv, fn, **kw),
     "random": lambda lv, fn, seed=0, **kw: RandomLevel(lv, fn, seed, **kw),
 }
+
+
+#: Baselines that need an env with the dock horizon (v1).
+DOCK_BASELINES = ("dock_at_stop", "dock_approach")
 
 
 def make_baseline(name: str, env: Any, seed: int | None = 0, **params: Any) -> Policy:

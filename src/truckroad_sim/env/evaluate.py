@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.env.baselines import BASELINES, Policy, make_baseline
+from truckroad_sim.env.baselines import BASELINES, DOCK_BASELINES, Policy, make_baseline
 from truckroad_sim.env.routes import FROZEN_ROUTES, RouteSpec, frozen_route, route_set
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
@@ -221,7 +221,7 @@ def _trace(rows: list[tuple[Any, float, float]]) -> dict[str, np.ndarray]:
 
 
 def evaluate(
-    policies: Sequence[str] = tuple(BASELINES),
+    policies: Sequence[str] | None = None,
     routes: Sequence[str | RouteSpec] = TEST_ROUTES,
     seeds: Sequence[int] = (0, 1, 2),
     *,
@@ -233,11 +233,17 @@ def evaluate(
 ) -> list[RunResult]:
     """Run baselines ``policies`` on ``routes`` for ``seeds`` (deterministic ones once).
 
+    ``policies`` None: every baseline the env takes (the dock baselines need v1's dock
+    horizon).
+
     ``params`` maps a baseline name to keyword arguments of its constructor (tuned
     thresholds); ``progress(label, done, total)`` reports steps; ``trace`` keeps the
     per-step actions and rewards (for :func:`~truckroad_sim.env.bound.clairvoyant_bound`).
     """
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
+    if policies is None:
+        dock = "dock_distance" in probe.feature_names
+        policies = [p for p in BASELINES if dock or p not in DOCK_BASELINES]
     out: list[RunResult] = []
     for pname in policies:
         for s in seeds[:1] if pname in _DETERMINISTIC else seeds:
