@@ -1,5 +1,6 @@
 """Dock-aware baselines, their tuning and the clairvoyant bound with the dock (issue 10)."""
 
+import json
 import math
 from pathlib import Path
 
@@ -99,6 +100,34 @@ def test_make_baseline_dock_names_and_bad_values(probe):
         make_baseline("speed_rule", probe, dock_speed=math.nan)
     with pytest.raises(TypeError, match=r"dock_approach.*dock_height"):
         make_baseline("dock_approach", probe, dock_height=0.05)
+
+
+def test_tuned_parameters_come_from_the_validation_scores():
+    """TUNED is the argmax of the committed scores, scored on the 16 validation routes
+    only; each docking rule's points carry dock_approach's best trigger."""
+    from truckroad_sim.env.evaluate import route_names
+    from truckroad_sim.env.tune import DOCKED, GRIDS, TUNED, _key
+
+    data = json.loads((ROOT / "results/ride_height/tune_validation.json").read_text())
+    assert data["routes"] == list(route_names("v1-validation"))
+    assert not set(data["routes"]) & set(route_names("v1-test"))
+    scores = data["scores"]
+    dock = {}
+    for name in GRIDS:
+        grid = GRIDS[name]
+        if name in DOCKED:
+            grid = [{**p, **dock} for p in grid]
+        got = [scores[name][_key(p)] for p in grid]  # every grid point was scored
+        best = grid[int(np.argmax(got))]
+        assert json.loads(_key(TUNED[name])) == json.loads(_key(best)), name
+        if name == "dock_approach":
+            dock = dict(best)
+    # docking on arrival beats never docking on validation; the tuned trigger no less
+    assert (
+        max(scores["dock_approach"].values())
+        >= scores["dock_approach"][_key(GRIDS["dock_approach"][0])]
+    )
+    assert scores["dock_approach"][_key(GRIDS["dock_approach"][0])] > scores["fixed_normal"]["{}"]
 
 
 def test_fan_out_switch_equals_a_full_drive():

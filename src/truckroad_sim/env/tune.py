@@ -98,17 +98,33 @@ DOCKED = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
 
 #: Result of ``truckroad env tune`` (16 v1 validation routes, seed 0, default v1
 #: weights, 1 s decisions, RK4; measured 2026-12-15, scores of every point in
-#: ``results/ride_height/tune_validation.json``): mean return per route -10.069 ct for
-#: fixed_normal and for each tuned rule: "never lower" wins every grid. The best points
-#: that do lower score below it: speed rule -11.318 (-25 mm above 85 km/h), inhibited
-#: speed rule -10.192 (-25 mm above 85 km/h, anchors x0.7), level-roughness rule -10.432
-#: (-25 mm below 1.5 mm index, never raise); lowering to -40 mm or raising always loses
-#: more (-11.7 to -27.5).
+#: ``results/ride_height/tune_validation.json``), mean return per route: fixed_normal
+#: -42.392 ct, dock_at_stop (the dock grid's first point) -13.342, dock_approach
+#: -11.184 at 150 m with no speed limit (200 m -11.249, 100 m -11.605, 30 km/h at
+#: 100 m -12.271). Given that trigger, "never lower" wins every rule's grid (each
+#: tuned rule is dock_approach, -11.184); the best lowering points: inhibited speed
+#: rule -11.308 (-25 mm above 85 km/h, anchors x0.5), level-roughness rule -11.640,
+#: speed rule -12.156.
 TUNED: dict[str, dict[str, Any]] = {
-    "dock_approach": {"dock_distance": 100.0, "dock_speed": 8.3},
-    "speed_rule": {"lower_above": 200.0, "raise_below": 190.0},
-    "speed_rule_inhibited": {"lower_above": 200.0, "raise_below": 190.0},
-    "level_roughness_rule": {"smooth": 0.0, "rough": math.inf},
+    "dock_approach": {"dock_distance": 150.0, "dock_speed": 30.0},
+    "speed_rule": {
+        "lower_above": 200.0,
+        "raise_below": 190.0,
+        "dock_distance": 150.0,
+        "dock_speed": 30.0,
+    },
+    "speed_rule_inhibited": {
+        "lower_above": 200.0,
+        "raise_below": 190.0,
+        "dock_distance": 150.0,
+        "dock_speed": 30.0,
+    },
+    "level_roughness_rule": {
+        "smooth": 0.0,
+        "rough": math.inf,
+        "dock_distance": 150.0,
+        "dock_speed": 30.0,
+    },
 }
 
 
