@@ -46,10 +46,15 @@ they return the bound. The DP, the splice and the dock timing are what make it m
 than the best of the candidates (:attr:`BoundResult.scores` says by how much per
 route).
 
-Measured on the 40 v1 test routes (seed 0, ``results/ride_height``): -11.89 ct per
-route, 0.11 [0.07, 0.16] ct above the fixed normal level (the tuned rules' value); a
-DP or splice schedule is the best on 27 of the 40 routes, fixed NL2 on 6, normal on 7;
-no baseline run beats it on any route.
+Measured with the dock (2026-12-15) on the first 10 v1 test routes (seed 0, sections
+(100 m,), leads (3 s, 6 s), no baseline runs passed in): -10.754 ct per route, 0.262
+[0.086, 0.462] ct (paired bootstrap) above the best baseline, the tuned dock_approach
+(-11.016; its rules, all "never lower" plus the same trigger, score the same;
+dock_at_stop -14.032, fixed_normal -59.208); no baseline beats it on any of these
+routes. The dock timing gave the bound on 6 of them (leads 2-60 s), the normal level on
+2 (dock at normal height), a DP schedule and NL2 on one each. 1208 s on 2 cores that
+other jobs shared (load about 10), i.e. about 80 min for the 40 test routes under that
+load.
 """
 
 from __future__ import annotations
