@@ -1,20 +1,23 @@
-"""Regenerate ``results/ride_height/``: the tuned rule baselines and the clairvoyant bound
-on the 40 frozen v1 test routes, for ``RideHeight-v1`` and ``RideHeightPreview-v1``.
+"""Regenerate ``results/ride_height/``: the tuned rule baselines, the shipped agents and
+the clairvoyant bound on the 40 frozen v1 test routes, for ``RideHeight-v1`` and
+``RideHeightPreview-v1``.
 
-Each variant is exactly ``truckroad env evaluate --version v1 [--preview] --tuned --bound
---policy <agent> ... --json results/ride_height/<variant>.json`` (seed 0, the default v1
-policies: fixed normal, -40 mm and +40 mm, the three tuned rules, and the variant's three
-shipped agents, :data:`AGENTS`); then ``summary.json`` and ``summary.csv`` are written
-from both JSON files: per variant and policy the mean return per route with its 95 %
+The v1 variant is exactly ``truckroad env evaluate --version v1 --tuned --bound --policy
+<agent> ... --json results/ride_height/v1.json`` (seed 0, the default v1 policies: fixed
+normal, -40 mm and +40 mm, the three tuned rules, ``dock_at_stop`` and the tuned
+``dock_approach``, and the variant's three shipped agents, :data:`AGENTS`); the preview
+variant the same with ``--preview`` and without ``--bound``: it takes v1's bound
+(:data:`BOUND_VARIANT`; the preview changes only what a policy sees), its violations
+checked against its own runs. Then ``summary.json`` and ``summary.csv`` are written from
+both JSON files: per variant and policy the mean return per route with its 95 %
 bootstrap interval, each cost per 100 km, the bound's gain over the best baseline and the
 best agent's difference to it (paired bootstrap over routes), with provenance. Run::
 
-    python examples/ride_height_results.py --variant v1        # ~5-10 min on 2 cores
-    python examples/ride_height_results.py --variant preview
-    python examples/ride_height_results.py                      # summary only
+    python examples/ride_height_results.py --variant v1 --variant preview --force
 
-The two variants may run as two processes at once (``--threads 1`` each), then the
-summary-only call.
+(about 30-40 min on 2 cores, most of it the bound), or the variants as two processes
+at once (``--threads 1`` each, v1 first: the preview's summary needs its bound), then
+``python examples/ride_height_results.py`` for the summary only.
 
 A variant whose JSON exists is kept (``--force`` drives it again).
 """
@@ -44,8 +47,15 @@ AGENTS = {
 }
 
 
+#: The variant whose run computes the clairvoyant bound: the preview changes only what a
+#: policy sees (the physics, routes and costs are v1's, and neither the baselines nor
+#: the bound read the preview), so Preview-v1's bound is v1's, computed once.
+BOUND_VARIANT = "v1"
+
+
 def run_variant(name: str, threads: int) -> list[str]:
-    argv = ["env", "evaluate", "--version", "v1", *VARIANTS[name], "--tuned", "--bound"]
+    bound = ["--bound"] if name == BOUND_VARIANT else []
+    argv = ["env", "evaluate", "--version", "v1", *VARIANTS[name], "--tuned", *bound]
     for agent in AGENTS[name]:
         argv += ["--policy", agent]
     argv += ["--threads", str(threads), "--json", str(OUT / f"{name}.json")]
@@ -57,6 +67,28 @@ def run_variant(name: str, threads: int) -> list[str]:
     return ["truckroad", *argv[:-1], str((OUT / f"{name}.json").relative_to(root))]
 
 
+def _with_bound_of(data: dict, variant: str) -> dict:
+    """``data`` with the bound of ``variant``'s run, its violations checked against
+    ``data``'s own runs (a run above the bound's return on its route)."""
+    ref = json.loads((OUT / f"{variant}.json").read_text())
+    bound = dict(ref["bound"])
+    best = dict(zip(bound["routes"], bound["returns"], strict=True))
+    bound["violations"] = [
+        {
+            "policy": r["policy"],
+            "route": r["route"],
+            "return": r["reward"],
+            "bound": best[r["route"]],
+        }
+        for r in data["runs"]
+        if r["route"] in best and r["reward"] > best[r["route"]] + 1e-9
+    ]
+    bound["from_variant"] = variant
+    rows = [r for r in data["summary"] if r["policy"] != "clairvoyant_bound"]
+    rows += [r for r in ref["summary"] if r["policy"] == "clairvoyant_bound"]
+    return {**data, "summary": rows, "bound": bound}
+
+
 def summary(commands: dict[str, list[str]]) -> None:
     rows = []
     gains = {}
@@ -66,6 +98,8 @@ def summary(commands: dict[str, list[str]]) -> None:
             continue
         data = json.loads(path.read_text())
         runs = data["runs"]
+        if "bound" not in data:
+            data = _with_bound_of(data, BOUND_VARIANT)
         routes = data["bound"]["routes"]
         km = {}
         costs: dict[str, dict[str, float]] = {}
@@ -145,7 +179,8 @@ def main() -> None:
     commands = json.loads(cmds_path.read_text()) if cmds_path.exists() else {}
     for name, cmd in commands.items():  # paths relative to the repository
         commands[name] = [c.replace(str(OUT.parents[1]) + "/", "") for c in cmd]
-    for name in args.variant:
+    # the bound's variant first: the others take its bound
+    for name in sorted(args.variant, key=lambda n: n != BOUND_VARIANT):
         if (OUT / f"{name}.json").exists() and not args.force:
             print(f"{name}: kept {OUT / f'{name}.json'} (--force to drive again)")
             continue
