@@ -198,3 +198,37 @@ def test_behaviour_cloning_starts_ppo_at_the_dock_teacher():
         total += a_teacher.size
         obs, _, _, _ = test.step(a_teacher)
     assert same / total > 0.95
+
+
+def test_labelled_teacher_data_follows_each_routes_label(tmp_path):
+    # examples/train_ride_height.py --teacher-labels: each labelled training route is
+    # driven at normal level with the dock commanded from its own label [m]; labels of
+    # validation or test routes are refused (they would leak into training).
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_ride_height.py"
+    spec = importlib.util.spec_from_file_location("train_ride_height", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    kw = {"version": "v1", "decision_period": 1.0}
+    venv = VecNormalize(RideHeightSB3VecEnv(1, seed=0, nthread=1, **kw), gamma=0.98)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"routes": {"v1-test-000": {"label_m": 100.0}}}))
+    with pytest.raises(ValueError, match="training routes only"):
+        mod.labelled_teacher_data(bad, kw, venv, 0.98)
+    good = tmp_path / "labels.json"
+    good.write_text(json.dumps({"routes": {"v1-train-000": {"label_m": 300.0}}}))
+    x, y, ret = mod.labelled_teacher_data(good, kw, venv, 0.98)
+    raw = venv.unnormalize_obs(x)
+    names = RideHeightEnv(**kw).feature_names
+    dist = raw[:, names.index("dock_distance")]
+    dock = y == 4
+    # the dock action exactly where the dock is within the label (float32 observations)
+    assert dock.any() and (dist[dock] <= 300.0 + 1e-2).all() and (dist[~dock] > 300.0 - 1e-2).all()
+    assert np.isfinite(ret).all() and ret.shape == y.shape == (x.shape[0],)

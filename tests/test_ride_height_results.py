@@ -31,7 +31,14 @@ def test_readme_table_is_the_committed_summary(summary, repo_root) -> None:
     rows = _rows(summary, "v1")
     bound = _ci(rows["clairvoyant_bound"])
     assert f"| clairvoyant bound (best simulated schedule, see below) | {bound} |" in readme
-    assert f"| fixed normal level | {_ci(rows['fixed_normal'])} |" in readme
+    assert f"| fixed normal level (never docks) | {_ci(rows['fixed_normal'])} |" in readme
+    assert f"| dock on arrival (what a driver does today) | {_ci(rows['dock_at_stop'])} |" in readme
+    tuned = "| dock approach, tuned (dock from 150 m; = the three tuned rules) |"
+    assert f"{tuned} {_ci(rows['dock_approach'])} |" in readme
+    for variant, label in (("v1", "v1"), ("preview", "Preview-v1")):
+        best = summary["bound"][variant]["agents"]["best_agent"]
+        r = _rows(summary, variant)[best]
+        assert f"| best agent on {label} ({best}) | {_ci(r)} |" in readme
     hi, lo = rows["fixed_highest"]["return"], rows["fixed_lowest"]["return"]
     assert f"| fixed +40 mm / -40 mm | {hi:.2f} / {lo:.2f} |" in readme
     g = summary["bound"]["v1"]
@@ -42,7 +49,8 @@ def test_readme_table_is_the_committed_summary(summary, repo_root) -> None:
         a = summary["bound"][variant]["agents"]
         text = f"{a['agent_minus_best_baseline']:.2f} [{a['ci'][0]:.2f}, {a['ci'][1]:.2f}]"
         assert text in readme, (variant, text)
-        assert ("no agent beats" in readme) == (not a["beats_best_baseline"])
+    beaten = all(summary["bound"][v]["agents"]["beats_best_baseline"] for v in ("v1", "preview"))
+    assert ("no agent beats" in readme) == (not beaten)
 
 
 def test_summary_covers_both_variants_agents_and_the_bound_bounds(summary) -> None:
