@@ -31,7 +31,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-from truckroad_sim.env.baselines import BASELINES, batch_info, make_baseline
+from truckroad_sim.env.baselines import BASELINES, DOCK_BASELINES, batch_info, make_baseline
 from truckroad_sim.env.evaluate import TEST_ROUTES, evaluate, format_table, pareto_plot, summarise
 from truckroad_sim.env.registration import ENV_ID, register_envs
 
@@ -121,7 +121,9 @@ venv.close()
 # %%
 routes = ("smooth", "rough") if QUICK else TEST_ROUTES
 seeds = (0,) if QUICK else (0, 1, 2)
-v0_baselines = tuple(b for b in BASELINES if b not in ("fixed_highest", "level_roughness_rule"))
+# v0 has no dock: the dock baselines need v1's dock horizon
+skip = ("fixed_highest", "level_roughness_rule", *DOCK_BASELINES)
+v0_baselines = tuple(b for b in BASELINES if b not in skip)
 results = evaluate(v0_baselines, routes, seeds, nthread=2)
 rows = summarise(results)
 print(format_table(rows))
