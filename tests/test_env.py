@@ -108,14 +108,15 @@ def test_v1_reward_is_the_sum_of_its_info_terms_and_costs_have_units():
             break
     # the costs that any 300 m drive with random levels incurs
     assert {"aero", "comfort", "level_change"} <= seen
-    # the compressor term prices free air: 101325 Pa * 1 l * ln(12.5 bar / 1 atm) / 0.5
-    assert env.core.air_work == pytest.approx(101325e-3 * np.log(12.5e5 / 101325) / 0.5)
+    # the compressor term prices free air isentropically (gamma 1.4) to 13.5 bar absolute
+    # at 20 C with an overall efficiency of 0.6, per normal litre (1.204 g at 20 C)
+    k = 0.4 / 1.4
+    isentropic = 287.05 * 293.15 * ((13.5e5 / 101325) ** k - 1) / k / 0.6  # J/kg
+    assert env.core.air_work == pytest.approx(isentropic * 101325e-3 / (287.05 * 293.15), rel=2e-3)
 
 
-def test_env_compressor_cost_against_the_truck_air_system():
-    # The docstring's comparison: the truck's isentropic compressor work (vehicle.air, to
-    # the governor's cut-out, overall efficiency 0.6) per normal litre of free air is
-    # 27 % above the env's isothermal price, and compressor_efficiency=0.393 matches it.
+def test_env_compressor_cost_is_the_truck_air_systems():
+    # One model: the env's price per normal litre is vehicle.air's compressor work.
     from truckroad_sim.vehicle.air import GAS_CONSTANT_AIR, AirSupply, compressor_work
 
     s, p_atm = AirSupply(), 101325.0
@@ -123,9 +124,11 @@ def test_env_compressor_cost_against_the_truck_air_system():
     work = compressor_work(s.cut_out + p_atm, p_atm, s.temperature, s.compressor_efficiency)
     truck = kg_per_nl * float(work)  # [J/NL]
     base = RideHeightEnv(version="v1", route_length=300.0).unwrapped.core.air_work
-    assert truck / base == pytest.approx(1.27, abs=0.005)
-    matched = RideHeightEnv(version="v1", route_length=300.0, compressor_efficiency=0.393)
-    assert matched.unwrapped.core.air_work == pytest.approx(truck, rel=1e-3)
+    assert base == pytest.approx(truck, rel=1e-12)
+    assert 640.0 < base < 655.0  # the docstring's 648 J per normal litre
+    # and the options still act: half the efficiency, twice the price
+    half = RideHeightEnv(version="v1", route_length=300.0, compressor_efficiency=0.3)
+    assert half.unwrapped.core.air_work == pytest.approx(2 * truck, rel=1e-12)
 
 
 def test_bad_env_options_give_clear_errors():
@@ -730,13 +733,16 @@ def test_bound_contains_its_candidates_and_replays_them_exactly():
     rule = make_baseline("speed_rule", probe, lower_above=70.0, raise_below=60.0)
     res = run_policy(rule, routes, 0, name="rule", nthread=1, trace=True, version="v1")
     bound = clairvoyant_bound(
-        routes, sections=(100.0,), leads=(3.0,), splice=5, traces=res, nthread=1, version="v1"
-    )
+        routes, sections=(100.0,), leads=(3.0,), splice=5, traces=res, nthread=1, version="v1",
+        verify=True,
+    )  # fmt: skip
     assert bound.candidates[:1] == ("rule",)
     # (the rule lowers at once and stays low here: its run also serves as preset 0)
     assert {"fixed:1", "fixed:2", "fixed:3", "dp:100m:3s", "splice"} <= set(bound.candidates)
     assert (bound.returns[None, :] >= bound.scores).all()
-    assert (bound.returns >= [r.reward for r in res]).all()
+    # a candidate scores its trace's reward sum (not its run's reward copied in): equal
+    # to the run's return up to the summation order
+    np.testing.assert_allclose(bound.scores[0], [r.reward for r in res], rtol=0, atol=1e-9)
     assert bound.check(res) == []
     assert (bound.gain_over(["rule"]) >= 0).all()
     again = run_policy(
@@ -749,19 +755,22 @@ def test_bound_contains_its_candidates_and_replays_them_exactly():
 
 @pytest.mark.slow
 def test_clairvoyant_bound_is_above_every_baseline_on_test_routes():
-    """The clairvoyant bound on the 40 v1 test routes (about 10 min on 2 cores), with the
-    tuned rules' and fixed presets' runs as candidates: per route and in mean it is >=
-    every baseline, also the random one, which is not among its candidates."""
+    """The clairvoyant bound on the 40 v1 test routes (about 30 min on 2 cores), with
+    only the fixed presets' runs passed in (its DP inputs): per route and in mean it is
+    >= every baseline, the tuned dock-aware rules and the random one, none of which is
+    among its candidates; its schedules replay to it (verify)."""
     from truckroad_sim.env.bound import clairvoyant_bound
     from truckroad_sim.env.evaluate import evaluate, route_names
     from truckroad_sim.env.tune import tuned_params
 
     routes = route_names("v1-test")
-    rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule")
+    rules = ("speed_rule", "speed_rule_inhibited", "level_roughness_rule", "dock_approach")
     params = {p: tuned_params(p) for p in rules}
-    names = ("fixed_normal", "fixed_lowest", "fixed_highest", *rules)
+    fixed = ("fixed_normal", "fixed_lowest", "fixed_highest")
+    names = (*fixed, "dock_at_stop", *rules)
     res = evaluate(names, routes, (0,), nthread=2, params=params, trace=True, version="v1")
-    bound = clairvoyant_bound(routes, traces=res, nthread=2, version="v1")
+    given = [r for r in res if r.policy in fixed]
+    bound = clairvoyant_bound(routes, traces=given, nthread=2, version="v1", verify=True)
     res += evaluate(("random",), routes, (0,), nthread=2, version="v1")
     assert bound.check(res) == []
     for name in (*names, "random"):
