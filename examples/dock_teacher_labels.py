@@ -21,25 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from truckroad_sim.env import RideHeightEnv
+from truckroad_sim.env.baselines import DOCK_DISTANCE, DOCK_SPEED, make_baseline
 from truckroad_sim.env.evaluate import run_policy
 from truckroad_sim.env.routes import route_set
 from truckroad_sim.io import atomic_write_json
 from truckroad_sim.provenance import provenance
 
 DISTANCES = (0.0, 25.0, 50.0, 100.0, 150.0, 200.0, 300.0, 450.0, 650.0, 1000.0)
-
-
-def dock_rule(names: list[str], normal: int, dock: int, distance: float):
-    """Normal level; the dock action from ``distance`` [m] before the dock (0: on arrival)."""
-    di, si = names.index("dock_distance"), names.index("speed")
-
-    def policy(obs: np.ndarray, info, first) -> np.ndarray:
-        near = obs[:, di] <= max(distance, 2.0)
-        if distance <= 2.0:
-            near &= obs[:, si] <= 0.5
-        return np.where(near, dock, normal)
-
-    return policy
 
 
 def main() -> None:
@@ -51,12 +39,18 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     env = RideHeightEnv(version="v1")
-    names, logic = env.feature_names, env._logic
     specs = route_set("train")[: args.routes]
     returns = {}
     for d in args.distances:
+        # the dock rule of the baselines; a distance of 0: on arrival (2 m, 0.5 m/s)
+        rule = make_baseline(
+            "dock_approach",
+            env,
+            dock_distance=max(d, DOCK_DISTANCE),
+            dock_speed=DOCK_SPEED if d <= DOCK_DISTANCE else 30.0,
+        )
         res = run_policy(
-            dock_rule(names, logic.normal_index, logic.dock_index, d),
+            rule,
             specs,
             0,
             name=f"dock@{d:g}",

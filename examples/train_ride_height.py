@@ -89,19 +89,6 @@ def difference_reward(venv: Any, shadow: Any, normal: int) -> Any:
     return _Difference(venv)
 
 
-class DockTeacher:
-    """The dock-approach rule as a teacher: normal level, the dock action once the dock is
-    within ``distance`` [m] and the speed at most ``speed`` [m/s] (observed features)."""
-
-    def __init__(self, names: list[str], normal: int, dock: int, distance: float, speed: float):
-        self.di, self.si = names.index("dock_distance"), names.index("speed")
-        self.normal, self.dock, self.distance, self.speed = normal, dock, distance, speed
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        near = (obs[:, self.di] <= self.distance) & (obs[:, self.si] <= self.speed)
-        return np.where(near, self.dock, self.normal)
-
-
 def _discounted(r: np.ndarray, done: np.ndarray, gamma: float) -> np.ndarray:
     """Discounted returns of rewards ``r`` (steps, trucks), restarting after ``done``."""
     ret = np.zeros_like(r)
@@ -113,22 +100,24 @@ def _discounted(r: np.ndarray, done: np.ndarray, gamma: float) -> np.ndarray:
 
 
 def behaviour_clone(
-    model: Any, venv: Any, teacher: DockTeacher, steps: int, gamma: float, epochs: int = 30
+    model: Any, venv: Any, teacher: Any, steps: int, gamma: float, epochs: int = 30
 ) -> dict[str, float]:
-    """Start ``model`` from ``teacher``: roll the teacher in ``venv`` (a ``VecNormalize``,
-    whose observation and return statistics it updates as training would), then fit the
-    policy to its actions and the value net to its discounted normalised returns
-    (:func:`fit_teacher`). Training routes only. Returns the fit's final losses and the
-    agreement with the teacher [-]."""
+    """Start ``model`` from ``teacher`` (a baseline policy, ``policy(obs, info, first)``):
+    roll it in ``venv`` (a ``VecNormalize``, whose observation and return statistics it
+    updates as training would), then fit the policy to its actions and the value net to
+    its discounted normalised returns (:func:`fit_teacher`). Training routes only.
+    Returns the fit's final losses and the agreement with the teacher [-]."""
     n = venv.num_envs
     venv.reset()
+    first = np.ones(n, dtype=bool)
     raw_obs, acts, rews, dones = [], [], [], []
     for _ in range(max(1, steps // n)):
         raw = venv.get_original_obs()
-        a = teacher(raw)
+        a = teacher(raw, {}, first)
         raw_obs.append(raw)
         acts.append(a)
         _, _, done, _ = venv.step(a)
+        first = np.asarray(done, dtype=bool)  # SB3 resets a finished truck at once
         rews.append(venv.get_original_reward())
         dones.append(done)
     scale = np.sqrt(venv.ret_rms.var + venv.epsilon)
@@ -148,6 +137,7 @@ def labelled_teacher_data(
     returns, one row per truck step."""
     import json
 
+    from truckroad_sim.env.baselines import DOCK_DISTANCE, DOCK_SPEED, make_baseline
     from truckroad_sim.env.vector import RideHeightVectorEnv
 
     labels = json.loads(Path(labels_path).read_text())["routes"]
@@ -156,17 +146,20 @@ def labelled_teacher_data(
         raise ValueError(f"{labels_path}: teacher labels must be of v1 training routes only")
     env = RideHeightVectorEnv(len(names), nthread=nthread, autoreset=False, **env_kwargs)
     obs, _ = env.reset(seed=0, options={"routes": names})
-    fn = env.feature_names
-    di, si = fn.index("dock_distance"), fn.index("speed")
-    lv = env.level_values
-    normal, dock = int(np.argmin(np.abs(lv))), int(lv.size)
-    trig = np.array([max(float(labels[n]["label_m"]), 2.0) for n in names])
-    on_arrival = trig <= 2.0
+    # each route's own trigger: on arrival (2 m, 0.5 m/s) for a label of 0
+    label = np.array([float(labels[nm]["label_m"]) for nm in names])
+    teacher = make_baseline(
+        "dock_approach",
+        env,
+        dock_distance=np.maximum(label, DOCK_DISTANCE),
+        dock_speed=np.where(label <= DOCK_DISTANCE, DOCK_SPEED, 30.0),
+    )
     alive = np.ones(len(names), dtype=bool)
+    first = np.ones(len(names), dtype=bool)
     xs, acts, rews, alive_rows = [], [], [], []
     while alive.any():
-        near = (obs[:, di] <= trig) & (~on_arrival | (obs[:, si] <= 0.5))
-        a = np.where(near, dock, normal)
+        a = teacher(obs, {}, first)
+        first[:] = False
         xs.append(obs)
         acts.append(a)
         alive_rows.append(alive.copy())
@@ -411,11 +404,14 @@ def train_one(
         print(f"{run.name}: behaviour cloning of the labelled teacher {fit}", flush=True)
         rows.append((0, time.perf_counter() - t0, float("nan"), 0, checkpoint()))
     elif teacher is not None:
-        lv = raw.venv.level_values
+        from truckroad_sim.env.baselines import make_baseline
+
         fit = behaviour_clone(
             model,
             venv,
-            DockTeacher(raw.venv.feature_names, normal, int(lv.size), *teacher),
+            make_baseline(
+                "dock_approach", raw.venv, dock_distance=teacher[0], dock_speed=teacher[1]
+            ),
             teacher_steps,
             gamma=0.98,
         )

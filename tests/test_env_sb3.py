@@ -173,6 +173,7 @@ def test_behaviour_cloning_starts_ppo_at_the_dock_teacher():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from truckroad_sim.env.baselines import make_baseline
     from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
 
     path = Path(__file__).resolve().parents[1] / "examples" / "train_ride_height.py"
@@ -183,20 +184,21 @@ def test_behaviour_cloning_starts_ppo_at_the_dock_teacher():
     raw = RideHeightSB3VecEnv(4, seed=3, nthread=1, **kw)
     venv = VecNormalize(raw, gamma=0.98)
     model = PPO("MlpPolicy", venv, n_steps=64, seed=0, device="cpu")
-    normal = int(np.argmin(np.abs(raw.venv.level_values)))
-    teacher = mod.DockTeacher(raw.venv.feature_names, normal, raw.venv.level_values.size, 100, 30)
+    teacher = make_baseline("dock_approach", raw.venv, dock_distance=100.0, dock_speed=30.0)
     fit = mod.behaviour_clone(model, venv, teacher, steps=1600, gamma=0.98, epochs=40)
     assert fit["agreement"] > 0.97
     # fresh routes (other seeds): the clone's deterministic action is the teacher's
     test = RideHeightSB3VecEnv(4, seed=99, nthread=1, **kw)
     obs = test.reset()
+    first = np.ones(4, dtype=bool)
     same = total = 0
     for _ in range(120):
-        a_teacher = teacher(obs)
+        a_teacher = teacher(obs, {}, first)
         a_model, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
         same += int((a_model == a_teacher).sum())
         total += a_teacher.size
-        obs, _, _, _ = test.step(a_teacher)
+        obs, _, done, _ = test.step(a_teacher)
+        first = np.asarray(done, dtype=bool)
     assert same / total > 0.95
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from truckroad_sim.env import RideHeightEnv
-from truckroad_sim.env.core import truck_model
+from truckroad_sim.env.baselines import make_baseline
 from truckroad_sim.env.routes import DOCK_RANGE, RouteSpec, route_set, sample_route_v1
 
 DWELL = 30.0
@@ -96,39 +96,29 @@ def test_dock_observation_and_action_spaces():
     assert lo <= DOCK_RANGE[0] and hi >= DOCK_RANGE[1]
 
 
-def test_never_docking_pays_the_whole_dwell_and_a_dock_at_normal_nothing():
+def test_the_window_counts_at_the_dock_only_and_a_dock_at_normal_costs_nothing():
+    # (the whole dwell when never docking, and docking on arrival against the ECU's
+    # numbers, are tests/test_env_dock.py's)
     run = _drive(_route(0.05), _normal)
-    # standing at the dock: the dwell, the last grid cell of braking (0.1 m from
-    # sqrt(2 * 1 m/s^2 * 0.1 m) = 0.45 m/s to rest: 0.45 s) and moving off at 0.5 m/s^2
-    # until 0.5 m/s (1 s)
-    assert DWELL + 1.0 <= run["window"].sum() <= DWELL + 1.45 + 0.2
-    # everything is at the dock: none while driving at normal level
-    assert run["window"][run["speed"] > 1.0].sum() == 0.0
+    assert run["window"][run["speed"] > 1.0].sum() == 0.0  # none while driving at normal
+    assert run["window"].sum() > DWELL
     assert _drive(_route(0.0), _normal)["window"].sum() == 0.0
 
 
 def _dock_when(distance: float):
+    """The dock-approach baseline with a trigger at ``distance`` [m]."""
+    rules = {}
+
     def policy(o, env):
-        if o["dock_distance"] <= distance and (distance > 2.0 or o["speed"] < 0.5):
-            return env._logic.dock_index
-        return env._logic.normal_index
+        first = env not in rules
+        if first:
+            rules[env] = make_baseline(
+                "dock_approach", env, dock_distance=distance, dock_speed=30.0
+            )
+        obs = np.array([list(o.values())])
+        return int(rules[env](obs, {}, np.array([first]))[0])
 
     return policy
-
-
-@pytest.mark.parametrize("height", [0.05, -0.05])
-def test_docking_on_arrival_pays_the_level_controllers_time(height):
-    run = _drive(_route(height), _dock_when(2.0))
-    p = truck_model("unladen").params
-    rate = p.valve.raise_rate if height > 0 else p.valve.lower_rate
-    # The valve must move the level |h| - tolerance at its rate after its dead time;
-    # at most the hold-off after the first (3 s) pulse, the next pulse's dead time, one
-    # 1 s decision of latency and 1 s for the bellows and body to follow come on top.
-    travel = (abs(height) - 0.015) / rate
-    lo = travel + p.valve.dead_time
-    hi = lo + p.ecu.hold_factor * p.ecu.tau_standstill + p.valve.dead_time + 2.0
-    assert lo <= run["window"].sum() <= hi
-    assert abs(run["level"][-5:].mean() - height) < 0.015
 
 
 def test_anticipating_the_dock_pays_nothing_and_the_driving_window_counts_fast_only():

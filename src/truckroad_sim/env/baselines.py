@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "BASELINES",
@@ -77,17 +78,25 @@ class Policy:
         self.dock_distance, self.dock_speed = DOCK_DISTANCE, DOCK_SPEED
         self.docked = np.zeros(0, dtype=bool)
 
-    def set_dock(self, dock_distance: float, dock_speed: float) -> None:
-        """Dock trigger: within ``dock_distance`` [m] of the dock at <= ``dock_speed`` [m/s]."""
+    def set_dock(self, dock_distance: ArrayLike, dock_speed: ArrayLike) -> None:
+        """Dock trigger: within ``dock_distance`` [m] of the dock at <= ``dock_speed`` [m/s],
+        each a number or one per sub-env (a teacher with a trigger per route)."""
+        vals = []
         for key, val, hint in (
             ("dock_distance", dock_distance, "distance of the front axle to the dock [m]"),
             ("dock_speed", dock_speed, "speed [m/s], e.g. 0.5 for standstill, 8.3 for 30 km/h"),
         ):
-            if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0.0):
+            try:
+                arr = np.asarray(val, dtype=float)
+            except (TypeError, ValueError):
+                arr = np.array(np.nan)
+            if isinstance(val, bool) or arr.ndim > 1 or not (np.isfinite(arr) & (arr >= 0)).all():
                 raise ValueError(
-                    f"baseline {self.name!r}: {key} = {val!r}: give a finite number >= 0 ({hint})"
+                    f"baseline {self.name!r}: {key} = {val!r}: give a finite number >= 0, or "
+                    f"one per sub-env ({hint})"
                 )
-        self.dock_distance, self.dock_speed = float(dock_distance), float(dock_speed)
+            vals.append(float(arr) if arr.ndim == 0 else arr)
+        self.dock_distance, self.dock_speed = vals
 
     def with_dock(self, act: np.ndarray, obs: np.ndarray, first: np.ndarray) -> np.ndarray:
         """``act`` with the dock action where the trigger has fired in the episode."""
