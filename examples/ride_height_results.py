@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from truckroad_sim.cli import env as cli_env
+from truckroad_sim.env.bound import violations
 from truckroad_sim.env.evaluate import bootstrap_mean
 from truckroad_sim.io import atomic_write_json, atomic_write_text
 from truckroad_sim.provenance import provenance
@@ -72,17 +73,8 @@ def _with_bound_of(data: dict, variant: str) -> dict:
     ``data``'s own runs (a run above the bound's return on its route)."""
     ref = json.loads((OUT / f"{variant}.json").read_text())
     bound = dict(ref["bound"])
-    best = dict(zip(bound["routes"], bound["returns"], strict=True))
-    bound["violations"] = [
-        {
-            "policy": r["policy"],
-            "route": r["route"],
-            "return": r["reward"],
-            "bound": best[r["route"]],
-        }
-        for r in data["runs"]
-        if r["route"] in best and r["reward"] > best[r["route"]] + 1e-9
-    ]
+    runs = ((r["policy"], r["route"], r["reward"]) for r in data["runs"])
+    bound["violations"] = violations(bound["routes"], bound["returns"], runs)
     bound["from_variant"] = variant
     rows = [r for r in data["summary"] if r["policy"] != "clairvoyant_bound"]
     rows += [r for r in ref["summary"] if r["policy"] == "clairvoyant_bound"]

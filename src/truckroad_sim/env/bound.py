@@ -52,25 +52,35 @@ Measured with the dock (2026-12-15) on the first 10 v1 test routes (seed 0, sect
 (-11.016; its rules, all "never lower" plus the same trigger, score the same;
 dock_at_stop -14.032, fixed_normal -59.208); no baseline beats it on any of these
 routes. The dock timing gave the bound on 6 of them (leads 2-60 s), the normal level on
-2 (dock at normal height), a DP schedule and NL2 on one each. 1208 s on 2 cores that
-other jobs shared (load about 10), i.e. about 80 min for the 40 test routes under that
-load.
+2 (dock at normal height), a DP schedule and NL2 on one each; 1208 s on 2 cores that
+other jobs shared (load about 10). On all 40 test routes with the defaults and the
+baselines' runs passed in (``results/ride_height``, the CLI's ``--bound``): -12.00 ct
+per route, 0.38 [0.09, 0.88] above the best baseline, the dock timing the best schedule
+on 21 routes; about 22 min on 2 threads with another evaluation beside it.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from truckroad_sim.env.core import DOCK_REACH
 from truckroad_sim.env.evaluate import RunResult, run_policy
 from truckroad_sim.env.routes import RouteSpec, frozen_route
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
-__all__ = ["DOCK_LEADS", "BoundResult", "clairvoyant_bound", "dp_schedule", "fan_out_switches"]
+__all__ = [
+    "DOCK_LEADS",
+    "BoundResult",
+    "clairvoyant_bound",
+    "dp_schedule",
+    "fan_out_switches",
+    "violations",
+]
 
 
 @dataclass(frozen=True)
@@ -95,26 +105,31 @@ class BoundResult:
         Each entry names the policy, route, its return, the bound and the excess.
         Compare runs of the same seed and env arguments as the bound's.
         """
-        where = {r: i for i, r in enumerate(self.routes)}
-        out = []
-        for r in results:
-            i = where.get(r.route)
-            if i is not None and r.reward > self.returns[i] + tol:
-                out.append(
-                    {
-                        "policy": r.policy,
-                        "route": r.route,
-                        "return": r.reward,
-                        "bound": float(self.returns[i]),
-                        "excess": r.reward - float(self.returns[i]),
-                    }
-                )
-        return out
+        return violations(
+            self.routes, self.returns, ((r.policy, r.route, r.reward) for r in results), tol
+        )
 
     def gain_over(self, names: Sequence[str]) -> np.ndarray:
         """Per route: the bound minus the best of the named candidates (>= 0)."""
         idx = [self.candidates.index(n) for n in names]
         return self.returns - self.scores[idx].max(axis=0)
+
+
+def violations(
+    routes: Sequence[str],
+    returns: Sequence[float],
+    runs: Iterable[tuple[str, str, float]],
+    tol: float = 1e-9,
+) -> list[dict[str, Any]]:
+    """Runs ``(policy, route, return)`` above the bound ``returns`` of their ``routes``
+    (by more than ``tol``), each with the policy, route, return, bound and excess; runs
+    on other routes are ignored."""
+    best = {r: float(b) for r, b in zip(routes, returns, strict=True)}
+    return [
+        {"policy": p, "route": rt, "return": v, "bound": best[rt], "excess": v - best[rt]}
+        for p, rt, v in runs
+        if rt in best and v > best[rt] + tol
+    ]
 
 
 def dp_schedule(
@@ -229,8 +244,9 @@ def _cruise(actions: np.ndarray, dock: int) -> np.ndarray:
 
 
 def _arrival_step(x: np.ndarray, dock_x: float) -> int:
-    """First agent step whose start has the front axle within 0.5 m of the dock (or past)."""
-    idx = np.flatnonzero(x >= dock_x - 0.5)
+    """First agent step whose start has the front axle at the dock (within the core's
+    ``DOCK_REACH``, where its dock window applies) or past it."""
+    idx = np.flatnonzero(x >= dock_x - DOCK_REACH)
     return int(idx[0]) if idx.size else int(x.size - 1)
 
 
@@ -267,12 +283,16 @@ def fan_out_switches(
     ended = np.zeros(n, dtype=bool)
     out: list[dict[int, float]] = [{} for _ in range(n)]
 
+    # the cruises padded with their last action (a truck past its schedule holds it)
+    size = np.array([np.asarray(c).size for c in cruise])
+    pad = np.zeros((n, max(int(size.max(initial=1)), 1)), dtype=np.int64)
+    for i, c in enumerate(cruise):
+        pad[i] = np.asarray(c, dtype=np.int64)[np.minimum(np.arange(pad.shape[1]), size[i] - 1)]
+    rows = np.arange(n)
+
     def act_of(plan_k: np.ndarray, switched: np.ndarray) -> np.ndarray:
-        a = np.empty(n, dtype=np.int64)
-        for i in range(n):
-            c = cruise[i]
-            a[i] = action if switched[i] else c[min(int(plan_k[i]), c.size - 1)]
-        return a
+        step = np.minimum(plan_k, pad.shape[1] - 1)
+        return np.where(switched, action, pad[rows, step]).astype(np.int64)
 
     def run(e: RideHeightVectorEnv, stop: np.ndarray, kk: np.ndarray, rr: np.ndarray,
             done: np.ndarray, switched: np.ndarray) -> None:  # fmt: skip

@@ -53,11 +53,14 @@ from truckroad_sim.vehicle import Masses, TruckModel, VehicleParams, build_model
 from truckroad_sim.vehicle.air import GAS_CONSTANT_AIR, AirSupply, compressor_work
 
 __all__ = [
+    "DOCK_FAR",
+    "DOCK_REACH",
     "OBSERVATION",
     "PAYLOADS",
     "CoreConfig",
     "ObsEntry",
     "TruckCore",
+    "decision_periods",
     "observation_table",
     "truck_model",
     "wk_sos",
@@ -71,7 +74,7 @@ _CORNERS = ("front_left", "front_right", "rear_left", "rear_right")
 _SINCE_CAP = 60.0
 _SUPPLY = AirSupply()
 #: A truck standing within this distance of its dock [m] is at the dock.
-_DOCK_REACH = 0.5
+DOCK_REACH = 0.5
 #: Cap of the dock distance observation [m].
 DOCK_FAR = 5000.0
 
@@ -514,6 +517,7 @@ class TruckCore:
         self.has_dock = np.zeros(n, dtype=bool)  # the route ends at a dock
         self.dock_x = np.zeros(n)  # its front-axle position [m]
         self.dock_h = np.zeros(n)  # its height relative to normal level [m]
+        self.x_front = np.zeros(n)  # front-axle position at the end of the last step [m]
 
     @property
     def target(self) -> np.ndarray:
@@ -536,6 +540,7 @@ class TruckCore:
         dock = route.spec.dock
         self.has_dock[i] = bool(dock)
         self.dock_x[i], self.dock_h[i] = (dock[0], dock[1]) if dock else (0.0, 0.0)
+        self.x_front[i] = route.x_ctrl[0]
         heights = road_heights(route, np.array([route.x_ctrl[0]]), self.wb)[0]
         row, sd0 = _start_state(route.spec.payload, tuple(float(h) for h in heights))
         self.batch.state[i] = row
@@ -820,7 +825,7 @@ class TruckCore:
         at_dock = (
             self.has_dock[ids, None]
             & (v <= ctl.ecu.standstill_speed)
-            & (np.abs(xs[:, :-1] - self.dock_x[ids, None]) < _DOCK_REACH)
+            & (np.abs(xs[:, :-1] - self.dock_x[ids, None]) < DOCK_REACH)
         )
         fast = np.repeat(v > cfg.window_speed, nsub, axis=1)
         outside = np.where(
@@ -833,6 +838,7 @@ class TruckCore:
         self.decisions[ids] += 1
         self.since_change[ids] += periods * cfg.control_period
         x_front = xs[:, -1]
+        self.x_front[ids] = x_front
         cls_now = np.empty(n, dtype=np.int64)
         ahead = np.empty(n, dtype=np.int64)
         for j, i in enumerate(ids):
@@ -961,10 +967,7 @@ class TruckCore:
         )
         parts.append(scal)
         if self.cfg.dock_horizon:
-            x_now = np.array(
-                [self.routes[i].x_ctrl[min(self.step_i[i], self.n_steps[i])] for i in ids]
-            )
-            dist = np.where(self.has_dock[ids], self.dock_x[ids] - x_now, DOCK_FAR)
+            dist = np.where(self.has_dock[ids], self.dock_x[ids] - self.x_front[ids], DOCK_FAR)
             parts.append(np.stack([dist, self.dock_h[ids] * 1e3], axis=-1))
         if self.preview_x.size:
             parts.append(self._preview(ids))
@@ -980,7 +983,7 @@ class TruckCore:
         out = np.zeros((ids.size, 2 * npt))
         for j, i in enumerate(ids):
             r = self.routes[i]
-            x = r.x_ctrl[min(self.step_i[i], r.n_steps)] + self.preview_x
+            x = self.x_front[i] + self.preview_x
             h = road_heights(r, x, 0.0)[:, :2].mean(axis=1)
             rng = self.rngs[i]
             if rng is None:
