@@ -108,7 +108,10 @@ def _wait_for(predicate, timeout: float, what: str) -> None:
 
 
 def _parts(out: Path) -> list[Path]:
-    return sorted((out / "parts").glob("*.parquet")) if (out / "parts").is_dir() else []
+    """Finished result parts (not the hidden temporary of a write a kill interrupted)."""
+    if not (out / "parts").is_dir():
+        return []
+    return sorted(p for p in (out / "parts").glob("*.parquet") if not p.name.startswith("."))
 
 
 def _sweep_cmd(study: Path, out: Path, *extra: str) -> list[str]:
