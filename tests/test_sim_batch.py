@@ -145,3 +145,27 @@ def test_diverging_case_is_named_and_others_survive(tmp_path, monkeypatch) -> No
 def test_bad_case_arguments_name_the_case() -> None:
     with pytest.raises(ValueError, match="short-road"):
         simulate_batch([Case(noise_road(50.0), 20.0, name="short-road", duration=5.0)])
+
+
+def test_simulate_speculation_is_kept_or_discarded_exactly(monkeypatch) -> None:
+    """simulate() rolls the next chunk while it scans the last one and keeps it unless
+    the scan opened a valve pulse or cut the chunk: both outcomes occur in these drives
+    (a level change, a low start), and each Drive still equals simulate_batch's, which
+    does not speculate."""
+    from truckroad_sim.sim.run import DriveRun
+
+    outcomes: list[bool] = []
+    confirm = DriveRun.confirm
+
+    def spy(self, spec):  # type: ignore[no-untyped-def]
+        ok = confirm(self, spec)
+        outcomes.append(ok)
+        return ok
+
+    monkeypatch.setattr(DriveRun, "confirm", spy)
+    cases = mixed_cases()[:2]
+    seq = [simulate(**c.kwargs(i), chunk_duration=0.9) for i, c in enumerate(cases)]
+    assert True in outcomes and False in outcomes, outcomes
+    got = simulate_batch(cases, nthread=2, chunk_duration=0.9)
+    for b, s in zip(got, seq, strict=True):
+        assert b.equals(s), b.meta["case"]

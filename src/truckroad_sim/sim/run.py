@@ -95,6 +95,17 @@ class _Inputs:
 
 
 @dataclass(frozen=True)
+class _Speculation:
+    """A chunk's inputs with the valve columns of the plan before a scan
+    (:meth:`DriveRun.speculate`)."""
+
+    inp: _Inputs
+    vrate: np.ndarray
+    tvrate: np.ndarray | None
+    n_pulses: tuple[int, int]  # pulses of the tractor's and the trailer's controller then
+
+
+@dataclass(frozen=True)
 class _Chunk:
     """A scanned chunk waiting to be recorded (:meth:`DriveRun.record`)."""
 
@@ -383,11 +394,13 @@ class DriveRun:
         self.s_ptr = 0  # next ECU sample index
         self.valve_rows: dict[int, int] = {}  # per control buffer (id): rows maybe non-zero
 
-    def sensordata_target(self, ns: int) -> np.ndarray | None:
-        """In direct mode, the (1, ns, nsensordata) rows the next chunk's rollout writes."""
+    def sensordata_target(self, ns: int, k: int | None = None) -> np.ndarray | None:
+        """In direct mode, the (1, ns, nsensordata) rows the rollout of the chunk starting
+        at step ``k`` writes (default: the next chunk's start)."""
         if not self.direct:
             return None
-        return self.sens_all[self.k : self.k + ns][None]
+        k = self.k if k is None else k
+        return self.sens_all[k : k + ns][None]
 
     @property
     def done(self) -> bool:
@@ -465,29 +478,62 @@ class DriveRun:
         """Make ``inp`` the next chunk: add the valve columns; return its number of steps."""
         if not self.follows(inp):
             raise ValueError(f"{self.case}: inputs for steps {inp.k}..{inp.stop} do not follow")
-        k, stop, tm = inp.k, inp.stop, self.tm
+        self._adopt(inp, *self._write_valves(inp))
+        return inp.stop - inp.k
+
+    def speculate(self, inp: _Inputs) -> _Speculation:
+        """Add the valve columns to ``inp`` as the valve plan stands now, before the scan
+        of the chunk just rolled, so that a driver can roll ``inp`` while it scans.
+
+        :meth:`confirm` after that scan tells whether the rolled chunk is the one
+        :meth:`commit` would have made: the valve columns depend only on the pulse plan, and
+        a scan changes the plan only by opening pulses (new ones, and the air system's
+        re-plan of the open ones, ``vehicle.air``), so if it opened none and did not cut
+        its chunk, the speculation is exact.
+        """
+        vrate, tvrate = self._write_valves(inp)
+        return _Speculation(inp, vrate, tvrate, self._n_pulses())
+
+    def confirm(self, spec: _Speculation) -> bool:
+        """After the scan: make the speculated chunk the next one if it is exact (see
+        :meth:`speculate`); False if it is not (discard its rollout and :meth:`commit`)."""
+        if not self.follows(spec.inp) or self._n_pulses() != spec.n_pulses:
+            return False
+        self._adopt(spec.inp, spec.vrate, spec.tvrate)
+        return True
+
+    def _n_pulses(self) -> tuple[int, int]:
+        return len(self.ctl.pulses), 0 if self.tctl is None else len(self.tctl.pulses)
+
+    def _write_valves(self, inp: _Inputs) -> tuple[np.ndarray, np.ndarray | None]:
+        """Write the valve columns of ``inp``'s steps from the current pulse plan into its
+        ctrl; return the tractor's and the trailer's (or None) charge rate per step."""
+        k, stop, tm, ctrl = inp.k, inp.stop, self.tm, inp.ctrl
         ns = stop - k
-        self.ctrl = inp.ctrl
-        self.stop, self.road_chunk = stop, inp.road
+        tvrate = None
         if self.tctl is not None:
             # always written: the trailer valve's columns change only with its pulses
-            self.tvrate = self.tctl.valve_rate(k, stop)
-            self.ctrl[:ns, tm.trailer_valve_ctrl] = self.tvrate[:, None]
-        self.vrate = vrate = self.ctl.valve_rate(k, stop)
+            tvrate = self.tctl.valve_rate(k, stop)
+            ctrl[:ns, tm.trailer_valve_ctrl] = tvrate[:, None]
+        vrate = self.ctl.valve_rate(k, stop)
         # The valve's columns (one per bellows charge actuator) are written only where a
         # buffer gets a pulse or still holds one (a gather-write of a 20 s chunk costs
         # ~2 ms): each buffer keeps the number of leading rows that may be non-zero.
-        key, cols = id(self.ctrl), tm.valve_ctrl
+        key, cols = id(ctrl), tm.valve_ctrl
         held = self.valve_rows.get(key, 0)
         if vrate.any():
-            self.ctrl[:ns, cols] = vrate[:, None]
+            ctrl[:ns, cols] = vrate[:, None]
             if held > ns:
-                self.ctrl[ns:held, cols] = 0.0
+                ctrl[ns:held, cols] = 0.0
             self.valve_rows[key] = ns
         elif held:
-            self.ctrl[:held, cols] = 0.0
+            ctrl[:held, cols] = 0.0
             self.valve_rows[key] = 0
-        return ns
+        return vrate, tvrate
+
+    def _adopt(self, inp: _Inputs, vrate: np.ndarray, tvrate: np.ndarray | None) -> None:
+        self.ctrl, self.stop, self.road_chunk = inp.ctrl, inp.stop, inp.road
+        self.vrate, self.tvrate = vrate, tvrate
 
     def next_span(self) -> int:
         """Length of the chunk after the current one if this one runs to its end."""

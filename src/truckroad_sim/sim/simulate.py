@@ -10,7 +10,8 @@ valve pulse it decides (speculative execution, exact: the next chunk starts from
 full-physics state the rollout recorded at the pulse start). ``sim.batch`` runs many
 drives the same way on a thread pool. The rollout runs on a worker thread (it releases
 the GIL): while it steps one chunk, this thread records the previous chunk and computes
-the next chunk's road inputs, so only the ECU's scan of each chunk is serial.
+the next chunk's road inputs, and the next chunk is rolled speculatively while this thread
+runs the ECU's scan of the chunk before it (kept unless the scan opens a valve pulse).
 
 This module is the driver only: the static start state is :mod:`.equilibrium`, the
 bookkeeping of a drive between chunks :class:`~truckroad_sim.sim.run.DriveRun`, and the
@@ -151,41 +152,44 @@ def simulate(
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = run.state0[None, :].copy()
-    # Per-step full-physics states: where the ECU starts a new valve pulse inside a chunk,
-    # the next chunk starts from the state recorded there instead of re-running the chunk
-    # (writing 41 numbers per step costs far less than re-simulating up to a chunk).
-    states = np.empty((1, run.chunk, mujoco.mj_stateSize(m, fp)))
+    nstate = mujoco.mj_stateSize(m, fp)
+    # Per buffer: the chunk's start state and its per-step full-physics states. Where the
+    # ECU starts a new valve pulse inside a chunk, the next chunk starts from the state
+    # recorded there instead of re-running the chunk (writing 41 numbers per step costs
+    # far less than re-simulating up to a chunk).
+    starts = [run.state0[None, :].copy(), np.empty((1, nstate))]
+    states = [np.empty((1, run.chunk, nstate)) for _ in ctrls]
 
-    def roll(nstep: int, ctrl: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    def roll(b: int, nstep: int, sd: np.ndarray) -> np.ndarray:
         # skip_checks: the buffers are made here with the right shapes and dtypes. The
         # single-threaded rollout steps `data` in place, on the worker thread.
         roller.rollout(
             [m],
             [data],
-            state,
-            ctrl[None, :nstep],
+            starts[b],
+            ctrls[b][None, :nstep],
             nstep=nstep,
             sensordata=sd,
             skip_checks=True,
-            state=states[:, :nstep],
+            state=states[b][:, :nstep],
         )
         return sd[0]
 
-    def launch(b: int) -> Future[np.ndarray]:
-        ns = run.commit(inputs[b])
+    def launch(b: int, inp: Any) -> Future[np.ndarray]:
+        ns = inp.stop - inp.k
         for w in warnings:
             w.number = 0
-        sd = run.sensordata_target(ns)
+        sd = run.sensordata_target(ns, inp.k)
         if sd is None:
             sd = sdatas[b][:, :ns]
-        return pool.submit(roll, ns, ctrls[b], sd)
+        return pool.submit(roll, b, ns, sd)
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truckroad-rollout")
     try:
         b = 0
         inputs: list[Any] = [run.inputs(run.k, run.span, ctrls[0]), None]
-        rolling = launch(b)
+        run.commit(inputs[0])
+        rolling = launch(b, inputs[0])
         pending = None
         while True:
             # Overlapped with the rollout: the previous chunk's records, and the inputs of
@@ -199,18 +203,33 @@ def simulate(
             if inputs[nxt] is not None:
                 run.touch(inputs[nxt])
             sd = rolling.result()
+            ns = sd.shape[0]
             warned = warning_names(np.array([w.number for w in warnings]))
+            # Speculation: the next chunk rolls from this one's end with the valve plan as
+            # it stands while this thread scans this one; the scan only rarely changes it
+            # (a new valve pulse), and then the speculated chunk is discarded.
+            spec = None
+            if inputs[nxt] is not None and warned is None:
+                spec = run.speculate(inputs[nxt])
+                starts[nxt][0] = states[b][0, ns - 1]
+                speculated = launch(nxt, inputs[nxt])
             pending = run.scan(sd, warned)
-            # State row i is the state after step i, i.e. at the start of step i + 1.
-            state[0] = states[0, pending.valid - pending.k - 1]
             if progress is not None:
                 progress(run.k, run.n)
             if run.done:
                 break
-            if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
-                inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
+            if spec is not None and run.confirm(spec):
+                rolling = speculated
+            else:
+                if spec is not None:
+                    speculated.exception()  # discarded, but it steps `data`: let it end
+                # State row i is the state after step i, i.e. at the start of step i + 1.
+                starts[nxt][0] = states[b][0, pending.valid - pending.k - 1]
+                if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
+                    inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
+                run.commit(inputs[nxt])
+                rolling = launch(nxt, inputs[nxt])
             b = nxt
-            rolling = launch(b)
         run.record(pending)
     finally:
         pool.shutdown(wait=True)
