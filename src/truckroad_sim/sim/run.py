@@ -822,10 +822,12 @@ class DriveRun:
         tm, out, rec, dt = self.tm, self.out, self.rec, self.dt
         m, p, dv = tm.model, tm.params, tm.derived
         samples, tgt_s = self.samples, self.tgt_s
-        # Command per record: the target of the latest sample at or before it.
+        # Command per record: the target of the latest sample at or before it (the first
+        # sample's before it). The samples are every `period` steps from samples[0]
+        # (LevelController.samples_in), so the index is a division, not a search.
         if samples.size:
-            idx = np.searchsorted(samples, rec, side="right") - 1
-            out["level_command"][:] = np.where(idx >= 0, tgt_s[np.clip(idx, 0, None)], tgt_s[0])
+            idx = np.maximum((rec - samples[0]) // self.ctl.period, 0)
+            np.take(tgt_s, idx, out=out["level_command"])
         else:
             out["level_command"][:] = level_targets(
                 self.level, p.ecu, np.zeros(1), self.kin.v_row[:1]
@@ -862,8 +864,8 @@ class DriveRun:
         )
         return Drive(
             t=rec * dt,
-            speed=self.kin.v_row[rec].copy(),
-            x=self.kin.x_row[rec].copy(),
+            speed=self.kin.v_row[rec],  # fancy indexing: already copies
+            x=self.kin.x_row[rec],
             lift_off=out["tyre_force"] == 0.0,
             meta=meta,
             **out,
