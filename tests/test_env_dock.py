@@ -169,3 +169,28 @@ def test_bound_with_the_dock_is_above_rules_it_never_saw(probe):
     assert bound.check(res) == []
     at_stop = np.array([r.reward for r in res if r.policy == "dock_at_stop"])
     assert (bound.dock_return >= at_stop - 1e-9).all()
+
+
+def test_offset_what_if_at_zero_is_the_dock_approach_rule():
+    # examples/ride_height_offsets.py: the continuous-action rule with a 0 mm driving
+    # offset commands exactly what the discrete dock_approach baseline commands (normal,
+    # then the dock height), so its runs are that baseline's to the bit; a +20 mm offset
+    # drives higher (and pays for it at the dock or in air).
+    import importlib.util
+
+    path = ROOT / "examples" / "ride_height_offsets.py"
+    spec = importlib.util.spec_from_file_location("ride_height_offsets", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cont = RideHeightVectorEnv(1, nthread=1, version="v1", action_type="continuous")
+    disc = RideHeightVectorEnv(1, nthread=1, version="v1")
+    routes = [UP, DOWN]
+    rule = make_baseline("dock_approach", disc, dock_distance=100.0, dock_speed=30.0)
+    ref = run_policy(rule, routes, 0, nthread=1, version="v1")
+    zero = mod.OffsetDock(cont, 0.0, 100.0, 30.0)
+    got = run_policy(zero, routes, 0, nthread=1, version="v1", action_type="continuous")
+    assert [r.reward for r in got] == [r.reward for r in ref]
+    assert [r.totals["window_time"] for r in got] == [r.totals["window_time"] for r in ref]
+    up = mod.OffsetDock(cont, 0.020, 100.0, 30.0)
+    high = run_policy(up, routes, 0, nthread=1, version="v1", action_type="continuous")
+    assert all(r.totals["air_used"] > s.totals["air_used"] for r, s in zip(high, ref, strict=True))

@@ -119,13 +119,13 @@ def simulate_batch(
     nthread : int
         Threads of the batch, including the caller's (0: all CPUs).
     chunk_duration : float
-        Longest rollout call per drive [s], as in ``simulate`` (chunks start at 1/16 of
-        it after the start and after each valve pulse and double up to it); results do not
+        Longest rollout call per drive [s], as in ``simulate`` (chunks start at 1.25 s
+        after the start and after each valve pulse and double up to it); results do not
         depend on it. Memory is about ``len(cases) * chunk / dt * nu * 8`` bytes on top
         of the Drives (the control block of each drive; 10 s at 2 ms: 2.6 MB per solo
         tractor, 6.3 MB with the semitrailer) and a state block per thread. Measured on 8 drives
-        on 2 threads, against a bare ``Batch.rollout``: 2 s chunks 0.79 / 0.92, 10 s 0.91 /
-        0.96, 20 s 0.91 / 0.97 for 20 s / 80 s drives.
+        of 20 s on 2 threads, against a bare ``Batch.rollout`` (medians of 5 paired rounds):
+        0.95 with the 1.25 s first chunks, 0.90 with 0.625 s, 0.92 with 2.5 s.
     errors : {"raise", "return"}
         ``raise``: the first diverging case raises :class:`SimulationDivergedError` naming
         it. ``return``: its list entry is that error and the other cases carry on.

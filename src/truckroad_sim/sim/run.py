@@ -129,12 +129,15 @@ def _meta_json(obj: Any) -> Any:
 
 Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarray]
 
-#: With ``ramp`` and the ECU on, the first chunk after the start and after each new valve pulse is
-#: 1/_RAMP of the full chunk, doubling with each chunk that runs to its end: a pulse found
-#: inside a chunk discards the rest of it, and pulses cluster after the start (the level
-#: filter settling) and after each other. Up to ~10 % of a drive's steps were re-run with
-#: fixed 20 s chunks; a chunk call costs ~0.1 ms, a second of driving ~7 ms.
-_RAMP = 16
+#: With ``ramp`` and the ECU on, the first chunk after the start and after each new valve
+#: pulse is _FIRST_SPAN [s] long (or the full chunk if shorter), doubling with each chunk
+#: that runs to its end: a pulse found inside a chunk discards the rest of it, and pulses
+#: cluster after the start (the level filter settling) and after each other. Up to ~10 % of
+#: a drive's steps were re-run with fixed 20 s chunks. A chunk's bookkeeping costs about as
+#: much as 30 physics steps; 1.25 s balances it against the steps a settling pulse discards
+#: (8 drives of 20 s on one thread: 224 chunks and 364 re-run steps with 0.625 s, 116 and
+#: 1320 with 1.25 s, 60 and 3820 with 2.5 s).
+_FIRST_SPAN = 1.25
 
 #: Drive fields copied straight from sensordata: (field, sensor names).
 _SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -378,7 +381,9 @@ class DriveRun:
         self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
 
         self.chunk = max(1, round(chunk_duration / dt))
-        self.first_span = max(1, self.chunk // _RAMP) if ecu and ramp else self.chunk
+        self.first_span = (
+            min(self.chunk, max(1, round(_FIRST_SPAN / dt))) if ecu and ramp else self.chunk
+        )
         self.span = self.first_span  # steps of the next chunk (<= chunk)
         # The filter's settling after the start (3 tau while driving): chunks stay short.
         self.settle = round(3.0 * p.ecu.tau_drive / dt) if ecu and ramp else 0

@@ -94,8 +94,8 @@ def simulate(
         ``integrator`` named without a step).
     chunk_duration : float
         Longest rollout call [s]; results do not depend on it. With the ECU on, calls
-        start at 1/16 of it and double up to it, again after each valve pulse (a pulse
-        found inside a call discards the call's rest).
+        start at 1.25 s (or ``chunk_duration`` if shorter) and double up to it, again after
+        each valve pulse (a pulse found inside a call discards the call's rest).
     record_every : int
         Keep every k-th physics step in the Drive.
     case : str
