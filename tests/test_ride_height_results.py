@@ -62,3 +62,23 @@ def test_summary_covers_both_variants_agents_and_the_bound_bounds(summary) -> No
         assert all(r["return"] <= bound for p, r in rows.items() if p != "clairvoyant_bound")
         assert summary["bound"][variant]["violations"] == []
         assert all(r["routes"] == 40 for r in rows.values())
+
+
+def test_readme_offset_what_if_is_the_committed_runs(repo_root) -> None:
+    # examples/ride_height_offsets.py wrote both files; the README's sentences quote them.
+    readme = " ".join((repo_root / "README.md").read_text().split())
+    val = json.loads((repo_root / "results/ride_height/offsets_validation.json").read_text())
+    train = json.loads((repo_root / "results/ride_height/offsets_train64.json").read_text())
+
+    def mean(d, off):
+        r = d["returns"][f"{off:g}"]
+        return sum(r) / len(r)
+
+    assert val["provenance"]["routes"] == "v1-validation (16)"
+    assert train["provenance"]["routes"] == "v1-train (64)"
+    assert f"-{-mean(val, 10.0):.2f} ct per route against -{-mean(val, 0.0):.2f} at 0 mm" in readme
+    assert f"would give -{-val['best_per_payload']:.2f} and -{-val['best_per_route']:.2f}" in readme
+    assert f"(-{-mean(train, 10.0):.2f} against -{-mean(train, 0.0):.2f} at 0 mm)" in readme
+    assert {g["best_offset_mm"] for g in train["groups"].values()} == {0.0}
+    best = max(val["offsets_mm"], key=lambda o: mean(val, o))
+    assert best == 10.0 and "+10 mm looks best" in readme
