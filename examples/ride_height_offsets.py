@@ -45,8 +45,8 @@ class OffsetDock:
     def __init__(
         self, env: RideHeightVectorEnv, offset: float, dock_distance: float, dock_speed: float
     ) -> None:
-        self.lo, self.hi = env._logic.span
-        names = env.core.feature_names("features")
+        self.lo, self.hi = env.level_span
+        names = env.feature_names
         self.c_dist, self.c_h = names.index("dock_distance"), names.index("dock_height")
         self.c_v = names.index("speed")
         self.offset, self.dist, self.speed = offset, dock_distance, dock_speed

@@ -56,7 +56,7 @@ def _drive(spec: RouteSpec, policy, **kwargs) -> dict[str, np.ndarray]:
 
 
 def _normal(o, env):
-    return env._logic.normal_index
+    return int(np.argmin(np.abs(env.level_values)))  # normal level: the one nearest 0
 
 
 def test_v1_routes_end_at_a_dock_drawn_after_everything_else():
@@ -92,7 +92,7 @@ def test_dock_observation_and_action_spaces():
     v0 = RideHeightEnv(version="v0")
     assert "dock_distance" not in v0.feature_names and v0.action_space.n == 4
     cont = RideHeightEnv(version="v1", action_type="continuous")
-    lo, hi = cont._logic.span
+    lo, hi = cont.level_span
     assert lo <= DOCK_RANGE[0] and hi >= DOCK_RANGE[1]
 
 

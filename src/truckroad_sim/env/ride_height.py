@@ -686,6 +686,8 @@ class RideHeightEnv(gym.Env):
         self.action_space = self._logic.action_space
         self.feature_names = self._logic.feature_names
         self.level_values = self._logic.level_values
+        # lowest and highest level [m] the continuous action's -1..1 maps onto
+        self.level_span = self._logic.span
         self._ids = np.zeros(1, dtype=np.int64)
         self._index = np.array([self._logic.normal_index])
         self._route: Route | None = None

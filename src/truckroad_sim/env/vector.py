@@ -83,6 +83,7 @@ class RideHeightVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.feature_names = self._logic.feature_names
         self.level_values = self._logic.level_values
+        self.level_span = self._logic.span  # [m], what the continuous action's -1..1 spans
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._index = np.full(self.num_envs, self._logic.normal_index)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)

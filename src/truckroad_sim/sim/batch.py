@@ -124,8 +124,9 @@ def simulate_batch(
         depend on it. Memory is about ``len(cases) * chunk / dt * nu * 8`` bytes on top
         of the Drives (the control block of each drive; 10 s at 2 ms: 2.6 MB per solo
         tractor, 6.3 MB with the semitrailer) and a state block per thread. Measured on 8 drives
-        of 20 s on 2 threads, against a bare ``Batch.rollout`` (medians of 5 paired rounds):
-        0.95 with the 1.25 s first chunks, 0.90 with 0.625 s, 0.92 with 2.5 s.
+        of 20 s on 2 threads, against a bare ``Batch.rollout`` of the same road inputs
+        (medians of 10 paired rounds): 0.893 with the 1.25 s first chunks, 0.885 with the
+        0.625 s of 10 s / 16 before (6 of 10 rounds won); on 50 s drives 0.89-0.97.
     errors : {"raise", "return"}
         ``raise``: the first diverging case raises :class:`SimulationDivergedError` naming
         it. ``return``: its list entry is that error and the other cases carry on.
