@@ -161,23 +161,13 @@ def simulate_batch(
         tms.append(models[key])
 
     def make(i: int) -> DriveRun:
-        c = cases[i]
+        # simulate()'s arguments (Case.kwargs), less those already compiled into the model
+        kw = cases[i].kwargs(i)
+        for compiled in ("vehicle", "integrator", "timestep"):
+            del kw[compiled]
+        road, speed = kw.pop("road"), kw.pop("speed")
         return DriveRun(
-            c.road,
-            c.speed,
-            tms[i],
-            duration=c.duration,
-            start=c.start,
-            level=c.level,
-            ecu=c.ecu,
-            charge_scale=c.charge_scale,
-            chunk_duration=chunk_duration,
-            record_every=c.record_every,
-            case=c.name or f"case{i}",
-            seed=c.seed,
-            scenario=c.scenario,
-            direct=True,
-            ramp=True,
+            road, speed, tms[i], chunk_duration=chunk_duration, direct=True, ramp=True, **kw
         )
 
     return _run_pool(len(cases), make, nthread, errors, progress)
