@@ -10,8 +10,9 @@ valve pulse it decides (speculative execution, exact: the next chunk starts from
 full-physics state the rollout recorded at the pulse start). ``sim.batch`` runs many
 drives the same way on a thread pool. The rollout runs on a worker thread (it releases
 the GIL): while it steps one chunk, this thread records the previous chunk and computes
-the next chunk's road inputs, and the next chunk is rolled speculatively while this thread
-runs the ECU's scan of the chunk before it (kept unless the scan opens a valve pulse).
+the next chunk's road inputs; the next chunk is queued speculatively behind the rolling one,
+so the worker goes straight on while this thread runs the ECU's scan of the chunk before it
+(kept unless the scan opens a valve pulse).
 
 This module is the driver only: the static start state is :mod:`.equilibrium`, the
 bookkeeping of a drive between chunks :class:`~truckroad_sim.sim.run.DriveRun`, and the
@@ -160,9 +161,18 @@ def simulate(
     starts = [run.state0[None, :].copy(), np.empty((1, nstate))]
     states = [np.empty((1, run.chunk, nstate)) for _ in ctrls]
 
-    def roll(b: int, nstep: int, sd: np.ndarray) -> np.ndarray:
-        # skip_checks: the buffers are made here with the right shapes and dtypes. The
-        # single-threaded rollout steps `data` in place, on the worker thread.
+    def roll(
+        b: int, nstep: int, sd: np.ndarray, after: tuple[int, int] | None
+    ) -> tuple[np.ndarray, str | None]:
+        # On the worker thread. `after` = (buffer, steps) of the chunk queued before this
+        # speculated one: it starts where that chunk ended. skip_checks: the buffers are
+        # made here with the right shapes and dtypes; the single-threaded rollout steps
+        # `data` in place.
+        if after is not None:
+            # State row i is the state after step i, i.e. at the start of step i + 1.
+            starts[b][0] = states[after[0]][0, after[1] - 1]
+        for w in warnings:
+            w.number = 0
         roller.rollout(
             [m],
             [data],
@@ -173,16 +183,14 @@ def simulate(
             skip_checks=True,
             state=states[b][:, :nstep],
         )
-        return sd[0]
+        return sd[0], warning_names(np.array([w.number for w in warnings]))
 
-    def launch(b: int, inp: Any) -> Future[np.ndarray]:
+    def launch(b: int, inp: Any, after: tuple[int, int] | None = None) -> Future[Any]:
         ns = inp.stop - inp.k
-        for w in warnings:
-            w.number = 0
         sd = run.sensordata_target(ns, inp.k)
         if sd is None:
             sd = sdatas[b][:, :ns]
-        return pool.submit(roll, b, ns, sd)
+        return pool.submit(roll, b, ns, sd, after)
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truckroad-rollout")
     try:
@@ -197,22 +205,17 @@ def simulate(
             if pending is not None:
                 run.record(pending)
             nxt = 1 - b
-            inputs[nxt] = (
-                run.inputs(run.stop, run.next_span(), ctrls[nxt]) if run.stop < run.n else None
-            )
-            if inputs[nxt] is not None:
-                run.touch(inputs[nxt])
-            sd = rolling.result()
-            ns = sd.shape[0]
-            warned = warning_names(np.array([w.number for w in warnings]))
-            # Speculation: the next chunk rolls from this one's end with the valve plan as
-            # it stands while this thread scans this one; the scan only rarely changes it
-            # (a new valve pulse), and then the speculated chunk is discarded.
             spec = None
-            if inputs[nxt] is not None and warned is None:
+            if run.stop < run.n:
+                inputs[nxt] = run.inputs(run.stop, run.next_span(), ctrls[nxt])
+                run.touch(inputs[nxt])
+                # Speculation: the next chunk, with the valve plan as it stands before
+                # this chunk's scan, is queued behind it, so the worker rolls it straight
+                # on while this thread scans this one. The scan only rarely changes the
+                # plan (a new valve pulse); then the speculated chunk is discarded.
                 spec = run.speculate(inputs[nxt])
-                starts[nxt][0] = states[b][0, ns - 1]
-                speculated = launch(nxt, inputs[nxt])
+                speculated = launch(nxt, inputs[nxt], after=(b, run.stop - run.k))
+            sd, warned = rolling.result()
             pending = run.scan(sd, warned)
             if progress is not None:
                 progress(run.k, run.n)
@@ -221,9 +224,8 @@ def simulate(
             if spec is not None and run.confirm(spec):
                 rolling = speculated
             else:
-                if spec is not None:
+                if spec is not None and not speculated.cancel():
                     speculated.exception()  # discarded, but it steps `data`: let it end
-                # State row i is the state after step i, i.e. at the start of step i + 1.
                 starts[nxt][0] = states[b][0, pending.valid - pending.k - 1]
                 if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
                     inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
