@@ -340,7 +340,7 @@ def test_drive_memory_estimate_follows_the_model(monkeypatch):
     assert record_columns(preset("combination_40t")) == _drive_columns(d_tr) + n_tyres == 74
     tm_t, tm_tr = truck_model("unladen"), truck_model("combination_40t")
     assert step_columns(tm_t) == STEP_COLUMNS
-    assert step_columns(tm_tr) > 2 * STEP_COLUMNS  # 99 states, 82 sensors, 158 actuators
+    assert step_columns(tm_tr) > 2 * STEP_COLUMNS  # 2 x 99 states, 82 sensors, 2 x 158 actuators
     n, chunk = 500_000, 10_000
     tractor = drive_bytes(n, 1, chunk, record_columns(preset("unladen")), step_columns(tm_t))
     trailer = drive_bytes(n, 1, chunk, 74, step_columns(tm_tr))

@@ -41,13 +41,14 @@ ROAD_BYTES_PER_SAMPLE = 100
 DRIVE_BYTES_PER_RECORD = 1100
 #: Columns of a solo tractor's Drive row (``sim.run.record_columns``).
 DRIVE_COLUMNS = 62
-#: Bytes per physics step of the simulator's chunk buffers of the solo tractor (states,
-#: sensor data and two control blocks of one chunk, :data:`STEP_COLUMNS` float64 numbers;
-#: measured about 1000-1500 B); a larger model scales it.
+#: Bytes per physics step of the simulator's chunk buffers of the solo tractor (two state
+#: blocks, sensor data and two control blocks of one chunk, :data:`STEP_COLUMNS` float64
+#: numbers, 2064 B if every page were written; measured about 1000-1500 B, as the zeroed
+#: control blocks are touched only where a column is written); a larger model scales it.
 DRIVE_BYTES_PER_CHUNK_STEP = 1500
-#: float64 numbers per chunk step of the solo tractor: state 41 + sensordata 48 + 2 x nu
-#: 64 (``sim.run.step_columns``).
-STEP_COLUMNS = 217
+#: float64 numbers per chunk step of the solo tractor: 2 x state 41 + sensordata 48 +
+#: 2 x nu 64 (``sim.run.step_columns``).
+STEP_COLUMNS = 258
 
 
 class ResourceLimitError(ValueError):

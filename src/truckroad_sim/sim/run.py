@@ -892,9 +892,11 @@ def record_columns(p: VehicleParams) -> int:
 
 def step_columns(tm: TruckModel) -> int:
     """float64 numbers per physics step of a chunk's buffers (``limits.drive_bytes``): the
-    full-physics state, the sensor data and two control blocks (double-buffered)."""
+    full-physics states, the sensor data and the control blocks (states and controls
+    double-buffered: ``simulate`` rolls one chunk while it prepares the next)."""
     m = tm.model
-    return mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS) + m.nsensordata + 2 * m.nu
+    nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return 2 * nstate + m.nsensordata + 2 * m.nu
 
 
 def _pulse_list(pulses: list[Any], dt: float) -> list[list[float]]:
