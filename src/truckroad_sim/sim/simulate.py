@@ -234,6 +234,6 @@ def simulate(
             b = nxt
         run.record(pending)
     finally:
-        pool.shutdown(wait=True)
+        pool.shutdown(wait=True, cancel_futures=True)  # a queued speculation never starts
         roller.close()
     return run.finish()
