@@ -171,7 +171,11 @@ class DriveRun:
 
     The chunk is rolled speculatively with the current valve plan; if the ECU decides a
     new pulse starting inside it, the rows up to the pulse start are still exact (same
-    state, same ctrl) and the rest is discarded.
+    state, same ctrl) and the rest is discarded. ``simulate`` overlaps more: it splits
+    the step into :meth:`inputs` (road and drive forces, any time), :meth:`commit` or
+    :meth:`speculate` (valve columns), :meth:`scan` (checks, ECU) and :meth:`record`, and
+    rolls the next chunk with :meth:`speculate`'s plan while it scans the current one,
+    keeping it if :meth:`confirm` says the scan left the plan unchanged.
     """
 
     def __init__(
