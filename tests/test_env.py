@@ -444,18 +444,23 @@ def test_import_does_not_pull_gymnasium_and_hook_registers():
     assert json.loads(out.stdout) is True
 
 
-def test_vectorised_ecu_matches_level_controller():
+@pytest.mark.parametrize("hold_by_mode", [False, True])
+def test_vectorised_ecu_matches_level_controller(hold_by_mode):
     """sim.truck.VectorLevelController decides the same valve pulses as
-    vehicle.ecu.LevelController (the one rule, two schedules)."""
+    vehicle.ecu.LevelController (the one rule, two schedules), driving and standing, with
+    either hold rule."""
+    from dataclasses import replace
+
     from truckroad_sim.sim.truck import VectorLevelController
     from truckroad_sim.vehicle.ecu import LevelController
 
     tm = truck_model("unladen")
     p, dv = tm.params, tm.derived
+    ecu = replace(p.ecu, hold_by_mode=hold_by_mode)
     dt = float(tm.model.opt.timestep)
     rates = (dv.charge_rate_raise, dv.charge_rate_lower)
-    ctl = LevelController(p.ecu, p.valve, rates, dt, level0=0.0)
-    vec = VectorLevelController(1, p.ecu, p.valve, dt)
+    ctl = LevelController(ecu, p.valve, rates, dt, level0=0.0)
+    vec = VectorLevelController(1, ecu, p.valve, dt)
     vec.reset(0, 0.0, 0.0, rates)
     ids = np.zeros(1, dtype=np.int64)
     nsub = round(0.1 / dt)  # one control period, shorter than the valve dead time
@@ -464,9 +469,9 @@ def test_vectorised_ecu_matches_level_controller():
     level = 0.02 * np.sin(2 * np.pi * t / 97.0) + 0.004 * rng.standard_normal(t.size)
     mine = []
     rows = np.arange(0, nsub, vec.period)
-    moving = np.ones(1, dtype=bool)
     for c in range(t.size // rows.size):
         k = c * nsub
+        moving = np.array([(c // 130) % 4 != 3])  # standing in every fourth 13 s block
         tgt = -0.025 if (c // 400) % 2 else 0.0
         vec.target[:] = tgt
         steps = k + rows
@@ -479,7 +484,7 @@ def test_vectorised_ecu_matches_level_controller():
         ctl.scan(
             sel,
             level[c * rows.size : (c + 1) * rows.size][steps > 0],
-            np.ones(sel.size, dtype=bool),
+            np.full(sel.size, moving[0]),
             np.full(sel.size, tgt),
             k + nsub,
         )
@@ -488,19 +493,59 @@ def test_vectorised_ecu_matches_level_controller():
     assert mine == ref
 
 
-def test_chunk_ecu_scan_decides_as_sample():
-    """env.core.ChunkLevelController.scan (a whole agent step at once) decides the same
-    pulses and ends in the same filter state, to the bit, as VectorLevelController.sample
-    (fed one 0.1 s chunk at a time), for two trucks that drive, stop and change target."""
-    from truckroad_sim.env.core import ChunkLevelController
-    from truckroad_sim.sim.truck import VectorLevelController
+def test_hold_by_mode_lets_the_standstill_logic_act_after_its_own_hold():
+    """A correction decided while driving, then the truck stops with the level 20 mm off:
+    by default the ECU waits out the driving hold (hold_factor * tau_drive after the pulse
+    ends); with hold_by_mode the standstill hold (hold_factor * tau_standstill) only."""
+    from dataclasses import replace
+
+    from truckroad_sim.vehicle.ecu import LevelController
 
     tm = truck_model("unladen")
     p, dv = tm.params, tm.derived
     dt = float(tm.model.opt.timestep)
     rates = (dv.charge_rate_raise, dv.charge_rate_lower)
-    ref = VectorLevelController(2, p.ecu, p.valve, dt)
-    new = ChunkLevelController(2, p.ecu, p.valve, dt)
+    first_standstill_pulse = {}
+    for mode in (False, True):
+        ecu = replace(p.ecu, hold_by_mode=mode)
+        ctl = LevelController(ecu, p.valve, rates, dt, level0=-0.02)
+        steps = ctl.samples_in(0, round(30.0 / dt))
+        t = steps * dt
+        moving = t < 1.0  # drives for 1 s, then stands
+        level = np.full(steps.size, -0.02)  # 20 mm low throughout (no physics here)
+        i, end = 0, steps[-1] + 1
+        while i < steps.size:  # as a driver does: each cut at a pulse start, go on from it
+            valid, _, _ = ctl.scan(steps[i:], level[i:], moving[i:], np.zeros(steps.size - i), end)
+            i = int(np.searchsorted(steps, valid))
+        drive_pulse = ctl.pulses[0]
+        assert drive_pulse.decided_at * dt < 1.0  # decided while driving
+        later = [pl for pl in ctl.pulses if pl.decided_at * dt >= 1.0]
+        first_standstill_pulse[mode] = later[0].decided_at - drive_pulse.stop
+    hold_drive = round(p.ecu.hold_factor * p.ecu.tau_drive / dt)
+    hold_stand = round(p.ecu.hold_factor * p.ecu.tau_standstill / dt)
+    per = round(p.ecu.period / dt)  # the first ECU sample at or after the hold's end
+    assert hold_drive <= first_standstill_pulse[False] < hold_drive + per
+    assert hold_stand <= first_standstill_pulse[True] < hold_stand + per
+
+
+@pytest.mark.parametrize("hold_by_mode", [False, True])
+def test_chunk_ecu_scan_decides_as_sample(hold_by_mode):
+    """env.core.ChunkLevelController.scan (a whole agent step at once) decides the same
+    pulses and ends in the same filter state, to the bit, as VectorLevelController.sample
+    (fed one 0.1 s chunk at a time), for two trucks that drive, stop and change target,
+    with either hold rule."""
+    from dataclasses import replace
+
+    from truckroad_sim.env.core import ChunkLevelController
+    from truckroad_sim.sim.truck import VectorLevelController
+
+    tm = truck_model("unladen")
+    p, dv = tm.params, tm.derived
+    ecu = replace(p.ecu, hold_by_mode=hold_by_mode)
+    dt = float(tm.model.opt.timestep)
+    rates = (dv.charge_rate_raise, dv.charge_rate_lower)
+    ref = VectorLevelController(2, ecu, p.valve, dt)
+    new = ChunkLevelController(2, ecu, p.valve, dt)
     ids = np.arange(2)
     for c in (ref, new):
         c.reset(0, 0.0, 0.0, rates)

@@ -320,8 +320,12 @@ class ChunkLevelController(VectorLevelController):
         p_start, p_stop, p_rate = self.p_start[ids], self.p_stop[ids], self.p_rate[ids]
         rows = np.arange(n)
         out = []
+        quick = round(ecu.hold_factor * ecu.tau_standstill / self.dt)
         while True:
-            free = cand & (steps >= busy[:, None])
+            until = busy[:, None]
+            if ecu.hold_by_mode:  # at standstill: the standstill filter's hold
+                until = np.where(moving, until, np.minimum(busy, p_stop + quick)[:, None])
+            free = cand & (steps >= until)
             has = free.any(axis=1)
             if not has.any():
                 break

@@ -236,13 +236,17 @@ class VectorLevelController:
         alpha = 1.0 - np.exp(-self.period * self.dt / tau)
         db = np.where(moving, ecu.deadband_drive, ecu.deadband_standstill)
         hold = np.round(ecu.hold_factor * tau / self.dt).astype(np.int64)
+        quick = round(ecu.hold_factor * ecu.tau_standstill / self.dt)
         y, busy, tgt = self.y[ids], self.busy[ids], self.target[ids]
         p_start, p_stop, p_rate = self.p_start[ids], self.p_stop[ids], self.p_rate[ids]
         for j in range(level.shape[1]):
             s = steps[:, j]
             y = np.where(s > 0, alpha * level[:, j] + (1.0 - alpha) * y, y)
             e = y - tgt
-            free = (s >= busy) & (np.abs(e) > db) & (s > 0)
+            until = busy
+            if ecu.hold_by_mode:  # at standstill: the standstill filter's hold
+                until = np.where(moving, busy, np.minimum(busy, p_stop + quick))
+            free = (s >= until) & (np.abs(e) > db) & (s > 0)
             if free.any():
                 raising = e < 0
                 speed = np.where(raising, valve.raise_rate, valve.lower_rate)

@@ -228,9 +228,15 @@ class LevelController:
         y = self._filter(level, moving)
         db = np.where(moving, self.ecu.deadband_drive, self.ecu.deadband_standstill)
         err = y - target
+        quick = round(self.ecu.hold_factor * self.ecu.tau_standstill / self.dt)
         j0 = 0
         while True:
-            free = (steps[j0:] >= self.busy_until) & (np.abs(err[j0:]) > db[j0:])
+            until: int | np.ndarray = self.busy_until
+            if self.ecu.hold_by_mode and self.pulses:
+                # at standstill: the standstill filter's hold after the last pulse
+                short = min(self.busy_until, self.pulses[-1].stop + quick)
+                until = np.where(moving[j0:], self.busy_until, short)
+            free = (steps[j0:] >= until) & (np.abs(err[j0:]) > db[j0:])
             if hold is not None:
                 free &= ~hold[j0:]
             hits = np.flatnonzero(free)

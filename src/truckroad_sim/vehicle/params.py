@@ -207,7 +207,8 @@ class Ecu:
     first-order low-pass filtered with ``tau_drive`` while driving and ``tau_standstill``
     below ``standstill_speed``. Outside the dead band the valve gets one pulse of the
     length that removes the filtered error at the valve's nominal rate, then the ECU
-    waits ``hold_factor * tau`` for the filter to catch up.
+    waits ``hold_factor * tau`` for the filter to catch up (with ``hold_by_mode``, at
+    standstill only ``hold_factor * tau_standstill``, whatever mode decided the pulse).
     """
 
     period: float = 0.01  # [E] s, ECU sampling
@@ -217,6 +218,12 @@ class Ecu:
     deadband_standstill: float = 0.004  # [E] m
     standstill_speed: float = 0.5  # [E] m/s
     hold_factor: float = 2.0  # [E]
+    # [D] True: at standstill the hold after the last pulse is hold_factor * tau_standstill
+    # even if the pulse was decided while driving (the ECU switches to its standstill
+    # logic on stopping); False (default, all results so far): the hold of the mode the
+    # pulse was decided in, so a correction just before a stop blocks it for
+    # hold_factor * tau_drive (10 s)
+    hold_by_mode: bool = False
     max_pulse: float = 3.0  # [E] s
     nl2: float = -0.025  # [E] m, "lower for high speed"
     nl3: float = 0.040  # [E] m
