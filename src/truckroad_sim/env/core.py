@@ -890,7 +890,7 @@ class TruckCore:
         stops at the earliest such start.
         """
         ctl, per = self.ctl, self.ecu_period
-        busy = ctl.busy[ids]
+        busy = ctl.hold_until(ids, moving)
         first = np.maximum(k0 + (-(-(busy - k0) // per)) * per * (busy > k0), per)
         db = np.where(moving, ctl.ecu.deadband_drive, ctl.ecu.deadband_standstill)
         due = np.abs(ctl.y[ids] - ctl.target[ids]) > db
@@ -964,7 +964,7 @@ class TruckCore:
                 ctl.y[ids] * 1e3,
                 np.where(valve_on, np.sign(ctl.p_rate[ids]), 0.0),
                 (k < ctl.p_start[ids]).astype(float),
-                (k < ctl.busy[ids]).astype(float),
+                (k < ctl.hold_until(ids, vh[:, -1] > ctl.ecu.standstill_speed)).astype(float),
                 np.minimum(self.since_change[ids], _SINCE_CAP),
             ],
             axis=-1,

@@ -223,6 +223,16 @@ class VectorLevelController:
         self.p_rate[i] = 0.0
         self.rate_raise[i], self.rate_lower[i] = rates
 
+    def hold_until(self, ids: np.ndarray, moving: np.ndarray) -> np.ndarray:
+        """First step at which trucks ``ids`` may decide a pulse in the mode ``moving``
+        (driving or standing, per truck): the hold after the last pulse, with
+        ``Ecu.hold_by_mode`` at standstill only the standstill filter's."""
+        busy = self.busy[ids]
+        if not self.ecu.hold_by_mode:
+            return busy
+        quick = round(self.ecu.hold_factor * self.ecu.tau_standstill / self.dt)
+        return np.where(moving, busy, np.minimum(busy, self.p_stop[ids] + quick))
+
     def sample(
         self, ids: np.ndarray, level: np.ndarray, steps: np.ndarray, moving: np.ndarray
     ) -> None:
