@@ -10,6 +10,9 @@ set and reports, in euro cents per route: the mean return per offset, per payloa
 the best single offset, the best offset per payload group (a pressure-gated rule could
 apply it) and the best offset per route (clairvoyant: chosen after the fact).
 
+``--hold-by-mode`` runs the same with the env's ``ecu_hold_by_mode`` (the ECU at
+standstill waits only its standstill hold after a correction decided while driving).
+
 If an offset won on one route set but lost on another, what the per-route choice gains is
 route-specific, not something the payload or the dock explains. Nothing here is tuned on
 the test set; the training and validation sets are the ones ``tune`` and
@@ -75,12 +78,17 @@ def main() -> None:
         help="driving offsets [mm]",
     )
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--hold-by-mode",
+        action="store_true",
+        help="the env's ecu_hold_by_mode (the ECU's standstill hold at standstill)",
+    )
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args()
     if args.routes == "v1-test":
         raise SystemExit("--routes v1-test: this what-if compares rules; use train or validation")
     names = list(route_names(args.routes, args.count))
-    kw = {"version": "v1", "action_type": "continuous"}
+    kw = {"version": "v1", "action_type": "continuous", "ecu_hold_by_mode": args.hold_by_mode}
     probe = RideHeightVectorEnv(1, nthread=1, **kw)
     dock = tuned_params("dock_approach")
     returns: dict[float, list[float]] = {}
@@ -124,6 +132,7 @@ def main() -> None:
                     **provenance(),
                     "script": "examples/ride_height_offsets.py",
                     "routes": f"{args.routes} ({len(names)})",
+                    "ecu_hold_by_mode": args.hold_by_mode,
                 },
                 "dock_trigger": dock,
                 "offsets_mm": offs,

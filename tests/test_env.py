@@ -146,7 +146,11 @@ def test_bad_env_options_give_clear_errors():
         RideHeightEnv(version="v1", route_set="test")
     with pytest.raises(ValueError, match="max_episode_steps"):
         RideHeightEnv(max_episode_steps=0)
+    with pytest.raises(ValueError, match="ecu_hold_by_mode 'yes'"):
+        RideHeightEnv(version="v1", ecu_hold_by_mode="yes")
+    assert RideHeightEnv(version="v1", ecu_hold_by_mode=True).core.ctl.ecu.hold_by_mode
     env = RideHeightEnv(**V1_SHORT)
+    assert not env.core.ctl.ecu.hold_by_mode  # off unless asked: the published v1
     with pytest.raises(ValueError, match="unknown keys"):
         env.reset(options={"rout": "smooth"})
     with pytest.raises(KeyError, match="unknown route 'v1-test-999'"):

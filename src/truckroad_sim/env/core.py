@@ -31,7 +31,7 @@ calls, numpy (vectorised over the trucks) computes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
@@ -386,6 +386,9 @@ class CoreConfig:
     preview_points: int = 0
     preview_noise: float = 0.003
     preview_dropout: float = 0.1
+    #: ``vehicle.params.Ecu.hold_by_mode`` for every truck: at standstill the ECU holds
+    #: only its standstill filter's hold after a pulse (False: v0/v1 as published).
+    ecu_hold_by_mode: bool = False
 
 
 class TruckCore:
@@ -411,7 +414,8 @@ class TruckCore:
         self.periods = periods = decision_periods(config.decision_period, config.control_period)
         self.horizon = periods * nsub  # physics steps per agent step
         p = tm.params
-        self.ctl = ChunkLevelController(n, p.ecu, p.valve, dt)
+        ecu = replace(p.ecu, hold_by_mode=config.ecu_hold_by_mode)
+        self.ctl = ChunkLevelController(n, ecu, p.valve, dt)
         self.ecu_period = self.ctl.period
         if nsub % self.ecu_period:
             raise ValueError("control_period must be a whole number of ECU periods")

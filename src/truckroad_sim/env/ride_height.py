@@ -140,6 +140,7 @@ class EnvConfig:
     preview_points: int = CoreConfig.preview_points
     preview_noise: float = CoreConfig.preview_noise
     preview_dropout: float = CoreConfig.preview_dropout
+    ecu_hold_by_mode: bool = CoreConfig.ecu_hold_by_mode
     width: int = 480
     height: int = 320
 
@@ -224,6 +225,11 @@ class EnvConfig:
             raise ValueError(
                 f"height window ({cfg.window_low!r}, {cfg.window_high!r}) m must contain 0 "
                 f"and ramp_tolerance {cfg.ramp_tolerance!r} m be > 0"
+            )
+        if not isinstance(cfg.ecu_hold_by_mode, (bool, np.bool_)):
+            raise ValueError(
+                f"ecu_hold_by_mode {cfg.ecu_hold_by_mode!r}: give True (the ECU's standstill "
+                "hold at standstill) or False (the hold of the mode that decided the pulse)"
             )
         if not 0.0 < cfg.compressor_efficiency <= 1.0 or cfg.reservoir_pressure <= 101325.0:
             raise ValueError(
@@ -628,9 +634,11 @@ class RideHeightEnv(gym.Env):
     ``reservoir_pressure`` [Pa], ``compressor_efficiency``, ``window_low``/
     ``window_high``/``ramp_tolerance`` [m], ``window_speed`` [m/s], ``dock_horizon``
     (default: on in v1), ``preview_range`` [m], ``preview_points``,
-    ``preview_noise`` [m], ``preview_dropout``, ``width``/``height`` of ``rgb_array``
-    frames [px]; and ``render_mode`` (``None`` or ``"rgb_array"``). Unknown or invalid
-    arguments raise an error naming them.
+    ``preview_noise`` [m], ``preview_dropout``, ``ecu_hold_by_mode`` (default off, as
+    every published result: True lets the ECU at standstill wait only its standstill
+    hold after a pulse decided while driving, ``vehicle.params.Ecu.hold_by_mode``),
+    ``width``/``height`` of ``rgb_array`` frames [px]; and ``render_mode`` (``None`` or
+    ``"rgb_array"``). Unknown or invalid arguments raise an error naming them.
 
     ## Info
 
