@@ -52,6 +52,7 @@ longitudinal = true
 roll_axis = false
 anti_roll_bars = false
 payload_inertia = false
+ecu_hold_by_mode = true
 """
     p = vehicle_params(load_scenario(_write(tmp_path, body)))
     base = preset("laden_40t")
@@ -62,6 +63,8 @@ payload_inertia = false
     assert p.air.enabled and p.longitudinal.enabled
     assert not p.roll.roll_axis and not p.roll.anti_roll_bars
     assert not p.masses.payload_inertia
+    assert p.ecu.hold_by_mode and not base.ecu.hold_by_mode
+    assert p.ecu == base.ecu.__class__(hold_by_mode=True)  # nothing else of the ECU moved
     # Only the switches moved: everything else is the preset's.
     assert p.masses.kingpin_load == base.masses.kingpin_load
     assert p.damper_rear == base.damper_rear

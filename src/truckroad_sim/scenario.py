@@ -64,6 +64,9 @@ class RealismScenario:
         (empty unless the preset loads it) to a solo tractor; false drops it and its
         payload (the tractor alone). Not with a kingpin point mass (``laden_40t``: use
         ``combination_40t``).
+    ecu_hold_by_mode : bool, optional
+        At standstill the ECU holds only its standstill hold after a pulse decided while
+        driving (``Ecu.hold_by_mode``).
     """
 
     tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
@@ -74,6 +77,7 @@ class RealismScenario:
     anti_roll_bars: bool | None = None
     payload_inertia: bool | None = None
     trailer: bool | None = None
+    ecu_hold_by_mode: bool | None = None
 
     def apply(self, params):
         """``params`` (a ``VehicleParams``) with the set switches applied."""
@@ -106,6 +110,8 @@ class RealismScenario:
             p = replace(p, masses=replace(p.masses, payload_inertia=self.payload_inertia))
         if self.trailer is not None:
             p = replace(p, trailer=replace(p.trailer, enabled=self.trailer))
+        if self.ecu_hold_by_mode is not None:
+            p = replace(p, ecu=replace(p.ecu, hold_by_mode=self.ecu_hold_by_mode))
         return p
 
 
