@@ -51,6 +51,7 @@ from truckroad_sim.sim.truck import (
 )
 from truckroad_sim.vehicle import Masses, TruckModel, VehicleParams, build_model, preset
 from truckroad_sim.vehicle.air import GAS_CONSTANT_AIR, AirSupply, compressor_work
+from truckroad_sim.vehicle.ecu import hold_end
 
 __all__ = [
     "DOCK_FAR",
@@ -320,11 +321,8 @@ class ChunkLevelController(VectorLevelController):
         p_start, p_stop, p_rate = self.p_start[ids], self.p_stop[ids], self.p_rate[ids]
         rows = np.arange(n)
         out = []
-        quick = round(ecu.hold_factor * ecu.tau_standstill / self.dt)
         while True:
-            until = busy[:, None]
-            if ecu.hold_by_mode:  # at standstill: the standstill filter's hold
-                until = np.where(moving, until, np.minimum(busy, p_stop + quick)[:, None])
+            until = hold_end(ecu, self.dt, busy[:, None], p_stop[:, None], moving)
             free = cand & (steps >= until)
             has = free.any(axis=1)
             if not has.any():

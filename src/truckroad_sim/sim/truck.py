@@ -28,6 +28,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from truckroad_sim.vehicle.ecu import hold_end
 from truckroad_sim.vehicle.model import TruckModel, build_model
 from truckroad_sim.vehicle.params import Bellows, Ecu, Valve, VehicleParams
 
@@ -227,11 +228,7 @@ class VectorLevelController:
         """First step at which trucks ``ids`` may decide a pulse in the mode ``moving``
         (driving or standing, per truck): the hold after the last pulse, with
         ``Ecu.hold_by_mode`` at standstill only the standstill filter's."""
-        busy = self.busy[ids]
-        if not self.ecu.hold_by_mode:
-            return busy
-        quick = round(self.ecu.hold_factor * self.ecu.tau_standstill / self.dt)
-        return np.where(moving, busy, np.minimum(busy, self.p_stop[ids] + quick))
+        return hold_end(self.ecu, self.dt, self.busy[ids], self.p_stop[ids], moving)
 
     def sample(
         self, ids: np.ndarray, level: np.ndarray, steps: np.ndarray, moving: np.ndarray
@@ -246,17 +243,13 @@ class VectorLevelController:
         alpha = 1.0 - np.exp(-self.period * self.dt / tau)
         db = np.where(moving, ecu.deadband_drive, ecu.deadband_standstill)
         hold = np.round(ecu.hold_factor * tau / self.dt).astype(np.int64)
-        quick = round(ecu.hold_factor * ecu.tau_standstill / self.dt)
         y, busy, tgt = self.y[ids], self.busy[ids], self.target[ids]
         p_start, p_stop, p_rate = self.p_start[ids], self.p_stop[ids], self.p_rate[ids]
         for j in range(level.shape[1]):
             s = steps[:, j]
             y = np.where(s > 0, alpha * level[:, j] + (1.0 - alpha) * y, y)
             e = y - tgt
-            until = busy
-            if ecu.hold_by_mode:  # at standstill: the standstill filter's hold
-                until = np.where(moving, busy, np.minimum(busy, p_stop + quick))
-            free = (s >= until) & (np.abs(e) > db) & (s > 0)
+            free = (s >= hold_end(ecu, self.dt, busy, p_stop, moving)) & (np.abs(e) > db) & (s > 0)
             if free.any():
                 raising = e < 0
                 speed = np.where(raising, valve.raise_rate, valve.lower_rate)

@@ -32,15 +32,33 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.signal import lfilter
 
 from truckroad_sim.vehicle.params import Ecu, Valve
 
-__all__ = ["LevelCommand", "LevelController", "Pulse", "level_targets", "resolve_level"]
+__all__ = ["LevelCommand", "LevelController", "Pulse", "hold_end", "level_targets", "resolve_level"]
 
 #: A commanded level: preset name, offset from normal level [m], or a schedule of
 #: ``(time [s], level)`` pairs (level as name or metres) held from each time on.
 LevelCommand = str | float | Sequence[tuple[float, str | float]]
+
+
+def hold_end(
+    ecu: Ecu, dt: float, busy: ArrayLike, last_stop: ArrayLike, moving: ArrayLike
+) -> np.ndarray:
+    """First step [steps] at which a sample may decide a pulse, after the hold of the last.
+
+    ``busy`` is the end of the hold of the mode that decided the last pulse (its stop plus
+    ``hold_factor * tau``). With ``Ecu.hold_by_mode``, a sample at standstill (``moving``
+    false) waits only ``hold_factor * tau_standstill`` after the last pulse's ``last_stop``
+    if that ends earlier. The one rule of every level controller; arrays broadcast.
+    """
+    busy = np.asarray(busy)
+    if not ecu.hold_by_mode:
+        return busy
+    quick = round(ecu.hold_factor * ecu.tau_standstill / dt)
+    return np.where(moving, busy, np.minimum(busy, np.asarray(last_stop) + quick))
 
 
 def resolve_level(level: str | float, ecu: Ecu) -> float:
@@ -228,14 +246,10 @@ class LevelController:
         y = self._filter(level, moving)
         db = np.where(moving, self.ecu.deadband_drive, self.ecu.deadband_standstill)
         err = y - target
-        quick = round(self.ecu.hold_factor * self.ecu.tau_standstill / self.dt)
         j0 = 0
         while True:
-            until: int | np.ndarray = self.busy_until
-            if self.ecu.hold_by_mode and self.pulses:
-                # at standstill: the standstill filter's hold after the last pulse
-                short = min(self.busy_until, self.pulses[-1].stop + quick)
-                until = np.where(moving[j0:], self.busy_until, short)
+            last_stop = self.pulses[-1].stop if self.pulses else 0
+            until = hold_end(self.ecu, self.dt, self.busy_until, last_stop, moving[j0:])
             free = (steps[j0:] >= until) & (np.abs(err[j0:]) > db[j0:])
             if hold is not None:
                 free &= ~hold[j0:]
