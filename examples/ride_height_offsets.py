@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from truckroad_sim.env.baselines import Policy
 from truckroad_sim.env.evaluate import route_names, run_policy
 from truckroad_sim.env.routes import frozen_route
 from truckroad_sim.env.tune import tuned_params
@@ -40,29 +41,25 @@ from truckroad_sim.io import atomic_write_json
 from truckroad_sim.provenance import provenance
 
 
-class OffsetDock:
+class OffsetDock(Policy):
     """Continuous-action rule: ``offset`` [m] off normal while driving, the dock height
-    from ``dock_distance`` [m] before the dock at no more than ``dock_speed`` [m/s]
-    (latched, as the ``dock_approach`` baseline)."""
+    once the ``dock_approach`` baseline's trigger (``Policy.with_dock``: within
+    ``dock_distance`` [m] of the dock at no more than ``dock_speed`` [m/s], latched) has
+    fired."""
 
     def __init__(
         self, env: RideHeightVectorEnv, offset: float, dock_distance: float, dock_speed: float
     ) -> None:
+        super().__init__(env.level_values, env.feature_names)
+        self.set_dock(dock_distance, dock_speed)
         self.lo, self.hi = env.level_span
-        names = env.feature_names
-        self.c_dist, self.c_h = names.index("dock_distance"), names.index("dock_height")
-        self.c_v = names.index("speed")
-        self.offset, self.dist, self.speed = offset, dock_distance, dock_speed
-        self.docked = np.zeros(0, dtype=bool)
+        self.offset = offset
         self.name = f"offset_dock_{offset * 1e3:+g}mm"
 
     def __call__(self, obs: np.ndarray, info: dict, first: np.ndarray) -> np.ndarray:
-        if self.docked.size != obs.shape[0]:
-            self.docked = np.zeros(obs.shape[0], dtype=bool)
-        self.docked[first] = False
-        self.docked |= (obs[:, self.c_dist] <= self.dist) & (obs[:, self.c_v] <= self.speed)
-        target = np.where(self.docked, obs[:, self.c_h] * 1e-3, self.offset)  # [m]
-        a = 2.0 * (target - self.lo) / (self.hi - self.lo) - 1.0
+        docked = self.with_dock(np.zeros(obs.shape[0], np.int64), obs, first) == self.dock
+        target = np.where(docked, self.feature(obs, "dock_height") * 1e-3, self.offset)  # [m]
+        a = 2.0 * (target - self.lo) / (self.hi - self.lo) - 1.0  # the action's linear map
         return a[:, None].astype(np.float32)
 
 
