@@ -133,11 +133,11 @@ Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarra
 #: pulse is _FIRST_SPAN [s] long (or the full chunk if shorter), doubling with each chunk
 #: that runs to its end: a pulse found inside a chunk discards the rest of it, and pulses
 #: cluster after the start (the level filter settling) and after each other. Up to ~10 % of
-#: a drive's steps were re-run with fixed 20 s chunks. A chunk's bookkeeping costs about as
-#: much as 30 physics steps; 1.25 s balances it against the steps a settling pulse discards
-#: (8 drives of 20 s on one thread: 224 chunks and 364 re-run steps with 0.625 s, 116 and
-#: 1320 with 1.25 s, 60 and 3820 with 2.5 s; simulate_batch on 2 threads is 1 % faster
-#: with 1.25 s than with 0.625 s, within the machine's noise).
+#: a drive's steps were re-run with fixed 20 s chunks. A chunk's bookkeeping costs 0.5-1 ms
+#: (profiled, 8 drives of 20 s), as much as 25-50 physics steps, against the steps a
+#: settling pulse discards: 8 drives of 20 s on one thread take 224 chunks and re-run 364
+#: steps with 0.625 s, 116 and 1320 with 1.25 s, 60 and 3820 with 2.5 s. simulate_batch on 2
+#: threads is 1 % faster with 1.25 s than with 0.625 s, within the machine's noise.
 _FIRST_SPAN = 1.25
 
 #: Drive fields copied straight from sensordata: (field, sensor names).
