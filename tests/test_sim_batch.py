@@ -169,3 +169,48 @@ def test_simulate_speculation_is_kept_or_discarded_exactly(monkeypatch) -> None:
     got = simulate_batch(cases, nthread=2, chunk_duration=0.9)
     for b, s in zip(got, seq, strict=True):
         assert b.equals(s), b.meta["case"]
+
+
+def _rolled_steps(monkeypatch, cases, **kw):  # type: ignore[no-untyped-def]
+    """Drives of ``simulate_batch(cases, nthread=1)`` and the steps its rollouts rolled."""
+    from truckroad_sim.sim.run import DriveRun
+
+    rolled = [0]
+    scan = DriveRun.scan
+
+    def spy(self, sd, warned=None):  # type: ignore[no-untyped-def]
+        rolled[0] += sd.shape[0]
+        return scan(self, sd, warned)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(DriveRun, "scan", spy)
+        drives = simulate_batch(cases, nthread=1, **kw)
+    return drives, rolled[0]
+
+
+def test_pulse_forecast_shapes_chunks_only(monkeypatch) -> None:
+    """The chunk plan's pulse forecast (``DriveRun.next_span``) changes where rollout calls
+    end, never a result: with the plain doubling plan the Drives are equal. On a level
+    change known in advance the forecast ends the chunk just after the pulse starts (pad
+    0.1 s), where doubling re-runs the rest of a 5 s chunk."""
+    from truckroad_sim.sim import run as run_mod
+
+    change = Case(
+        noise_road(600.0, seed=6), 22.0, "unladen", name="nl2-at-4s", duration=9.0,
+        level=[(0.0, "normal"), (4.0, "NL2")],
+    )  # fmt: skip
+    cases = [*mixed_cases(), change]
+    fc, fc_rolled = _rolled_steps(monkeypatch, cases)
+    _, fc_change = _rolled_steps(monkeypatch, [change])
+    monkeypatch.setattr(run_mod.DriveRun, "_plan_span", lambda self, span: span)
+    plain, plain_rolled = _rolled_steps(monkeypatch, cases)
+    _, plain_change = _rolled_steps(monkeypatch, [change])
+    for a, b in zip(fc, plain, strict=True):
+        assert a.equals(b), a.meta["case"]
+    assert fc_rolled < plain_rolled
+    # the change's pulse starts one dead time (0.15 s) after the first sample at 4 s
+    assert fc[-1].meta["valve_pulses"][0][0] == pytest.approx(4.15, abs=0.011)
+    n = round(9.0 / fc[-1].meta["sim"]["timestep"])
+    pad = round(0.1 / fc[-1].meta["sim"]["timestep"])
+    assert fc_change - n <= pad + 5  # the pad, and a sample period of slack
+    assert plain_change - n > 1000  # doubling: 1.25 + 2.5 s, then 3.75-8.75 s cut at 4.15

@@ -120,8 +120,8 @@ def simulate_batch(
         Threads of the batch, including the caller's (0: all CPUs).
     chunk_duration : float
         Longest rollout call per drive [s], as in ``simulate`` (chunks start at 1.25 s
-        after the start and after each valve pulse and double up to it); results do not
-        depend on it. Memory is about ``len(cases) * chunk / dt * nu * 8`` bytes on top
+        after the start and after each valve pulse and double up to it, and end shortly
+        after a forecast pulse); results do not depend on it. Memory is about ``len(cases) * chunk / dt * nu * 8`` bytes on top
         of the Drives (the control block of each drive; 10 s at 2 ms: 2.6 MB per solo
         tractor, 6.3 MB with the semitrailer) and a state block per thread. Measured on 8 drives
         of 20 s on 2 threads, against a bare ``Batch.rollout`` of the same road inputs

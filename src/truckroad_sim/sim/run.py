@@ -31,7 +31,7 @@ from truckroad_sim.sim.truck import (
     road_heights,
 )
 from truckroad_sim.vehicle.air import AirSystem
-from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, level_targets
+from truckroad_sim.vehicle.ecu import LevelCommand, LevelController, hold_end, level_targets
 from truckroad_sim.vehicle.longitudinal import (
     ACTUATORS,
     TRAILER_ACTUATOR,
@@ -131,14 +131,21 @@ Speed = float | tuple[np.ndarray, np.ndarray] | Callable[[np.ndarray], np.ndarra
 
 #: With ``ramp`` and the ECU on, the first chunk after the start and after each new valve
 #: pulse is _FIRST_SPAN [s] long (or the full chunk if shorter), doubling with each chunk
-#: that runs to its end: a pulse found inside a chunk discards the rest of it, and pulses
-#: cluster after the start (the level filter settling) and after each other. Up to ~10 % of
-#: a drive's steps were re-run with fixed 20 s chunks. A chunk's bookkeeping costs 0.5-1 ms
-#: (profiled, 8 drives of 20 s), as much as 25-50 physics steps, against the steps a
-#: settling pulse discards: 8 drives of 20 s on one thread take 224 chunks and re-run 364
-#: steps with 0.625 s, 116 and 1320 with 1.25 s, 60 and 3820 with 2.5 s. simulate_batch on 2
-#: threads is 1 % faster with 1.25 s than with 0.625 s, within the machine's noise.
+#: that runs to its end: a pulse found inside a chunk discards the rest of it. Up to ~10 %
+#: of a drive's steps were re-run with fixed 20 s chunks. A chunk's bookkeeping costs
+#: 0.5-1.4 ms (profiled, 8 drives of 20 s), as much as 25-50 physics steps.
 _FIRST_SPAN = 1.25
+
+#: The chunk plan's pulse forecast (:meth:`DriveRun.next_span`): the ECU's filtered level
+#: is extrapolated towards the mean raw level of the last chunk (a first-order filter's
+#: step response), and a chunk that would contain the forecast decision ends
+#: _FORECAST_PAD [s] after that pulse's start, but not before _MIN_SPAN [s]. A decision is
+#: forecast where the error exceeds (1 - _FORECAST_MARGIN) of the dead band, so a level
+#: that drifts slowly towards the band's edge is caught a little early rather than late.
+#: The forecast only shapes the chunks: results do not depend on it.
+_FORECAST_PAD = 0.1
+_FORECAST_MARGIN = 0.2
+_MIN_SPAN = 0.25
 
 #: Drive fields copied straight from sensordata: (field, sensor names).
 _SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -390,8 +397,13 @@ class DriveRun:
             min(self.chunk, max(1, round(_FIRST_SPAN / dt))) if ecu and ramp else self.chunk
         )
         self.span = self.first_span  # steps of the next chunk (<= chunk)
-        # The filter's settling after the start (3 tau while driving): chunks stay short.
-        self.settle = round(3.0 * p.ecu.tau_drive / dt) if ecu and ramp else 0
+        self.forecast = ecu and ramp  # plan chunks around forecast pulses (next_span)
+        self.min_span = min(self.first_span, max(1, round(_MIN_SPAN / dt)))
+        self.pad = round(_FORECAST_PAD / dt)
+        # mean raw level of the last chunk's samples, per controller (None: no chunk yet)
+        self.x_mean: list[float | None] = [None, None]
+        self.span_after = self.first_span  # next_span(), planned when a chunk is adopted
+        self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         self.ctrl = np.zeros((self.chunk, m.nu))
         self.k = 0  # first step of the next chunk
@@ -544,15 +556,63 @@ class DriveRun:
     def _adopt(self, inp: _Inputs, vrate: np.ndarray, tvrate: np.ndarray | None) -> None:
         self.ctrl, self.stop, self.road_chunk = inp.ctrl, inp.stop, inp.road
         self.vrate, self.tvrate = vrate, tvrate
+        # Planned now, from what the scans up to this chunk's start know, so that the span
+        # a driver asks for while this chunk rolls is the one its scan sets afterwards.
+        self.span_after = self._plan_span(min(self.chunk, 2 * self.span))
 
     def next_span(self) -> int:
-        """Length of the chunk after the current one if this one runs to its end."""
-        span = min(self.chunk, 2 * self.span)
-        if self.stop < self.settle:
-            # While the level filter settles after the start, its first correction may
-            # come at any time: short chunks keep the steps a pulse discards small.
-            span = min(span, self.first_span)
-        return span
+        """Length of the chunk after the current one if this one runs to its end.
+
+        The doubling span, shortened to end shortly after the start of the next valve
+        pulse the forecast expects (:data:`_FORECAST_PAD`), planned when the current chunk
+        was adopted.
+        """
+        return self.span_after
+
+    def _plan_span(self, span: int) -> int:
+        """``span``, or shorter where a pulse is forecast inside the chunk after the current
+        one (:data:`_FORECAST_MARGIN`); chunk plan only, never a result."""
+        if not self.forecast or self.stop >= self.n or self.s_ptr >= self.samples.size:
+            return span
+        end = self.stop + span
+        starts = [self._forecast(self.ctl, 0, end)]
+        if self.tctl is not None:
+            starts.append(self._forecast(self.tctl, 1, end))
+        start = min(starts)
+        if start >= end:
+            return span
+        if start + self.pad <= self.stop:
+            # due inside the current chunk: if it comes there, that chunk is cut anyway;
+            # if not, the forecast was early and the next chunk stays short
+            return min(span, self.first_span)
+        return max(min(span, start + self.pad - self.stop), self.min_span)
+
+    def _forecast(self, c: LevelController, who: int, end: int) -> int:
+        """Start step of the first pulse ``c`` is forecast to decide at a sample before
+        ``end`` (``end`` if none): its filter, from its state now, relaxing towards the
+        last chunk's mean raw level, against the dead band, the hold and the targets."""
+        a = self.s_ptr
+        b = int(np.searchsorted(self.samples, end, side="left"))
+        if b <= a:
+            return end
+        ecu = c.ecu
+        moving = self.moving_s[a:b]
+        tau = np.where(moving, ecu.tau_drive, ecu.tau_standstill)
+        decay = np.cumprod(np.exp(-c.period * c.dt / tau))
+        x = c.y if self.x_mean[who] is None else self.x_mean[who]
+        err = x + (c.y - x) * decay - self.tgt_s[a:b]
+        db = np.where(moving, ecu.deadband_drive, ecu.deadband_standstill)
+        steps = self.samples[a:b]
+        last_stop = c.pulses[-1].stop if c.pulses else 0
+        free = (np.abs(err) > (1.0 - _FORECAST_MARGIN) * db) & (
+            steps >= hold_end(ecu, c.dt, c.busy_until, last_stop, moving)
+        )
+        if self.hold_s is not None:
+            free &= ~self.hold_s[a:b]
+        hit = np.flatnonzero(free)
+        if hit.size == 0:
+            return end
+        return int(steps[hit[0]]) + max(1, c.dead)
 
     def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
         """The error naming this case, its vehicle and integrator."""
@@ -636,6 +696,12 @@ class DriveRun:
                     ctl.restore(saved)
                     valid, yv = scan(ctl, self.c_level, t_valid)
             n_used = yv.size
+            if self.forecast and n_used:
+                # the raw level the filters relax towards: the chunk's last tau_drive
+                seg = samples[s_ptr : s_ptr + n_used][-self.mean_samples :] - k
+                self.x_mean[0] = float(sd[seg, self.c_level].mean())
+                if tctl is not None:
+                    self.x_mean[1] = float(sd[seg, self.c_tlevel].mean())
             if self.air is not None:
                 self._plan_air(sd, k, valid, n_new)
         else:

@@ -96,7 +96,9 @@ def simulate(
     chunk_duration : float
         Longest rollout call [s]; results do not depend on it. With the ECU on, calls
         start at 1.25 s (or ``chunk_duration`` if shorter) and double up to it, again after
-        each valve pulse (a pulse found inside a call discards the call's rest).
+        each valve pulse (a pulse found inside a call discards the call's rest); a call
+        that would contain the next pulse the ECU's filtered level is forecast to start
+        ends 0.1 s after it (``sim.run``).
     record_every : int
         Keep every k-th physics step in the Drive.
     case : str
