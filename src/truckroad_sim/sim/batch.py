@@ -121,12 +121,11 @@ def simulate_batch(
     chunk_duration : float
         Longest rollout call per drive [s], as in ``simulate`` (chunks start at 1.25 s
         after the start and after each valve pulse and double up to it, and end shortly
-        after a forecast pulse); results do not depend on it. Memory is about ``len(cases) * chunk / dt * nu * 8`` bytes on top
-        of the Drives (the control block of each drive; 10 s at 2 ms: 2.6 MB per solo
-        tractor, 6.3 MB with the semitrailer) and a state block per thread. Measured on 8 drives
-        of 20 s on 2 threads, against a bare ``Batch.rollout`` of the same road inputs
-        (medians of 10 paired rounds): 0.893 with the 1.25 s first chunks, 0.885 with the
-        0.625 s of 10 s / 16 before (6 of 10 rounds won); on 50 s drives 0.89-0.97.
+        after a forecast pulse); results do not depend on it. Memory is about
+        ``len(cases) * chunk / dt * nu * 8`` bytes on top of the Drives (the control block
+        of each drive; 10 s at 2 ms: 2.6 MB per solo tractor, 6.3 MB with the semitrailer)
+        and a state block per thread. Speed against a bare ``Batch.rollout`` of the same
+        road inputs: ``benchmarks/bench_drive.py``, ``benchmarks/bench_chunk_plan.py``.
     errors : {"raise", "return"}
         ``raise``: the first diverging case raises :class:`SimulationDivergedError` naming
         it. ``return``: its list entry is that error and the other cases carry on.

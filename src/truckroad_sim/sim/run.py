@@ -403,6 +403,7 @@ class DriveRun:
         # mean raw level of the last chunk's samples, per controller (None: no chunk yet)
         self.x_mean: list[float | None] = [None, None]
         self.span_after = self.first_span  # next_span(), planned when a chunk is adopted
+        self.expect_cut = False  # a pulse is forecast to start inside the current chunk
         self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         self.ctrl = np.zeros((self.chunk, m.nu))
@@ -572,6 +573,7 @@ class DriveRun:
     def _plan_span(self, span: int) -> int:
         """``span``, or shorter where a pulse is forecast inside the chunk after the current
         one (:data:`_FORECAST_MARGIN`); chunk plan only, never a result."""
+        self.expect_cut = False
         if not self.forecast or self.stop >= self.n or self.s_ptr >= self.samples.size:
             return span
         end = self.stop + span
@@ -584,6 +586,7 @@ class DriveRun:
         if start + self.pad <= self.stop:
             # due inside the current chunk: if it comes there, that chunk is cut anyway;
             # if not, the forecast was early and the next chunk stays short
+            self.expect_cut = start < self.stop
             return min(span, self.first_span)
         return max(min(span, start + self.pad - self.stop), self.min_span)
 
