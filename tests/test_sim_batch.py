@@ -150,8 +150,8 @@ def test_bad_case_arguments_name_the_case() -> None:
 def test_simulate_speculation_is_kept_or_discarded_exactly(monkeypatch) -> None:
     """simulate() rolls the next chunk while it scans the last one and keeps it unless
     the scan opened a valve pulse or cut the chunk: both outcomes occur in these drives
-    (a level change, a low start), and each Drive still equals simulate_batch's, which
-    does not speculate."""
+    (a level change, a low start; with the forecast off), and each Drive, with the
+    forecast on or off, still equals simulate_batch's, which does not speculate."""
     from truckroad_sim.sim.run import DriveRun
 
     outcomes: list[bool] = []
@@ -164,10 +164,15 @@ def test_simulate_speculation_is_kept_or_discarded_exactly(monkeypatch) -> None:
 
     monkeypatch.setattr(DriveRun, "confirm", spy)
     cases = mixed_cases()[:2]
-    seq = [simulate(**c.kwargs(i), chunk_duration=0.9) for i, c in enumerate(cases)]
-    assert True in outcomes and False in outcomes, outcomes
     got = simulate_batch(cases, nthread=2, chunk_duration=0.9)
-    for b, s in zip(got, seq, strict=True):
+    # With the pulse forecast, simulate() does not speculate where it expects a cut; with
+    # the plain doubling plan it speculates everywhere and some speculations are wrong.
+    seq = [simulate(**c.kwargs(i), chunk_duration=0.9) for i, c in enumerate(cases)]
+    with monkeypatch.context() as mp:
+        mp.setattr(DriveRun, "_plan_span", lambda self, span: span)
+        seq += [simulate(**c.kwargs(i), chunk_duration=0.9) for i, c in enumerate(cases)]
+    assert True in outcomes and False in outcomes, outcomes
+    for b, s in zip(got * 2, seq, strict=True):
         assert b.equals(s), b.meta["case"]
 
 
