@@ -1,4 +1,4 @@
-"""Benchmark: the chunk plan's pulse forecast against the plain doubling plan.
+"""Benchmark: the chunk plan's pulse forecast against the previous plan.
 
 A rollout call (chunk) that contains the start of a new ECU valve pulse is valid only up
 to it: the rest is re-run from there, and in ``simulate()`` the chunk it queued behind
@@ -10,7 +10,8 @@ The drives are a mixed set: ISO 8608 classes A-D, the unladen and laden tractor 
 40 t combination, constant 25 and 15 m/s, a stop (20 m/s, standstill 20-30 s), a level
 schedule (normal, NL2 at 20 s, normal at 40 s) and a low start (bellows charge 0.85),
 60 s each. For each driver the same drives run with the forecast (``DriveRun.next_span``)
-and with the plain doubling plan (the forecast switched off), in the same process, and
+and with the previous plan (doubling from 1.25 s, and 1.25 s chunks for the first 15 s,
+where the level filter's first correction usually comes), in the same process, and
 the script prints the rollout calls, the steps rolled beyond the drives' own (re-runs
 and discarded speculation), wall times and their ratio. The step counts are exact and
 machine-independent; the wall times are the noisy part.
@@ -74,15 +75,19 @@ def counting() -> Any:
 
 
 @contextmanager
-def plain_plan() -> Any:
-    """The doubling plan without the forecast (as if no pulse were ever forecast)."""
+def previous_plan() -> Any:
+    """The plan before the forecast: doubling from 1.25 s, and 1.25 s chunks for the
+    first 3 tau_drive (15 s) after the start, where the level filter's first correction
+    usually comes."""
     plan = DriveRun._plan_span
 
-    def doubling(self: DriveRun, span: int) -> int:
+    def settle(self: DriveRun, span: int) -> int:
         self.expect_cut = False
+        if self.forecast and self.stop < round(3.0 * self.tm.params.ecu.tau_drive / self.dt):
+            return min(span, self.first_span)
         return span
 
-    DriveRun._plan_span = doubling  # type: ignore[method-assign]
+    DriveRun._plan_span = settle  # type: ignore[method-assign]
     try:
         yield
     finally:
@@ -118,13 +123,13 @@ def main() -> None:
         f"{'wall s':>7s}"
     )
     for name, driver in drivers.items():
-        res: dict[str, list[dict[str, float]]] = {"forecast": [], "doubling": []}
+        res: dict[str, list[dict[str, float]]] = {"forecast": [], "previous": []}
         for r in range(args.rounds):
-            for plan in ("forecast", "doubling") if r % 2 == 0 else ("doubling", "forecast"):
+            for plan in ("forecast", "previous") if r % 2 == 0 else ("previous", "forecast"):
                 if plan == "forecast":
                     res[plan].append(run(driver, cases))
                 else:
-                    with plain_plan():
+                    with previous_plan():
                         res[plan].append(run(driver, cases))
         for plan, rows in res.items():
             a = rows[0]
@@ -134,9 +139,9 @@ def main() -> None:
                 f"{100 * a['extra'] / a['steps']:8.2f} {wall:7.2f}"
             )
         ratio = [
-            d["wall"] / f["wall"] for f, d in zip(res["forecast"], res["doubling"], strict=True)
+            d["wall"] / f["wall"] for f, d in zip(res["forecast"], res["previous"], strict=True)
         ]
-        print(f"{name:24s} speed forecast / doubling: median {np.median(ratio):.3f} per round")
+        print(f"{name:24s} speed forecast / previous: median {np.median(ratio):.3f} per round")
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 
