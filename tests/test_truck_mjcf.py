@@ -11,18 +11,28 @@ import pytest
 from truckroad_sim.constants import GRAVITY
 from truckroad_sim.resources import models_dir
 from truckroad_sim.vehicle import PRESETS, build_model
-from truckroad_sim.vehicle.mjcf import SHIPPED_PRESET, main, truck_xml
+from truckroad_sim.vehicle.mjcf import SHIPPED_PRESET, main, same_xml, truck_xml
 
 SHIPPED = models_dir() / "truck_4x2.xml"
 #: Last name parts an element may carry: <part>_<axle>_<side> or <part>_<body>.
 _SUFFIX = re.compile(r"(^|_)(chassis|driver|front|rear|semitrailer|trailer\d)(_(left|right))?$")
 
 
-def test_shipped_xml_is_the_generated_one_byte_for_byte() -> None:
-    assert SHIPPED.read_bytes() == truck_xml(SHIPPED_PRESET).encode("utf-8"), (
+def test_shipped_xml_is_the_generated_one() -> None:
+    """Byte for byte but for the numbers' last digits (``mjcf.XML_RTOL``: the bellows fit
+    runs on OpenBLAS, whose CPU-specific kernels change its coefficients by ~1e-10)."""
+    assert same_xml(SHIPPED.read_text(encoding="utf-8"), truck_xml(SHIPPED_PRESET)), (
         "models/truck_4x2.xml is stale: run `python -m truckroad_sim.vehicle`"
     )
     assert main(["--check"]) == 0
+
+
+def test_same_xml_allows_last_digits_only() -> None:
+    a = '<general name="b_00_rear_left" gainprm="-10727.995514137323 -76189.39018808622 0"/>'
+    assert same_xml(a, a.replace("-10727.995514137323", "-10727.99551499141"))  # 8e-11
+    assert not same_xml(a, a.replace("-10727.995514137323", "-10727.9957"))  # 1.7e-8
+    assert not same_xml(a, a.replace("rear_left", "rear_right"))
+    assert not same_xml(a, a.replace(' 0"', '"'))  # a number fewer
 
 
 def test_check_flags_a_stale_file(tmp_path) -> None:

@@ -16,9 +16,12 @@ and a test checks that the shipped file equals the regenerated one byte for byte
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from truckroad_sim.io import atomic_write_text
 from truckroad_sim.resources import models_dir
@@ -859,6 +862,30 @@ def _keyframe(w: _Writer, p: VehicleParams, dv: Derived) -> None:
     w.close("</keyframe>")
 
 
+#: Decimal numbers in MJCF text (attribute values and comments).
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+#: Relative tolerance of :func:`same_xml`. The bellows fit (scipy least squares, on
+#: OpenBLAS) ends in CPU-specific last digits: OpenBLAS picks its kernels by CPU, and
+#: on an AMD EPYC the fit's coefficients differ from those of a SkylakeX kernel by up to
+#: ~1e-10 relative (so do the static charge and the keyframe derived from them).
+XML_RTOL = 1e-8
+
+
+def same_xml(a: str, b: str, rtol: float = XML_RTOL) -> bool:
+    """Whether two MJCF texts are the same up to ``rtol`` in their numbers.
+
+    Everything but the numbers must match exactly (names, structure, comments' words),
+    and the numbers must be as many, each within ``rtol`` relative (``rtol`` absolute
+    near zero).
+    """
+    if _NUMBER.sub("#", a) != _NUMBER.sub("#", b):
+        return False
+    x = np.array([float(t) for t in _NUMBER.findall(a)])
+    y = np.array([float(t) for t in _NUMBER.findall(b)])
+    return x.shape == y.shape and bool(np.allclose(x, y, rtol=rtol, atol=rtol))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: regenerate (or ``--check``) ``models/truck_4x2.xml``."""
     ap = argparse.ArgumentParser(
@@ -876,7 +903,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--check",
         action="store_true",
-        help="do not write; exit 1 if the file differs from the regenerated text",
+        help="do not write; exit 1 if the file differs from the regenerated text "
+        f"(numbers to {XML_RTOL:g} relative: the bellows fit's last digits depend on the CPU)",
     )
     ap.add_argument(
         "--preset", default=SHIPPED_PRESET, help=f"preset to generate (default {SHIPPED_PRESET})"
@@ -886,7 +914,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = truck_xml(args.preset)
     if args.check:
         current = out.read_text(encoding="utf-8") if out.exists() else ""
-        if current != text:
+        if not same_xml(current, text):
             print(f"{out} is stale: run python -m truckroad_sim.vehicle", file=sys.stderr)
             return 1
         print(f"{out} is up to date")

@@ -222,7 +222,12 @@ class Ecu:
     # even if the pulse was decided while driving (the ECU switches to its standstill
     # logic on stopping); False (default, all results so far): the hold of the mode the
     # pulse was decided in, so a correction just before a stop blocks it for
-    # hold_factor * tau_drive (10 s)
+    # hold_factor * tau_drive (10 s). Published descriptions of production air
+    # suspensions switch by mode as True does: the Range Rover (L322) EAS monitors its
+    # height sensors through a "fast" filter when stationary or during a height change
+    # and a "slow" one when moving. The change-in-progress part is not modelled: while
+    # driving, a commanded change of more than max_pulse at the valve rate waits the
+    # driving hold between its pulses.
     hold_by_mode: bool = False
     max_pulse: float = 3.0  # [E] s
     nl2: float = -0.025  # [E] m, "lower for high speed"
