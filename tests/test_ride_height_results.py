@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 
@@ -82,3 +83,38 @@ def test_readme_offset_what_if_is_the_committed_runs(repo_root) -> None:
     assert {g["best_offset_mm"] for g in train["groups"].values()} == {0.0}
     best = max(val["offsets_mm"], key=lambda o: mean(val, o))
     assert best == 10.0 and "+10 mm looks best" in readme
+
+
+def test_readme_payload_trigger_what_if_is_the_committed_runs(repo_root) -> None:
+    # examples/ride_height_payload_trigger.py wrote the file; the README sentence quotes it
+    # and the training labels it was fitted on.
+    from truckroad_sim.env.routes import frozen_route
+
+    readme = " ".join((repo_root / "README.md").read_text().split())
+    res = json.loads((repo_root / "results/ride_height/payload_trigger.json").read_text())
+    labels = json.loads((repo_root / "results/ride_height/dock_teacher_labels.json").read_text())
+    t = res["trigger_per_payload_m"]
+    assert f"favour {t['laden_40t']:.0f} / {t['part_load']:.0f} / {t['unladen']:.0f} m" in readme
+    for split in ("validation", "test"):
+        r = res["splits"][split]
+        lo, hi = r["difference_ci"]
+        assert f"{r['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}]" in readme, split
+        assert hi < 0.0  # the per-payload rule loses, with its interval below zero
+        tuned = r["returns"]["150"]
+        assert r["mean_tuned"] == pytest.approx(sum(tuned) / len(tuned))
+        rule = [r["returns"][f"{t[p]:g}"][i] for i, p in enumerate(r["payloads"])]
+        assert rule == r["per_payload_rule"]
+    # The labels: what 300 m gains over 150 m, per training route.
+    d = labels["distances_m"]
+    gain = {
+        n: v["returns"][d.index(300.0)] - v["returns"][d.index(150.0)]
+        for n, v in labels["routes"].items()
+    }
+    big = {n: g for n, g in gain.items() if g > 2.0}
+    docks = sorted(abs(frozen_route(n).dock[1]) * 1e3 for n in big)
+    lo, hi = min(big.values()), max(big.values())
+    assert f"300 m gains {lo:.1f}-{hi:.1f} ct on {len(big)} of" in readme
+    assert f"(dock changes of {docks[0]:.0f}-{docks[-1]:.0f} mm)" in readme
+    i150 = d.index(150.0)
+    best = [max(v["returns"]) - v["returns"][i150] for v in labels["routes"].values()]
+    assert f"the median route gains {np.median(best):.3f} ct" in readme
