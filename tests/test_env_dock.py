@@ -158,13 +158,14 @@ def test_bound_with_the_dock_is_above_rules_it_never_saw(probe):
     from truckroad_sim.env.bound import clairvoyant_bound
 
     kw = {"sections": (100.0,), "leads": (3.0,), "splice": 5, "dock_leads": (0.0, 5.0, 10.0, 20.0)}
-    bound = clairvoyant_bound([UP, DOWN], nthread=1, verify=True, version="v1", **kw)
+    # two threads: the runs are bit-identical on any thread count, and the suite is serial
+    bound = clairvoyant_bound([UP, DOWN], nthread=2, verify=True, version="v1", **kw)
     assert "fixed:dock" in bound.candidates and "dock_timing" in bound.candidates
     assert np.isfinite(bound.dock_lead).all()
     res = []
     for name in ("dock_at_stop", "dock_approach", "speed_rule"):
         res += run_policy(
-            make_baseline(name, probe), [UP, DOWN], 0, name=name, nthread=1, version="v1"
+            make_baseline(name, probe), [UP, DOWN], 0, name=name, nthread=2, version="v1"
         )
     assert bound.check(res) == []
     at_stop = np.array([r.reward for r in res if r.policy == "dock_at_stop"])

@@ -181,14 +181,14 @@ def test_behaviour_cloning_starts_ppo_at_the_dock_teacher():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     kw = {"version": "v1", "route_length": 400.0}
-    raw = RideHeightSB3VecEnv(4, seed=3, nthread=1, **kw)
+    raw = RideHeightSB3VecEnv(4, seed=3, nthread=2, **kw)
     venv = VecNormalize(raw, gamma=0.98)
     model = PPO("MlpPolicy", venv, n_steps=64, seed=0, device="cpu")
     teacher = make_baseline("dock_approach", raw.venv, dock_distance=100.0, dock_speed=30.0)
     fit = mod.behaviour_clone(model, venv, teacher, steps=1600, gamma=0.98, epochs=40)
     assert fit["agreement"] > 0.97
     # fresh routes (other seeds): the clone's deterministic action is the teacher's
-    test = RideHeightSB3VecEnv(4, seed=99, nthread=1, **kw)
+    test = RideHeightSB3VecEnv(4, seed=99, nthread=2, **kw)
     obs = test.reset()
     first = np.ones(4, dtype=bool)
     same = total = 0
