@@ -20,9 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from truckroad_sim.env import RideHeightEnv
-from truckroad_sim.env.baselines import DOCK_DISTANCE, DOCK_SPEED, make_baseline
-from truckroad_sim.env.evaluate import run_policy
+from truckroad_sim.env.evaluate import dock_returns
 from truckroad_sim.env.routes import route_set
 from truckroad_sim.io import atomic_write_json
 from truckroad_sim.provenance import provenance
@@ -38,27 +36,13 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
-    env = RideHeightEnv(version="v1")
     specs = route_set("train")[: args.routes]
     returns = {}
     for d in args.distances:
         # the dock rule of the baselines; a distance of 0: on arrival (2 m, 0.5 m/s)
-        rule = make_baseline(
-            "dock_approach",
-            env,
-            dock_distance=max(d, DOCK_DISTANCE),
-            dock_speed=DOCK_SPEED if d <= DOCK_DISTANCE else 30.0,
+        returns[d] = dock_returns(
+            d, specs, 0, nthread=args.threads, version="v1", decision_period=1.0
         )
-        res = run_policy(
-            rule,
-            specs,
-            0,
-            name=f"dock@{d:g}",
-            nthread=args.threads,
-            version="v1",
-            decision_period=1.0,
-        )
-        returns[d] = [r.reward for r in res]
         print(f"D = {d:g} m: mean return {np.mean(returns[d]):.3f} ct per route", flush=True)
     table = np.array([returns[d] for d in args.distances])  # (distances, routes)
     best = np.array(args.distances)[np.argmax(table, axis=0)]

@@ -4,11 +4,11 @@ The privileged labels of ``examples/dock_teacher_labels.py`` (48 training routes
 driven with the dock commanded from each of 10 distances) show a gain of about 0.5 ct per
 route for the best distance per route over the best single one. By payload the labels
 favour 300 m for the laden and the unladen truck and 150 m for the part load, and
-leave-one-out over the training routes keeps that choice. A rule that reads the payload
-(the bellows pressure tells it) could apply it. This script fits that per-payload
-trigger on the labels (training routes only), drives the tuned single trigger and the
-per-payload one on validation and test routes, and reports the paired difference per
-route with a bootstrap 95 % interval.
+leave-one-out over the training routes keeps that choice (in 47 of 48 fits). A rule
+that reads the payload (the bellows pressure tells it) could apply it. This script
+fits that per-payload trigger on the labels (training routes only), drives the tuned
+single trigger and the per-payload one on validation and test routes, and reports the
+paired difference per route with a bootstrap 95 % interval.
 
 Each distance is driven on every route of a set and the per-payload rule is composed
 from those runs: the sub-envs of the vector env are independent trucks (a route's run
@@ -27,9 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from truckroad_sim.env import RideHeightEnv
-from truckroad_sim.env.baselines import make_baseline
-from truckroad_sim.env.evaluate import run_policy
+from truckroad_sim.env.evaluate import bootstrap_mean, dock_returns
 from truckroad_sim.env.routes import frozen_route, route_set
 from truckroad_sim.env.tune import tuned_params
 from truckroad_sim.io import atomic_write_json
@@ -56,29 +54,21 @@ def main() -> None:
     trigger = per_payload_trigger(json.loads(LABELS.read_text()))
     tuned = tuned_params("dock_approach")
     single = float(tuned["dock_distance"])
-    env = RideHeightEnv(version="v1")
-    rng = np.random.default_rng(0)
+    if tuned["dock_speed"] != 30.0:  # dock_returns' rule commands the dock at any speed
+        raise SystemExit(f"tuned dock_approach {tuned} is not a trigger at any speed")
     out: dict = {"trigger_per_payload_m": trigger, "tuned": tuned, "splits": {}}
     for split in args.splits:
         specs = route_set(split)
-        returns = {}
-        for d in sorted({single, *trigger.values()}):
-            params = {**tuned, "dock_distance": d}
-            rule = make_baseline("dock_approach", env, **params)
-            runs = run_policy(
-                rule,
-                specs,
-                0,
-                name=f"dock@{d:g}",
-                nthread=args.threads,
-                version="v1",
-                decision_period=1.0,
+        returns = {
+            f"{d:g}": dock_returns(
+                d, specs, 0, nthread=args.threads, version="v1", decision_period=1.0
             )
-            returns[f"{d:g}"] = [r.reward for r in runs]
+            for d in sorted({single, *trigger.values()})
+        }
         payloads = [s.payload for s in specs]
         rule = [returns[f"{trigger[p]:g}"][i] for i, p in enumerate(payloads)]
         diff = np.array(rule) - np.array(returns[f"{single:g}"])
-        boot = rng.choice(diff, (4000, diff.size)).mean(axis=1)
+        mean, lo, hi = bootstrap_mean(diff, np.random.default_rng(0))
         res = {
             "routes": [s.name for s in specs],
             "payloads": payloads,
@@ -86,15 +76,14 @@ def main() -> None:
             "per_payload_rule": rule,
             "mean_tuned": float(np.mean(returns[f"{single:g}"])),
             "mean_per_payload": float(np.mean(rule)),
-            "difference": float(diff.mean()),
-            "difference_ci": [float(v) for v in np.percentile(boot, [2.5, 97.5])],
+            "difference": mean,
+            "difference_ci": [lo, hi],
         }
         out["splits"][split] = res
         print(
             f"{split} ({len(specs)} routes): tuned {single:g} m {res['mean_tuned']:.2f}, per "
             f"payload {res['mean_per_payload']:.2f} ct per route; difference "
-            f"{res['difference']:+.2f} [{res['difference_ci'][0]:+.2f}, "
-            f"{res['difference_ci'][1]:+.2f}]"
+            f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}]"
         )
     out["provenance"] = provenance(script="examples/ride_height_payload_trigger.py", seed=0)
     atomic_write_json(args.out, out)

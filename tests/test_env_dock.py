@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from truckroad_sim.env.baselines import DOCK_DISTANCE, DOCK_SPEED, make_baseline
-from truckroad_sim.env.evaluate import run_policy
+from truckroad_sim.env.evaluate import dock_returns, run_policy
 from truckroad_sim.env.routes import RouteSpec
 from truckroad_sim.env.vector import RideHeightVectorEnv
 from truckroad_sim.vehicle import preset
@@ -188,6 +188,8 @@ def test_offset_what_if_at_zero_is_the_dock_approach_rule():
     routes = [UP, DOWN]
     rule = make_baseline("dock_approach", disc, dock_distance=100.0, dock_speed=30.0)
     ref = run_policy(rule, routes, 0, nthread=1, version="v1")
+    # evaluate.dock_returns (the label and payload-trigger scripts' rule) is that baseline
+    assert dock_returns(100.0, routes, 0, nthread=1, version="v1") == [r.reward for r in ref]
     zero = mod.OffsetDock(cont, 0.0, 100.0, 30.0)
     got = run_policy(zero, routes, 0, nthread=1, version="v1", action_type="continuous")
     assert [r.reward for r in got] == [r.reward for r in ref]

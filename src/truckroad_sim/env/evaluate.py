@@ -21,7 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from truckroad_sim.env.baselines import BASELINES, DOCK_BASELINES, Policy, make_baseline
+from truckroad_sim.env.baselines import (
+    BASELINES,
+    DOCK_BASELINES,
+    DOCK_DISTANCE,
+    DOCK_SPEED,
+    Policy,
+    make_baseline,
+)
 from truckroad_sim.env.routes import FROZEN_ROUTES, RouteSpec, frozen_route, route_set
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
@@ -31,6 +38,7 @@ __all__ = [
     "RunResult",
     "bootstrap_mean",
     "compare",
+    "dock_returns",
     "evaluate",
     "format_table",
     "pareto_plot",
@@ -218,6 +226,30 @@ def _trace(rows: list[tuple[Any, float, float]]) -> dict[str, np.ndarray]:
         "reward": np.array([r for _, r, _ in rows]),
         "x": np.array([x for _, _, x in rows]),
     }
+
+
+def dock_returns(
+    distance: float,
+    routes: Sequence[str | RouteSpec],
+    seed: int = 0,
+    *,
+    nthread: int = 0,
+    **env_kwargs: Any,
+) -> list[float]:
+    """Return per route [EUR cents] of the ``dock_approach`` rule that commands the dock
+    from ``distance`` [m] before it at any speed; at or below ``DOCK_DISTANCE`` it docks
+    on arrival (``DOCK_DISTANCE`` m, ``DOCK_SPEED`` m/s). ``env_kwargs`` as in
+    :func:`run_policy` (e.g. ``version="v1"``)."""
+    probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
+    rule = make_baseline(
+        "dock_approach",
+        probe,
+        dock_distance=max(distance, DOCK_DISTANCE),
+        dock_speed=DOCK_SPEED if distance <= DOCK_DISTANCE else 30.0,
+    )
+    probe.close()
+    runs = run_policy(rule, routes, seed, name=f"dock@{distance:g}", nthread=nthread, **env_kwargs)
+    return [r.reward for r in runs]
 
 
 def evaluate(
