@@ -54,8 +54,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument(
         "--routes",
         default=None,
-        help="comma-separated frozen route names, or a set: test (v0), v1-test, "
-        "v1-validation (default: the version's test set)",
+        help="comma-separated frozen route names, a set: test (v0), v1-test, "
+        "v1-validation, v1-train, or a .json/.toml route file (see 'env routes --save'; "
+        "default: the version's test set)",
     )
     ev.add_argument("--count", type=int, default=None, help="use only the first N routes")
     ev.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
@@ -90,6 +91,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     rt.add_argument(
         "--set", default=None, help="a v1 set: v1-train, v1-validation or v1-test (default v0)"
     )
+    rt.add_argument(
+        "--save",
+        type=Path,
+        metavar="FILE",
+        help="also write the listed routes as JSON (a template for 'env evaluate --routes')",
+    )
     rt.set_defaults(func=_routes)
 
 
@@ -101,7 +108,6 @@ def _evaluate(args: argparse.Namespace) -> int:
         format_table,
         pareto_plot,
         results_as_dicts,
-        route_names,
         run_policy,
         summarise,
     )
@@ -113,10 +119,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         kw.update(preview_range=30.0, preview_points=20)
     default_set = "test" if args.version == "v0" else "v1-test"
     which = args.routes or default_set
-    if which in ("test", "v1-test", "v1-validation", "v1-train"):
-        routes = route_names(which, args.count)
-    else:
-        routes = tuple(which.split(","))[: args.count]
+    routes = _route_arg(which, args.count)
     seeds = tuple(int(s) for s in args.seeds.split(","))
     spec = args.policies
     if spec is None:
@@ -226,13 +229,38 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _routes(args: argparse.Namespace) -> int:
-    if args.set:
-        from truckroad_sim.env.routes import route_set
+def _route_arg(which: str, count: int | None) -> tuple:
+    """Routes of ``--routes``: a set's names, a route file's specs or frozen names."""
+    from truckroad_sim.env.evaluate import route_names
+    from truckroad_sim.env.routes import frozen_route, load_routes
 
-        if not args.set.startswith("v1-"):
-            raise SystemExit(f"truckroad env routes: --set {args.set!r}: use v1-<set>")
-        for spec in route_set(args.set[3:]):
+    if count is not None and count < 1:
+        raise ValueError(f"--count {count}: give at least 1 route")
+    if which in ("test", "v1-test", "v1-validation", "v1-train"):
+        return route_names(which, count)
+    if Path(which).suffix.lower() in (".json", ".toml"):
+        return load_routes(which)[:count]
+    names = tuple(n.strip() for n in which.split(",") if n.strip())
+    if not names:
+        raise ValueError(f"--routes {which!r}: no route names")
+    for n in names:
+        try:
+            frozen_route(n)
+        except KeyError as e:
+            raise ValueError(f"--routes: {e.args[0]}; or give a .json/.toml route file") from None
+    return names[:count]
+
+
+def _routes(args: argparse.Namespace) -> int:
+    from truckroad_sim.env.routes import FROZEN_ROUTES, route_set, save_routes
+
+    if args.set:
+        if not args.set.startswith("v1-") or args.set[3:] not in ("train", "validation", "test"):
+            raise ValueError(
+                f"truckroad env routes: --set {args.set!r}: use v1-train, v1-validation or v1-test"
+            )
+        specs = route_set(args.set[3:])
+        for spec in specs:
             ev = ",".join(e[1] for e in spec.events) or "-"
             cls = "".join(s[1] for s in spec.segments)
             sp = " ".join(f"{v * 3.6:.0f}" for _, v in spec.speeds)
@@ -240,10 +268,14 @@ def _routes(args: argparse.Namespace) -> int:
                 f"{spec.name:16s} {spec.payload:10s} {spec.length / 1e3:4.1f} km  classes {cls}"
                 f"  km/h {sp}  stops {len(spec.stops)}  events {ev}"
             )
-        return 0
-    from truckroad_sim.env.routes import FROZEN_ROUTES
+    else:
+        specs = tuple(FROZEN_ROUTES.values())
+        for spec in specs:
+            segs = " ".join(f"{c}@{v * 3.6:.0f}km/h:{L:.0f}m" for L, c, v in spec.segments)
+            print(f"{spec.name:9s} {spec.payload:10s} {spec.length / 1e3:4.1f} km  {segs}")
+    if args.save is not None:
+        from truckroad_sim.provenance import provenance
 
-    for name, spec in FROZEN_ROUTES.items():
-        segs = " ".join(f"{c}@{v * 3.6:.0f}km/h:{L:.0f}m" for L, c, v in spec.segments)
-        print(f"{name:9s} {spec.payload:10s} {spec.length / 1e3:4.1f} km  {segs}")
+        save_routes(args.save, specs, provenance(script="truckroad env routes"))
+        print(f"wrote {len(specs)} routes to {args.save}")
     return 0

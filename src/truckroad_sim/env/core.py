@@ -40,7 +40,7 @@ import mujoco.batch
 import numpy as np
 import scipy.signal
 
-from truckroad_sim.env.routes import Route
+from truckroad_sim.env.routes import PAYLOADS, Route
 from truckroad_sim.sensors import chain_preset
 from truckroad_sim.sim.equilibrium import static_state_on_road
 from truckroad_sim.sim.truck import (
@@ -67,8 +67,6 @@ __all__ = [
     "wk_sos",
 ]
 
-#: Payload presets of the environment: the two vehicle presets and a part load.
-PAYLOADS = ("unladen", "part_load", "laden_40t")
 #: Sensors the ECU reads: rear-left level [mm] and rear bellows gauge pressures [bar].
 SENSORS = ("level", "pressure_left", "pressure_right")
 _CORNERS = ("front_left", "front_right", "rear_left", "rear_right")

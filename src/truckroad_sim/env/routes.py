@@ -12,10 +12,13 @@ numpy/scipy only: no MuJoCo, no Gymnasium.
 
 from __future__ import annotations
 
+import json
 import math
+import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,17 +32,22 @@ __all__ = [
     "DEFAULT_CLASS_SPEEDS",
     "DOCK_RANGE",
     "FROZEN_ROUTES",
+    "PAYLOADS",
     "Route",
     "RouteSpec",
     "frozen_route",
+    "load_routes",
     "realise",
     "route_set",
     "sample_route",
     "sample_route_v1",
+    "save_routes",
 ]
 
 #: Road classes the environment draws (index = class number used in ``info``).
 CLASSES = ("A", "B", "C", "D", "E")
+#: Payload presets of the environment: the two vehicle presets and a part load.
+PAYLOADS = ("unladen", "part_load", "laden_40t")
 #: Probability of each class per segment.
 DEFAULT_CLASS_PROBS: dict[str, float] = {"A": 0.2, "B": 0.3, "C": 0.25, "D": 0.15, "E": 0.1}
 #: Target speed range per class [km/h]: a class C road may still be driven at 85 km/h
@@ -100,6 +108,16 @@ DOCK_RANGE = (-0.060, 0.080)
 _DOCK_DWELL = (30.0, 90.0)
 #: The dock stands this far before the route end [m] (the front axle's stop).
 DOCK_BEFORE_END = 1.5
+#: Rear suspension travel from normal level [m]: bump stop below, rebound stop above.
+#: A dock height outside it cannot be reached.
+DOCK_TRAVEL = (-0.075, 0.100)
+#: Plausible target speeds [m/s]: the speed profile never goes below 1 m/s between
+#: stops (a stop is a ``stops`` entry), and 40 m/s (144 km/h) is far above any truck's
+#: limiter, so a larger value is almost certainly km/h given as m/s.
+SPEED_RANGE = (1.0, 40.0)
+#: Largest event size [m] accepted (depth, height or gap): beyond it the road event
+#: leaves the range the tyre and suspension models are made for.
+EVENT_SIZE_MAX = 0.15
 
 
 def _road_events(pos: float, kind: str, size: float) -> tuple[Pothole | Bump, ...]:
@@ -181,6 +199,103 @@ class RouteSpec:
                     f"route: dock {d['dock']!r} needs (position [m], height [m], dwell [s])"
                 )
         return cls(**d)
+
+    def validate(self, where: str | None = None) -> RouteSpec:
+        """Check every field for a value the environment can drive; return ``self``.
+
+        Parameters
+        ----------
+        where : str, optional
+            Prefix of the error message (e.g. the file and the route's index in it);
+            default ``route '<name>'``.
+
+        Raises
+        ------
+        ValueError
+            Naming the field, its value and the accepted range.
+        """
+        at = where or f"route {self.name!r}"
+
+        def bad(key: str, value: Any, hint: str) -> ValueError:
+            return ValueError(f"{at}: {key} = {value!r}: {hint}")
+
+        def number(key: str, value: Any, lo: float, hi: float, hint: str) -> float:
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                raise bad(key, value, f"not a number; {hint}") from None
+            if not (lo <= v <= hi):
+                raise bad(key, value, hint)
+            return v
+
+        if not isinstance(self.name, str) or not self.name:
+            raise bad("name", self.name, "give a non-empty string")
+        if self.payload not in PAYLOADS:
+            raise bad("payload", self.payload, f"use one of {', '.join(PAYLOADS)}")
+        if not self.segments:
+            raise bad("segments", self.segments, "give at least one (length [m], class, speed)")
+        inf = math.inf
+        v_lo, v_hi = SPEED_RANGE
+        v_hint = (
+            f"target speeds are m/s in [{v_lo:g}, {v_hi:g}] (80 km/h = 22.2 m/s; a stop "
+            "is a 'stops' entry)"
+        )
+        for i, seg in enumerate(self.segments):
+            if len(seg) != 3:
+                raise bad(f"segments[{i}]", seg, "give (length [m], ISO class, speed [m/s])")
+            number(f"segments[{i}] length", seg[0], 1e-6, inf, "a positive length in metres")
+            if seg[1] not in CLASSES:
+                raise bad(f"segments[{i}] class", seg[1], f"use one of {', '.join(CLASSES)}")
+            if not self.speeds:  # v0: each class segment carries its own speed
+                number(f"segments[{i}] speed", seg[2], v_lo, v_hi, v_hint)
+        length = self.length
+        if self.speeds:
+            for i, sp in enumerate(self.speeds):
+                if len(sp) != 2:
+                    raise bad(f"speeds[{i}]", sp, "give (length [m], target speed [m/s])")
+                number(f"speeds[{i}] length", sp[0], 1e-6, inf, "a positive length in metres")
+                number(f"speeds[{i}] speed", sp[1], v_lo, v_hi, v_hint)
+            covered = sum(float(sp[0]) for sp in self.speeds)
+            if abs(covered - length) > 1e-6 * max(length, 1.0):
+                raise bad(
+                    "speeds",
+                    f"{covered:g} m in all",
+                    f"the speed pieces must cover the route's {length:g} m of segments",
+                )
+        number("wobble", self.wobble, 0.0, 0.3, "a relative speed variation in [0, 0.3]")
+        for i, ev in enumerate(self.events):
+            if len(ev) != 3:
+                raise bad(f"events[{i}]", ev, "give (position [m], kind, size [m])")
+            number(f"events[{i}] position", ev[0], 0.0, length, f"a position in [0, {length:g}] m")
+            if ev[1] not in EVENTS:
+                raise bad(f"events[{i}] kind", ev[1], f"use one of {', '.join(EVENTS)}")
+            number(
+                f"events[{i}] size", ev[2], 1e-6, EVENT_SIZE_MAX,
+                f"a depth, height or gap in metres, at most {EVENT_SIZE_MAX:g} m",
+            )  # fmt: skip
+        for i, st in enumerate(self.stops):
+            if len(st) != 2:
+                raise bad(f"stops[{i}]", st, "give (position [m], dwell [s])")
+            number(f"stops[{i}] position", st[0], 0.0, length, f"a position in [0, {length:g}] m")
+            number(f"stops[{i}] dwell", st[1], 0.0, 3600.0, "a dwell in seconds, at most 3600")
+        if self.dock:
+            if len(self.dock) != 3:
+                raise bad("dock", self.dock, "give (position [m], height [m], dwell [s])")
+            pos = number("dock position", self.dock[0], 0.0, length, f"in [0, {length:g}] m")
+            if length - pos > 1.0 + DOCK_BEFORE_END:
+                raise bad(
+                    "dock position",
+                    self.dock[0],
+                    f"the dock is the destination: put it {DOCK_BEFORE_END:g} m before the "
+                    f"route end ({length - DOCK_BEFORE_END:g} m)",
+                )
+            lo, hi = DOCK_TRAVEL
+            number(
+                "dock height", self.dock[1], lo, hi,
+                f"metres from normal level within the suspension travel [{lo:g}, {hi:g}]",
+            )  # fmt: skip
+            number("dock dwell", self.dock[2], 1e-6, 3600.0, "a dwell in seconds, at most 3600")
+        return self
 
     @property
     def all_stops(self) -> tuple[tuple[float, float], ...]:
@@ -485,7 +600,7 @@ def _speed_profile(spec: RouteSpec, x: np.ndarray) -> np.ndarray:
 
 
 def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
-    """Generate the road and the front-axle trajectory of ``spec``.
+    """Generate the road and the front-axle trajectory of ``spec`` (validated first).
 
     Parameters
     ----------
@@ -499,6 +614,7 @@ def realise(spec: RouteSpec, wheelbase: float, control_period: float) -> Route:
     -------
     Route
     """
+    spec.validate()
     road_spec = RoadSpec(
         segments=tuple(Segment(s[0], s[1]) for s in spec.segments),
         dx=ROAD_DX,
@@ -591,3 +707,93 @@ def frozen_route(name: str) -> RouteSpec:
             f"unknown route {name!r}; known: {', '.join(FROZEN_ROUTES)} and "
             f"v1-<set>-<i> for the sets {', '.join(f'{k} ({v[1]})' for k, v in V1_SETS.items())}"
         ) from None
+
+
+def load_routes(path: str | Path) -> tuple[RouteSpec, ...]:
+    """Read route specs from a JSON or TOML file, each validated.
+
+    JSON: ``{"routes": [{...}, ...]}`` (as :func:`save_routes` writes) or a bare list of
+    route dicts. TOML: one ``[[routes]]`` table per route. The keys are the fields of
+    :class:`RouteSpec` (lengths and positions [m], speeds [m/s], heights [m], dwells
+    [s]); unknown keys are errors. Route names must be unique (results are keyed by
+    them).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.json`` or ``.toml`` file.
+
+    Returns
+    -------
+    tuple of RouteSpec
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the route (index and name), the key and its value.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in (".json", ".toml"):
+        raise ValueError(f"{p}: route file must be .json or .toml (got {p.suffix or 'none'!r})")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ValueError(f"{p}: cannot read the route file ({e.strerror or e})") from None
+    try:
+        doc: Any = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{p}: not valid {p.suffix[1:].upper()}: {e}") from None
+    if isinstance(doc, Mapping):
+        unknown = set(doc) - {"routes", "provenance"}
+        if unknown:
+            raise ValueError(
+                f"{p}: unknown top-level keys {sorted(unknown)}; put each route in 'routes'"
+            )
+        doc = doc.get("routes")
+    if not isinstance(doc, list) or not doc:
+        raise ValueError(
+            f"{p}: no routes; give a list of route tables under 'routes' "
+            '(JSON: {"routes": [...]}, TOML: [[routes]])'
+        )
+    specs: list[RouteSpec] = []
+    seen: dict[str, int] = {}
+    for i, d in enumerate(doc):
+        where = f"{p}: routes[{i}]"
+        if not isinstance(d, Mapping):
+            raise ValueError(f"{where}: a route is a table of RouteSpec fields, got {d!r}")
+        if "name" in d:
+            where += f" ({d['name']!r})"
+        missing = {"name", "segments"} - set(d)
+        if missing:
+            raise ValueError(f"{where}: missing keys {sorted(missing)}")
+        try:
+            spec = RouteSpec.from_dict(d)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{where}: {e}".replace(": route: ", ": ")) from None
+        spec.validate(where)
+        if spec.name in seen:
+            raise ValueError(
+                f"{where}: name {spec.name!r} also used by routes[{seen[spec.name]}]; "
+                "route names must be unique"
+            )
+        seen[spec.name] = i
+        specs.append(spec)
+    return tuple(specs)
+
+
+def save_routes(
+    path: str | Path, specs: Sequence[RouteSpec], provenance: Mapping[str, Any] | None = None
+) -> Path:
+    """Write ``specs`` as JSON (atomically) for :func:`load_routes`; returns the path.
+
+    ``provenance`` (e.g. :func:`truckroad_sim.provenance.provenance`) is stored beside
+    the routes. Seeds are integers, so the routes replay bit for bit.
+    """
+    from truckroad_sim.io import atomic_write_json
+
+    for s in specs:
+        s.validate()
+    doc: dict[str, Any] = {"routes": [s.to_dict() for s in specs]}
+    if provenance is not None:
+        doc = {"provenance": dict(provenance), **doc}
+    return atomic_write_json(path, doc)
