@@ -8,7 +8,8 @@ The teacher knows each route's outcome in advance (it is clairvoyant, as the bou
 a student that imitates it sees only the causal observation, so it must learn the dock
 lead from what it can observe (dock height and distance, speed, payload via the bellows
 pressure). Writes ``OUT`` (JSON: per route the label and every distance's return, with
-provenance). Run (about 10 min on 2 cores for 48 routes and 10 distances)::
+provenance). The labels hold for Preview-v1 too: its physics and costs are v1's, and
+the dock rule reads no preview. Run (about 10 min on 2 cores for 48 routes and 10 distances)::
 
     python examples/dock_teacher_labels.py --routes 48 --out runs/dock_labels.json
 """
@@ -32,7 +33,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--routes", type=int, default=48)
     ap.add_argument("--distances", type=float, nargs="+", default=list(DISTANCES))
-    ap.add_argument("--preview", action="store_true", help="Preview-v1 (same physics)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
