@@ -197,3 +197,30 @@ def test_record_every_decimates(unladen) -> None:
 
 
 # The integrator convergence tests live in tests/test_truck_convergence.py.
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"speed": -5.0}, r"short: speed = -5 m/s: speeds must be finite, >= 0"),
+        ({"speed": float("nan"), "duration": 1.0}, r"short: speed = nan m/s"),
+        ({"speed": 80.0}, r"speed = 80 m/s: .*at most 60 m/s \(80 km/h = 22.2 m/s\)"),
+        ({"speed": ([0.0, 1.0], [10.0, -1.0]), "duration": 1.0}, r"speed profile = -1 m/s"),
+        ({"speed": ([1.0, 0.0], [10.0, 10.0]), "duration": 1.0}, r"strictly increasing"),
+        ({"speed": ([0.0, 1.0], [10.0]), "duration": 1.0}, r"same length"),
+        ({"speed": ([0.0, 1.0], [10.0, 10.0])}, r"give a duration \[s\] for a speed profile"),
+        ({"speed": 0.0}, r"at zero speed the drive has no end"),
+        ({"speed": 10.0, "duration": float("inf")}, r"duration = inf"),
+        ({"speed": 10.0, "duration": 1.0, "chunk_duration": 0.0}, r"chunk_duration = 0.0"),
+        ({"speed": 10.0, "duration": 1.0, "charge_scale": 0.0}, r"charge_scale = 0.0"),
+        ({"speed": 10.0, "duration": 1.0, "timestep": -1e-3}, r"timestep = -0.001 s: give a pos"),
+    ],
+)
+def test_bad_drive_arguments_are_clear_errors(unladen, kwargs, message) -> None:
+    """Before these checks a NaN speed raised an IndexError deep in the road lookup, a
+    negative one asked for a duration, 80 (km/h meant) drove at 288 km/h and a negative
+    step said the drive was shorter than one step."""
+    timestep = kwargs.pop("timestep", None)
+    vehicle = "unladen" if timestep is not None else unladen
+    with pytest.raises(ValueError, match=message):
+        simulate(noise_road(200.0), vehicle=vehicle, case="short", timestep=timestep, **kwargs)

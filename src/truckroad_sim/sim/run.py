@@ -10,6 +10,7 @@ the ECU decisions and the Drive's record buffers.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
@@ -66,22 +67,54 @@ def _kinematics(
 ) -> _Kinematics:
     k = np.arange(n, dtype=float)
     if isinstance(speed, (int, float)):
-        v = float(speed)
+        v = _check_speeds(np.array([float(speed)]), "speed")[0]
         x_row = start + v * k * dt
         x_ctrl = start + v * (k + 0.5) * dt if midpoint else x_row
         return _Kinematics(x_ctrl, x_row, np.full(n, v))
     # Speed profile: integrate on the half-step grid with the trapezoid rule.
     th = np.arange(2 * n + 1) * (dt / 2)
     if callable(speed):
-        vh = np.asarray(speed(th), dtype=float)
+        vh = _check_speeds(np.asarray(speed(th), dtype=float), "speed(t)")
+        if vh.shape != th.shape:
+            raise ValueError(
+                f"speed(t) returned shape {vh.shape} for {th.size} times; return one speed "
+                "[m/s] per time"
+            )
     else:
-        ts, vs = (np.asarray(a, dtype=float) for a in speed)
-        vh = np.interp(th, ts, vs)
-    if np.any(vh < 0):
-        raise ValueError("speed must be >= 0")
+        try:
+            ts, vs = (np.asarray(a, dtype=float) for a in speed)
+        except (TypeError, ValueError):
+            raise ValueError(
+                "speed: give a constant [m/s], (times [s], speeds [m/s]) or a function of time"
+            ) from None
+        if ts.ndim != 1 or ts.shape != vs.shape or ts.size < 1:
+            raise ValueError(
+                f"speed profile: times {ts.shape} and speeds {vs.shape} must be 1-D and the "
+                "same length"
+            )
+        if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0):
+            raise ValueError("speed profile: times [s] must be finite and strictly increasing")
+        vh = np.interp(th, ts, _check_speeds(vs, "speed profile"))
     xh = start + np.concatenate([[0.0], np.cumsum(0.5 * (vh[1:] + vh[:-1]) * (dt / 2))])
     x_row = xh[0:-1:2]
     return _Kinematics(xh[1::2] if midpoint else x_row, x_row, vh[0:-1:2])
+
+
+#: Highest speed accepted [m/s] (216 km/h, far above any truck's limiter): a larger
+#: number is almost certainly km/h given as m/s.
+MAX_SPEED = 60.0
+
+
+def _check_speeds(v: np.ndarray, what: str) -> np.ndarray:
+    """``v`` [m/s] if every value is finite and in [0, MAX_SPEED], else a clear error."""
+    bad = ~np.isfinite(v) | (v < 0) | (v > MAX_SPEED)
+    if np.any(bad):
+        first = float(np.ravel(v)[np.flatnonzero(np.ravel(bad))[0]])
+        raise ValueError(
+            f"{what} = {first:g} m/s: speeds must be finite, >= 0 and at most "
+            f"{MAX_SPEED:g} m/s (80 km/h = 22.2 m/s)"
+        )
+    return v
 
 
 @dataclass(frozen=True)
@@ -210,6 +243,13 @@ class DriveRun:
         self.seed, self.scenario = seed, scenario
         if record_every < 1:
             raise ValueError(f"{case}: record_every must be >= 1")
+        if not (math.isfinite(chunk_duration) and chunk_duration > 0):
+            raise ValueError(f"{case}: chunk_duration = {chunk_duration!r}: give seconds > 0")
+        if not (math.isfinite(charge_scale) and 0 < charge_scale <= 3):
+            raise ValueError(
+                f"{case}: charge_scale = {charge_scale!r}: give the initial bellows charge "
+                "relative to the static one, in (0, 3]"
+            )
         self.dt = dt = float(m.opt.timestep)
         self.midpoint = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
         self.wb = wb = p.geometry.wheelbase
@@ -221,9 +261,14 @@ class DriveRun:
         back = max(wb, float(tm.trailer_offsets.max(initial=wb)))
         self.x_start = x_start = road.x0 + back if start is None else float(start)
         if duration is None:
-            if not isinstance(speed, (int, float)) or speed <= 0:
-                raise ValueError(f"{case}: give a duration for a speed profile or zero speed")
+            if not isinstance(speed, (int, float)):
+                raise ValueError(f"{case}: give a duration [s] for a speed profile")
+            _check_speeds(np.array([float(speed)]), f"{case}: speed")
+            if speed == 0:
+                raise ValueError(f"{case}: give a duration [s]: at zero speed the drive has no end")
             duration = (x_end - x_start) / float(speed)
+        elif not (isinstance(duration, (int, float)) and math.isfinite(duration)):
+            raise ValueError(f"{case}: duration = {duration!r}: give seconds (a finite number)")
         self.n = n = round(duration / dt)
         if n < 1:
             raise ValueError(f"{case}: duration {duration} s is shorter than one step")
@@ -241,7 +286,10 @@ class DriveRun:
             f"{record_every}. recorded)",
             "shorten the drive (duration or road) or record fewer rows (record_every)",
         )
-        self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
+        try:
+            self.kin = kin = _kinematics(speed, x_start, n, dt, self.midpoint)
+        except ValueError as e:
+            raise ValueError(f"{case}: {e}") from None
         if kin.x_row[0] - back < road.x0 - 1e-9 or kin.x_ctrl[-1] > x_end + 1e-9:
             raise ValueError(
                 f"{case}: the drive leaves the road profile [{road.x0}, {x_end}] m "

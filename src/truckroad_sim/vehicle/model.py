@@ -16,6 +16,7 @@ heave and pitch.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -214,6 +215,12 @@ def build_model(
 
         add_actuators(spec, trailer=p.trailer.enabled)
     if timestep is not None:
+        # No upper limit: a too coarse step is the divergence check's to report.
+        if not (math.isfinite(timestep) and timestep > 0):
+            raise ValueError(
+                f"timestep = {timestep!r} s: give a positive physics step in seconds (the "
+                "model's default is RK4 at 0.002 s)"
+            )
         spec.option.timestep = float(timestep)
     if integrator is not None:
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
