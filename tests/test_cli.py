@@ -216,3 +216,19 @@ def test_bad_scenarios_give_clear_errors(tmp_path, capsys, toml, match):
 def test_unknown_scenario_lists_the_bundled_ones(capsys):
     assert main(["run", "no_such_scenario"]) == 2
     assert "country_route" in capsys.readouterr().err
+
+
+def test_unit_mistake_in_a_series_file_is_one_warning_line(tmp_path, capsys) -> None:
+    """A level column in mm: the estimate still runs, and stderr carries one line saying
+    so (not Python's two-line warning with the library's path and source line)."""
+    rng = np.random.default_rng(1)
+    t = np.arange(6000) / 100.0
+    level_mm = 5.0 * rng.standard_normal(t.size)
+    f = tmp_path / "mm.csv"
+    np.savetxt(f, np.c_[t, np.full(t.size, 20.0), level_mm], delimiter=",",
+               header="time,speed,level", comments="")  # fmt: skip
+    assert main(["estimate", str(f)]) == 0
+    err = capsys.readouterr().err
+    (line,) = [x for x in err.splitlines() if "is it in mm?" in x]
+    assert line.startswith("truckroad: warning: ")
+    assert "signals.py" not in err

@@ -28,6 +28,7 @@ from truckroad_sim.estimator import (
     rts_smooth,
     simulate_level,
 )
+from truckroad_sim.estimator.signals import UnitsWarning
 from truckroad_sim.estimator.smoothing import F, steady_state_gains
 from truckroad_sim.road import CLASS_NAMES, RoadSpec, Segment, classify, fit_line, generate
 
@@ -405,3 +406,26 @@ def test_cli_estimate_subcommand(tmp_path, capsys):
     assert "class C" in text and "Method 2" in text
     data = json.loads(out_json.read_text())
     assert data["method1"]["iso_class"] == "C" and out_png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"speed": 72.0}, r"speed up to 72 m/s: is it km/h\? \(80 km/h = 22.2 m/s\)"),
+        ({"scale": 1e3}, r"level signal spans .* m, .*: is it in mm\? give metres"),
+        ({"axle_load": 11.5}, r"axle_load 11.5 kg: is it tonnes\? \(11.5 t = 11500 kg\)"),
+    ],
+)
+def test_unit_mistakes_are_flagged(kwargs, message):
+    """Millimetres, km/h or tonnes where SI units are asked: a level in mm comes out as a
+    class H road and km/h as a 3.6 times longer road, so the signal says so (a warning:
+    synthetic signals of any size are legitimate input); a negative speed is an error."""
+    rng = np.random.default_rng(0)
+    level = 5e-3 * rng.standard_normal(2000) * kwargs.pop("scale", 1.0)
+    with pytest.warns(UnitsWarning, match=message):
+        LevelSignal(level, fs=100.0, **{"speed": 20.0, **kwargs})
+    with pytest.raises(ValueError, match=r"speed -1 m/s is negative"):
+        LevelSignal(level, fs=100.0, speed=-1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the same signal in SI units: no warning
+        LevelSignal(5e-3 * rng.standard_normal(2000), fs=100.0, speed=20.0, axle_load=11500.0)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TextIO
 
 from truckroad_sim import __version__
 from truckroad_sim.config import ConfigError
@@ -54,6 +57,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    shown = warnings.showwarning
+    if not args.debug:
+        warnings.showwarning = _one_line_warnings(shown)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
@@ -68,6 +74,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         code, text = _describe(exc)
         print(text, file=sys.stderr)
         return code
+    finally:
+        warnings.showwarning = shown
+
+
+def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:
+    """A ``warnings.showwarning`` that prints the package's warnings as one line each
+    (no library path and source line) and passes others to ``fallback``."""
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        if category.__module__.startswith("truckroad_sim") or filename.startswith(_PACKAGE_DIR):
+            print(f"truckroad: warning: {message}", file=file or sys.stderr)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
+_PACKAGE_DIR = str(Path(__file__).resolve().parents[1])
 
 
 def _describe(exc: BaseException) -> tuple[int, str]:

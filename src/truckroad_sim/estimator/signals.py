@@ -9,6 +9,7 @@ decoded CAN log (each channel with its own timestamps, resampled onto one grid).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,12 +19,23 @@ from numpy.typing import NDArray
 
 from truckroad_sim.arrays import readonly
 
-__all__ = ["LevelSignal"]
+__all__ = ["LevelSignal", "UnitsWarning"]
 
 #: Attribute names tried, in order, for the level signal of a Drive-like object.
 LEVEL_NAMES: tuple[str, ...] = ("level_rl", "level", "deflection", "y")
 #: Names tried for the time axis.
 TIME_NAMES: tuple[str, ...] = ("time", "t")
+
+
+#: Above this speed [m/s] (216 km/h) a :class:`UnitsWarning` asks whether it is km/h.
+MAX_SPEED = 60.0
+#: Above this peak-to-peak level [m] a :class:`UnitsWarning` asks whether it is mm: the
+#: rear axle's travel between bump and rebound stops is about 0.2 m.
+MAX_LEVEL_SPAN = 1.0
+
+
+class UnitsWarning(UserWarning):
+    """A value no truck produces in SI units: probably mm, km/h or tonnes."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +107,25 @@ class LevelSignal:
             )
         if not np.all(np.isfinite(v)):
             raise ValueError("speed contains NaN/inf")
+        if v.min() < 0:
+            raise ValueError(f"speed {float(v.min()):g} m/s is negative: give speeds >= 0 m/s")
+        # Unit mistakes give numbers no truck produces: say so (a level in mm comes out as
+        # a class H road, km/h as a 3.6 times longer one). Warnings, not errors: synthetic
+        # signals of any size are legitimate input of the linear estimator.
+        hints = []
+        if v.max() > MAX_SPEED:
+            hints.append(f"speed up to {float(v.max()):g} m/s: is it km/h? (80 km/h = 22.2 m/s)")
+        span = float(y.max() - y.min())
+        if span > MAX_LEVEL_SPAN:
+            hints.append(
+                f"level signal spans {span:g} m, where a truck's suspension level moves "
+                "within about +-0.1 m: is it in mm? give metres"
+            )
+        load = self.axle_load
+        if load is not None and math.isfinite(load) and 0 < load < 100:
+            hints.append(f"axle_load {load:g} kg: is it tonnes? (11.5 t = 11500 kg)")
+        for h in hints:
+            warnings.warn(f"{self.source}: {h}", UnitsWarning, stacklevel=3)
         for name in ("ecu_cutoff", "resolution", "axle_load"):
             val = getattr(self, name)
             if val is not None and not (val > 0 and math.isfinite(val)):
