@@ -275,7 +275,8 @@ def _read_crg(p: Path, track_width: float | None) -> RoadProfile:
                 tracks.left,
                 tracks.right,
                 x0=tracks.x0,
-                meta={"source_file": str(p), "format": "OpenCRG"},
+                meta={"source_file": str(p), "format": "OpenCRG"}
+                | ({"crg_nan_filled": tracks.filled} if tracks.filled else {}),
             )
         except ValueError as exc:
             raise FileFormatError(f"{p}: {exc}") from None
