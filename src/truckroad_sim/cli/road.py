@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from truckroad_sim.figures import save_figure
@@ -56,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fits, class and RMS per octave band.",
     )
     c.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
+    _track_width_option(c)
     c.add_argument(
         "--track",
         choices=("left", "right", "mean"),
@@ -88,6 +90,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Without -o the image goes next to the file, as FILE_psd.png or FILE_profile.png.",
     )
     pl.add_argument("file", type=Path, help="road file (.npz, .csv, .crg)")
+    _track_width_option(pl)
     pl.add_argument(
         "--kind",
         choices=("psd", "profile"),
@@ -101,6 +104,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="image file (PNG, PDF, SVG; default: next to FILE, <stem>_<kind>.png)",
     )
     pl.set_defaults(func=_plot)
+
+
+def _track_width_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--track-width",
+        type=float,
+        help="OpenCRG files not written here: sample the tracks at v = -/+ half this [m] (1.82)",
+    )
+
+
+def _load(args: argparse.Namespace):
+    from truckroad_sim.road import load_profile
+
+    width = getattr(args, "track_width", None)
+    if width is not None and not (width > 0 and math.isfinite(width)):
+        raise ValueError(f"--track-width {width!r}: give the wheel-track spacing in metres (> 0)")
+    return load_profile(args.file, track_width=width)
+
+
+def _classified(args: argparse.Namespace, road, **kwargs):
+    """``classify(road)`` with the file named in its errors (too short, bad segment...)."""
+    from truckroad_sim.road import classify
+
+    try:
+        return classify(road, **kwargs)
+    except ValueError as exc:
+        raise ValueError(f"{args.file}: {exc}") from None
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -128,20 +158,27 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _load_part(args: argparse.Namespace):
-    from truckroad_sim.road import load_profile
-
-    road = load_profile(args.file)
+    road = _load(args)
     if args.start is not None or args.stop is not None:
-        road = road.slice(args.start or road.x0, args.stop or road.x0 + road.length)
+        # "is None", not "or": --start 0 / --stop 0 are positions too
+        start = road.x0 if args.start is None else args.start
+        stop = road.x0 + road.length if args.stop is None else args.stop
+        try:
+            road = road.slice(start, stop)
+        except ValueError as exc:
+            raise ValueError(
+                f"{args.file}: --start/--stop: {exc} (the road covers {road.x0:g} .. "
+                f"{road.x0 + road.length:g} m)"
+            ) from None
     return road
 
 
 def _classify(args: argparse.Namespace) -> int:
     from truckroad_sim.provenance import provenance
-    from truckroad_sim.road import classify
 
     road = _load_part(args)
-    res = classify(
+    res = _classified(
+        args,
         road,
         track=args.track,
         layer=args.layer,
@@ -173,13 +210,12 @@ def psd_axes(ax, res, name) -> None:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from truckroad_sim.road import classify, load_profile
     from truckroad_sim.road.plot import plot_profile
 
-    road = load_profile(args.file)
+    road = _load(args)
     output = args.output or default_plot_path(args.file, args.kind)
     if args.kind == "psd":
-        res = classify(road)
+        res = _classified(args, road)
         save_figure(lambda ax: psd_axes(ax, res, args.file), output)
     else:
         save_figure(lambda ax: plot_profile(road, ax), output, size=(10.0, 3.5))
