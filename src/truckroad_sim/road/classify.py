@@ -8,13 +8,21 @@ Procedure (ISO 8608 annex, with the project's choices stated):
 2. Band averages over octave and third-octave bands: ``G_band = (1/B) sum G_i o_i``
    where ``o_i`` is the overlap of Welch line ``i``'s cell with the band (lines
    straddling an edge are split), computed exactly from the cumulative sum.
-3. Fits over the bands inside the fit range (default the ISO band 2^-6.5 .. 2^1.5):
-   w = 2 fixed, ``log Gd(n0) = mean_k log(G_k (n_k/n0)^2)``; and free w, least
-   squares in log-log. The class is the one whose limits contain the w = 2 Gd(n0).
+3. Fits over the bands inside the fit range (default the ISO band 2^-6.5 .. 2^1.5;
+   a range beyond it extends the band sets to it): w = 2 fixed,
+   ``log Gd(n0) = mean_k log(G_k (n_k/n0)^2)``; and free w, least squares in log-log.
+   The class is the one whose limits contain the w = 2 Gd(n0): w is assumed (2) for
+   the class, as ISO 8608 does, and fitted for the free line. On a road of waviness
+   w != 2 the w = 2 level differs from its Gd(n0) by ``10 (2 - w) log10(n_g / n0)`` dB,
+   n_g the geometric mean of the used band centres (2^-2.5 = 0.177 cycles/m for the
+   eight ISO octaves: +1.24 dB for w = 1.5, -1.24 dB for w = 2.5); the free fit gives
+   w and Gd(n0) themselves.
 4. RMS per octave band ``sqrt(B G_band)`` [m].
 
 Bands with less than one Welch line of resolution, or above the record's
-Nyquist frequency, are left out of the fit with a warning saying why.
+Nyquist frequency, are left out of the fit with a warning saying why. A Gd(n0) more
+than 12 dB above class H's mean (no road is that rough) is flagged as a likely unit
+mistake (heights in mm instead of m).
 """
 
 from __future__ import annotations
@@ -27,7 +35,14 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
-from truckroad_sim.road.iso8608 import ISO_BAND, N0, Bands, class_from_gd, frequency_bands
+from truckroad_sim.road.iso8608 import (
+    ISO_BAND,
+    N0,
+    Bands,
+    class_from_gd,
+    class_table,
+    frequency_bands,
+)
 from truckroad_sim.road.profile import RoadProfile
 
 __all__ = [
@@ -40,6 +55,12 @@ __all__ = [
     "fit_line",
     "welch_psd",
 ]
+
+
+#: Above 16 times class H's mean Gd(n0) (12 dB) no road is that rough; a class A road
+#: measured in mm instead of m lands 61x above it (60 dB above its true level).
+_IMPLAUSIBLE_GD: float = 16.0 * class_table()[-1].gd_mean
+_H_MEAN_DB: float = 10.0 * math.log10(class_table()[-1].gd_mean / 1e-6)
 
 
 def default_segment_length(length: float, dx: float, n_lo: float = ISO_BAND[0]) -> float:
@@ -92,10 +113,19 @@ def welch_psd(
     z = np.asarray(z, dtype=float)
     if z.ndim != 1 or z.size < 4:
         raise ValueError(f"need a 1-D signal of at least 4 samples, got shape {z.shape}")
-    if not dx > 0:
+    if not (dx > 0 and math.isfinite(dx)):
         raise ValueError(f"dx must be positive metres, got {dx!r}")
+    bad = ~np.isfinite(z)
+    if bad.any():
+        raise ValueError(
+            f"heights contain {int(bad.sum())} NaN or inf value(s), first at sample "
+            f"{int(np.argmax(bad))} (x = {np.argmax(bad) * dx:g} m from the start); fill or cut "
+            "them before classifying"
+        )
     if segment_length is None:
         segment_length = default_segment_length(z.size * dx, dx)
+    if not (isinstance(segment_length, int | float) and math.isfinite(segment_length)):
+        raise ValueError(f"Welch segment_length must be a number of metres, got {segment_length!r}")
     nperseg = round(segment_length / dx)
     if nperseg < 4 or nperseg > z.size:
         raise ValueError(
@@ -386,6 +416,19 @@ def classify(
     >>> classify(road.left, dx=0.05).iso_class
     'B'
     """
+    for name, value, allowed in (
+        ("track", track, ("left", "right", "mean")),
+        ("layer", layer, ("total", "base")),
+        ("fit_bands", fit_bands, ("octave", "third")),
+    ):
+        if value not in allowed:
+            raise ValueError(f"{name} {value!r}: use {' or '.join(map(repr, allowed))}")
+    lo_fit, hi_fit = (float(f) for f in fit_range)
+    if not (0 < lo_fit < hi_fit < math.inf):
+        raise ValueError(
+            f"fit_range {tuple(fit_range)!r}: need 0 < lo < hi < inf cycles/m (the ISO band is "
+            f"{ISO_BAND[0]:.4g} .. {ISO_BAND[1]:.4g})"
+        )
     if isinstance(road, RoadProfile):
         dx = road.dx
         base = layer == "base"
@@ -404,12 +447,20 @@ def classify(
     n = psds[0][0]
     psd = np.mean([p for _, p in psds], axis=0)
 
-    octave = band_average(n, psd, frequency_bands(1))
-    third = band_average(n, psd, frequency_bands(3))
+    # The ISO bands, extended to a fit range reaching beyond them (as the estimator's
+    # Method 1 does, so a truth and an estimate over the same fit_range use the same bands).
+    lo_all, hi_all = min(ISO_BAND[0], lo_fit), max(ISO_BAND[1], hi_fit)
+    octave = band_average(n, psd, frequency_bands(1, lo_all, hi_all))
+    third = band_average(n, psd, frequency_bands(3, lo_all, hi_all))
     chosen = octave if fit_bands == "octave" else third
-    in_range = (chosen.bands.lower >= fit_range[0] * (1 - 1e-9)) & (
-        chosen.bands.upper <= fit_range[1] * (1 + 1e-9)
+    in_range = (chosen.bands.lower >= lo_fit * (1 - 1e-9)) & (
+        chosen.bands.upper <= hi_fit * (1 + 1e-9)
     )
+    if not in_range.any():
+        raise ValueError(
+            f"fit_range {lo_fit:.4g} .. {hi_fit:.4g} cycles/m holds no whole {fit_bands} band; "
+            "widen it (an octave spans a factor 2, a third-octave 2^(1/3))"
+        )
     warnings = []
     lines_needed = 1.0
     # bandwidth / centre of the band set: 2^(1/2b) - 2^(-1/2b)
@@ -437,7 +488,18 @@ def classify(
             f"record of {length:.0f} m is under 500 m: the thesis (section 4.6) found shorter "
             "sections give unstable estimates"
         )
+    if used.any() and not np.any(chosen.psd[used] > 0):
+        raise ValueError(
+            "the profile is flat in the fit bands (zero PSD): it has no roughness to classify "
+            "(Gd(n0) = 0 lies below every ISO class)"
+        )
     fit = fit_line(chosen, used, 2.0)
+    if fit.gd_n0 > _IMPLAUSIBLE_GD:
+        warnings.append(
+            f"Gd(n0) = {fit.gd_n0:.3g} m^3 is {fit.gd_n0_db - _H_MEAN_DB:.0f} dB above the mean "
+            f"of class H, rougher than any road: are the heights in mm instead of m? (in m it "
+            f"would be class {class_from_gd(fit.gd_n0 * 1e-6).name})"
+        )
     free = fit_line(chosen, used, None) if used.sum() >= 2 else fit
     used_lo = float(chosen.bands.lower[used].min())
     used_hi = float(chosen.bands.upper[used].max())
