@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,13 +70,21 @@ class RoadProfile:
             )
         if not (self.dx > 0 and np.isfinite(self.dx)):
             raise ValueError(f"dx must be positive metres, got {self.dx!r}")
-        if not (np.all(np.isfinite(left)) and np.all(np.isfinite(right))):
-            raise ValueError("road heights contain NaN or inf")
+        if not math.isfinite(self.x0):
+            raise ValueError(f"x0 must be a finite position in metres, got {self.x0!r}")
         zeros = np.zeros_like(left)
         el = zeros if self.event_left is None else np.asarray(self.event_left, float)
         er = zeros if self.event_right is None else np.asarray(self.event_right, float)
         if el.shape != left.shape or er.shape != left.shape:
             raise ValueError("event layers must have the shape of the heights")
+        for name, a in (("left", left), ("right", right), ("event_left", el), ("event_right", er)):
+            bad = ~np.isfinite(a)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(
+                    f"{name} heights contain {int(bad.sum())} NaN or inf value(s), first at "
+                    f"sample {i} (x = {self.x0 + i * self.dx:g} m); fill or cut them"
+                )
         object.__setattr__(self, "left", readonly(left))
         object.__setattr__(self, "right", readonly(right))
         object.__setattr__(self, "event_left", readonly(el))
@@ -239,15 +249,23 @@ def _read_csv(p: Path) -> tuple[Any, dict[str, NDArray]]:
             first = fh.readline()
             if not first.startswith("# {"):
                 raise FileFormatError(
-                    f"{p}: missing the '# {{...}}' header line of a truckroad_sim CSV"
+                    f"{p}: missing the '# {{...}}' header line of a truckroad_sim CSV; road "
+                    "CSVs are written by RoadProfile.save (for plain heights, build "
+                    "RoadProfile(dx, left, right) and save it)"
                 )
             header = json.loads(first[2:])
             fh.readline()  # column names
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except FileFormatError:
+        raise
     except UnicodeDecodeError as exc:
         raise FileFormatError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except (ValueError, RecursionError) as exc:
         raise FileFormatError(f"{p}: not a truckroad_sim road CSV: {exc}") from None
+    if data.size == 0:
+        raise FileFormatError(f"{p}: the road CSV has a header but no data rows")
     if data.shape[1] != 5:
         raise FileFormatError(
             f"{p}: a road CSV has 5 columns (x, left, right, event_left, event_right), "
