@@ -115,3 +115,4 @@ def test_parser_errors_are_one_line(tmp_path):
     with pytest.raises(FileFormatError, match=r"cut\.crg: not a readable OpenCRG file") as err:
         load_profile(p)
     assert "\n" not in str(err.value)
+    assert ":;" not in str(err.value)

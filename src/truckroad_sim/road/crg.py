@@ -102,7 +102,8 @@ _MAX_HEIGHT = 1e5
 
 def _one_line(exc: BaseException) -> str:
     # PyOpenCRG lists its findings on several lines; the CLI prints one-line errors.
-    return "; ".join(part.strip(" -") for part in str(exc).splitlines() if part.strip())
+    parts = [part.strip(" -") for part in str(exc).splitlines() if part.strip()]
+    return "; ".join(parts).replace(":; ", ": ")
 
 
 def read_crg_tracks(path: str | Path, track_width: float | None = None) -> CrgTracks:
