@@ -102,6 +102,17 @@ def test_switches_reach_the_drive(tmp_path) -> None:
             r"vehicle\.realism\.tyre_footprint.*radial.*tandem",
         ),
         ("[vehicle.realism]\nair_supply = 1\n", r"vehicle\.realism\.air_supply.*true or false"),
+        # unit mistakes: km/h for m/s, mm for m, and a level the ECU does not know
+        ("[drive]\nspeed = 79.0\n", r"key 'drive': speed 79.0 m/s is above 60 m/s: give m/s"),
+        (
+            "[drive]\nspeed_profile = [[0.0, 20.0], [10.0, 90.0]]\nduration = 10.0\n",
+            r"key 'drive': speed 90.0 m/s is above 60",
+        ),
+        ('[drive]\nlevel = "NL7"\n', r"key 'drive': level 'NL7': use normal, NL2, NL3"),
+        (
+            '[[road.events]]\nkind = "pothole"\nposition = 50.0\nlength = 1.0\ndepth = 40.0\n',
+            r"key 'road.events\[0\]': pothole depth 40.0 m is above 0.5 m: give metres",
+        ),
     ],
 )
 def test_bad_keys_and_values_name_file_and_key(tmp_path, body, match) -> None:

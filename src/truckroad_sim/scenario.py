@@ -360,6 +360,16 @@ class DriveScenario:
     def __post_init__(self) -> None:
         if not (self.speed > 0 and math.isfinite(self.speed)) and not self.speed_profile:
             raise ValueError(f"speed must be a positive number of m/s, got {self.speed!r}")
+        speeds = [p[1] for p in self.speed_profile] if self.speed_profile else [self.speed]
+        if max(speeds) > MAX_SPEED:
+            raise ValueError(
+                f"speed {max(speeds)!r} m/s is above {MAX_SPEED:g} m/s: give m/s (80 km/h = "
+                "22.2 m/s)"
+            )
+        if not _LEVEL.match(self.level):
+            raise ValueError(
+                f"level {self.level!r}: use normal, NL2, NL3 or '<n> mm' (e.g. '-20 mm')"
+            )
         if self.speed_profile:
             t = [p[0] for p in self.speed_profile]
             v = [p[1] for p in self.speed_profile]
@@ -393,6 +403,12 @@ class DriveScenario:
         if self.integrator is None:
             return DEFAULT_TIMESTEP
         return INTEGRATOR_STEPS[self.integrator]
+
+
+#: Highest drive speed accepted [m/s] (216 km/h): a larger number is almost certainly km/h.
+MAX_SPEED = 60.0
+#: Level commands of a scenario (``vehicle.ecu.resolve_level`` reads them).
+_LEVEL = re.compile(r"^\s*(normal|nl[123]|[-+]?\d+(\.\d*)?\s*mm)\s*$", re.IGNORECASE)
 
 
 @dataclass(frozen=True)

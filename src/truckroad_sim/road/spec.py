@@ -261,6 +261,11 @@ def event_layer(events: tuple[Pothole | Bump, ...], n: int, dx: float, x0: float
     return out
 
 
+#: Largest pothole depth or bump height [m]: deeper is no road event but a unit mistake
+#: (mm for m), and beyond the wheel travel the vehicle model is made for.
+EVENT_SIZE_MAX = 0.5
+
+
 def _check_event(ev: Pothole | Bump, size: float, what: str) -> None:
     name = type(ev).__name__.lower()
     if not (math.isfinite(ev.position) and ev.position >= 0):
@@ -269,6 +274,11 @@ def _check_event(ev: Pothole | Bump, size: float, what: str) -> None:
         raise ValueError(f"{name} length must be positive metres, got {ev.length!r}")
     if not (size > 0 and math.isfinite(size)):
         raise ValueError(f"{name} {what} must be a positive number of metres, got {size!r}")
+    if size > EVENT_SIZE_MAX:
+        raise ValueError(
+            f"{name} {what} {size!r} m is above {EVENT_SIZE_MAX:g} m: give metres "
+            "(a 50 mm pothole is depth = 0.05)"
+        )
     if ev.edge < 0 or 2 * ev.edge > ev.length:
         raise ValueError(
             f"{name} edge ramp {ev.edge!r} m must be between 0 and half the length "
