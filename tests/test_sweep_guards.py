@@ -148,6 +148,9 @@ def test_too_many_cases_name_the_count_and_the_limit(tmp_path, capsys):
     assert main(["sweep", str(study), "--max-cases", "3", "-o", str(tmp_path / "o")]) == 2
     assert "limit of 3" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+    # a limit below one case names the option (it printed the dataclass's repr)
+    assert main(["sweep", str(study), "--max-cases", "0", "-o", str(tmp_path / "o")]) == 2
+    assert "--max-cases 0: give a whole number of cases >= 1" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("length", [5.0, 24.0])

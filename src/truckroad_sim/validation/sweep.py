@@ -111,8 +111,10 @@ class SizeLimits:
                     )
                 max_cases = int(raw)
         limits = cls(100_000 if max_cases is None else max_cases, max_memory)
-        if limits.max_cases < 1 or limits.memory < 1:
-            raise ConfigError(f"size limits must be positive, got {limits}")
+        if limits.max_cases < 1:
+            raise ConfigError(f"--max-cases {limits.max_cases}: give a whole number of cases >= 1")
+        if limits.memory < 1:
+            raise ConfigError(f"--max-memory {limits.memory} bytes: give a positive size in GB")
         return limits
 
 
