@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -333,6 +334,7 @@ def decode(
     *,
     channel: int | Literal["auto"] | None = "auto",
     any_source: bool = False,
+    sources: Mapping[str, int] | None = None,
 ) -> DecodedLog:
     """Decode frames with the shipped DBC.
 
@@ -349,13 +351,27 @@ def decode(
         only the source address of the message's DBC sender is decoded (ASC3, ASC4, ASC1
         and VW from the suspension controller 0x2F): a second controller sending the same
         parameter group would otherwise be mixed into the same series.
+    sources : mapping of str to int, optional
+        Source address to decode per DBC message instead of its DBC sender's, e.g.
+        ``{"ASC3": 0x30}`` for a suspension controller at another address; the other
+        sources are left out and counted as by default.
 
     Returns
     -------
     DecodedLog
         Signals, unknown identifiers, frames left out (by reason) and the reader's warnings.
+        Exact repeats of a frame (same time stamp, channel, identifier and data: a log
+        merged with itself, or a logger that wrote a frame twice) are left out and counted
+        as ``"duplicate frames"``; one bus cannot carry two frames at the same instant.
+
+    Raises
+    ------
+    ValueError
+        For a channel the log does not have, or ``sources`` naming a message the DBC does
+        not define or an address outside 0-253.
     """
     db = load_database()
+    wanted = _check_sources(sources)
     excluded: dict[str, int] = dict(frames.skipped)
     ids = frames.can_id
     known = np.zeros(len(frames), dtype=bool)
@@ -366,7 +382,9 @@ def decode(
         except KeyError:
             continue
         known |= ids == cid
-    keep = np.ones(len(frames), dtype=bool)
+    keep = ~_repeats(frames)
+    if not keep.all():
+        excluded["duplicate frames"] = int(np.count_nonzero(~keep))
     chosen: int | None = None
     if frames.channel is None and isinstance(channel, int):
         raise ValueError(
@@ -397,7 +415,7 @@ def decode(
         if msg is None:
             unknown[int(cid)] = int(sel.sum())
             continue
-        sa, expected = int(cid) & 0xFF, msg.frame_id & 0xFF
+        sa, expected = int(cid) & 0xFF, wanted.get(msg.name, msg.frame_id & 0xFF)
         if sa != expected and not any_source:
             key = f"{msg.name} from source {sa:#04x}"
             excluded[key] = excluded.get(key, 0) + int(sel.sum())
@@ -431,3 +449,49 @@ def decode(
         {k: v for k, v in excluded.items() if v},
         tuple(frames.warnings),
     )
+
+
+def _check_sources(sources: Mapping[str, int] | None) -> dict[str, int]:
+    """``sources`` checked against the DBC (message names, J1939 source addresses)."""
+    if not sources:
+        return {}
+    names = {m.name for m in load_database().messages}
+    out = {}
+    for name, sa in sources.items():
+        if name not in names:
+            raise ValueError(
+                f"source for {name!r}: no such message in the DBC; it has "
+                f"{', '.join(sorted(names))}"
+            )
+        # 254 is the null address (an ECU that could not claim one), 255 the global one:
+        # neither sends parameter groups
+        if isinstance(sa, bool) or not isinstance(sa, int | np.integer) or not 0 <= sa <= 253:
+            raise ValueError(
+                f"source for {name}: {sa!r} is not a J1939 source address (0-253, e.g. 0x30)"
+            )
+        out[name] = int(sa)
+    return out
+
+
+def _repeats(frames: Frames) -> NDArray[np.bool_]:
+    """Frames that repeat an earlier one exactly (time stamp, channel, identifier, data)."""
+    n = len(frames)
+    if n < 2:
+        return np.zeros(n, dtype=bool)
+    rec = np.empty(n, dtype=[("t", "<f8"), ("ch", "<i2"), ("id", "<u4"), ("d", "u1", (8,))])
+    rec["t"], rec["id"], rec["d"] = frames.t, frames.can_id, frames.data
+    rec["ch"] = 0 if frames.channel is None else frames.channel
+    # same time stamps first: only there can a repeat be (the log is in time order)
+    same_t = np.zeros(n, dtype=bool)
+    same_t[1:] = frames.t[1:] == frames.t[:-1]
+    same_t[:-1] |= same_t[1:]
+    out = np.zeros(n, dtype=bool)
+    if not same_t.any():
+        return out
+    idx = np.flatnonzero(same_t)
+    keys = rec[idx].view(np.dtype((np.void, rec.dtype.itemsize)))
+    _, first = np.unique(keys, return_index=True)
+    rep = np.ones(idx.size, dtype=bool)
+    rep[first] = False
+    out[idx[rep]] = True
+    return out

@@ -5,7 +5,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["register"]
+__all__ = ["register", "source_address"]
+
+
+def source_address(text: str) -> tuple[str, int]:
+    """``MESSAGE=ADDRESS`` of a ``--source`` option: a DBC message name and a J1939 source
+    address (0x30, 48)."""
+    name, sep, addr = text.partition("=")
+    try:
+        if not sep or not name.strip():
+            raise ValueError
+        value = int(addr.strip(), 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give MESSAGE=ADDRESS, e.g. ASC3=0x30"
+        ) from None
+    return name.strip(), value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,6 +90,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="decode DBC messages from any source address, merged (default: only from the "
         "DBC sender's address, e.g. ASC3 from 0x2F)",
+    )
+    d.add_argument(
+        "--source",
+        action="append",
+        type=source_address,
+        metavar="MESSAGE=ADDRESS",
+        help="decode MESSAGE from this source address instead of its DBC sender's, e.g. "
+        "ASC3=0x30 for a suspension controller at 0x30 (repeat for several messages)",
     )
     d.add_argument(
         "--strict",
@@ -160,9 +183,15 @@ def _decode(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
         frames = read_log(args.log)
-    log = decode(
-        frames, channel="auto" if args.channel is None else args.channel, any_source=args.any_source
-    )
+    try:
+        log = decode(
+            frames,
+            channel="auto" if args.channel is None else args.channel,
+            any_source=args.any_source,
+            sources=dict(args.source or ()),
+        )
+    except ValueError as exc:  # name the log: the decoder only sees its frames
+        raise ValueError(f"{args.log}: {exc}") from None
     kept = log.meta["frames_decoded"]
     channel = "" if log.meta.get("channel") is None else f" on channel {log.meta['channel']}"
     # the reader already set aside error, remote, 11-bit and FD frames: count them in

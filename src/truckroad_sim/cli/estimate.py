@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from truckroad_sim.cli.can import source_address
+
 __all__ = ["load_signal", "register"]
 
 
@@ -21,6 +23,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("file", type=Path, help="Drive .npz, CAN log, or .npz/.csv series")
     p.add_argument("--level", help="name of the level channel (default: level_rl, level, ...)")
+    p.add_argument(
+        "--source",
+        action="append",
+        type=source_address,
+        metavar="MESSAGE=ADDRESS",
+        help="CAN logs: decode MESSAGE from this source address instead of its DBC sender's, "
+        "e.g. ASC3=0x30 (repeat for CCVS1=0x17 ...)",
+    )
     p.add_argument("--axle-load", type=float, help="axle load [kg] for the model (Ms = load/2)")
     p.add_argument("--ecu-cutoff", type=float, help="declared low-pass of the signal chain [Hz]")
     p.add_argument("--resolution", type=float, help="declared quantisation step [m]")
@@ -46,8 +56,14 @@ def load_signal(
     axle_load: float | None = None,
     ecu_cutoff: float | None = None,
     resolution: float | None = None,
+    sources: dict[str, int] | None = None,
 ):
-    """Read a record into a :class:`~truckroad_sim.estimator.LevelSignal`."""
+    """Read a record into a :class:`~truckroad_sim.estimator.LevelSignal`.
+
+    ``sources`` (CAN logs only) maps DBC message names to the source address to decode
+    them from instead of the DBC sender's (``{"ASC3": 0x30}``); see
+    :func:`~truckroad_sim.can.decode`.
+    """
 
     import numpy as np
 
@@ -59,7 +75,7 @@ def load_signal(
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     if _is_can_log(path):
-        return _signal_from_can_log(path, axle_load, ecu_cutoff, resolution)
+        return _signal_from_can_log(path, axle_load, ecu_cutoff, resolution, sources)
     if path.suffix == ".npz":
         names = _npz_names(path)
         data = read_npz(path, (), names, what="Drive or series file")
@@ -144,30 +160,237 @@ def _is_can_log(path: Path) -> bool:
     return False
 
 
-def _signal_from_can_log(path: Path, axle_load, ecu_cutoff, resolution):
+#: Longest stretch [s] without a valid level (or speed) sample that linear interpolation
+#: bridges. A few lost or not-available frames are normal on a bus; beyond half a second
+#: (10 m at 20 m/s, a wavelength inside Method 1's bands) an interpolated line would stand
+#: in for road that was never measured, so the log is cut there instead.
+MAX_GAP_S = 0.5
+#: Largest timing residual of a frame from its slot on the fitted broadcast schedule, as
+#: a share of the period, for the frames to count as a fixed-rate schedule (bus arbitration
+#: and logger stamps jitter by a few ms at 100 ms).
+MAX_SLOT_RESIDUAL = 0.25
+
+_LEVEL = "ASC3.RelativeLevelRearAxleLeft"
+_SPEED = "CCVS1.WheelBasedVehicleSpeed"
+
+
+def _signal_from_can_log(path, axle_load, ecu_cutoff, resolution, sources=None):
     """A J1939 log decoded with the shipped DBC: ASC3 rear-left level, CCVS1 speed and
-    (when on the bus) the VW axle weight, resampled onto the level's own rate."""
+    (when on the bus) the VW axle weight.
+
+    The level frames are put on their own broadcast schedule (period fitted to the time
+    stamps, each frame in its slot), so the estimator sees the samples the ECU sent, not a
+    linear interpolation between them at a rate a little off theirs (that low-passes the
+    signal by up to a third of its power at a quarter of the rate). Lost frames are
+    filled in by index; a stretch of more than :data:`MAX_GAP_S` without level or speed
+    cuts the log, and the longest stretch without one is estimated, with a warning.
+    """
+    import sys
+
     import numpy as np
 
     from truckroad_sim.can import decode, read_log
     from truckroad_sim.estimator import LevelSignal
+    from truckroad_sim.io import FileFormatError
 
-    log = _quietly(path, lambda: decode(read_log(path)))
-    t_level, level = log.series("ASC3.RelativeLevelRearAxleLeft")
+    def read():
+        frames = read_log(path)
+        return frames, decode(frames, sources=dict(sources or {}))
+
+    try:
+        frames, log = _quietly(path, read)
+    except ValueError as exc:
+        msg = str(exc)
+        raise FileFormatError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+    for key in (_LEVEL, _SPEED):
+        if key not in log.signals:
+            raise FileFormatError(_missing(path, key, frames, log))
+    t_level, level = log.series(_LEVEL)
+    t_speed, speed = log.series(_SPEED)
+    for key, t, what in ((_LEVEL, t_level, "level"), (_SPEED, t_speed, "speed")):
+        if t.size < 8:
+            sig = log[key]
+            raise FileFormatError(
+                f"{path}: {t.size} valid {key} frames of {sig.t.size} (the rest not available "
+                f"or error); an estimate needs at least 8 {what} samples"
+            )
+    notes: list[str] = []
+    lo, hi = _longest_stretch(path, log, t_level, t_speed, notes)
+    inside = (t_level >= lo) & (t_level <= hi)
+    t_level, level = t_level[inside], level[inside]
     if t_level.size < 8:
-        raise ValueError(f"{path}: fewer than 8 valid ASC3 rear-left level frames")
-    fs = 1.0 / float(np.median(np.diff(t_level)))
+        raise FileFormatError(
+            f"{path}: the longest stretch without a gap of more than {MAX_GAP_S:g} s in "
+            f"{_LEVEL} or {_SPEED} holds {t_level.size} level samples; an estimate needs 8"
+        )
+    t_grid, y, fs = _on_schedule(path, t_level, level, notes)
     if axle_load is None and "VW.AxleWeight" in log.signals:
         _, w = log.series("VW.AxleWeight")
         axle_load = float(np.mean(w)) if w.size else None
-    return LevelSignal.from_mapping(
-        {"level": (t_level, level), "speed": log.series("CCVS1.WheelBasedVehicleSpeed")},
-        time=None,
-        fs=round(fs, 6),
+    for note in notes:
+        print(f"warning: {path}: {note}", file=sys.stderr)
+    return LevelSignal(
+        y,
+        fs,
+        np.interp(t_grid, t_speed, speed),
         axle_load=axle_load,
         ecu_cutoff=ecu_cutoff,
         resolution=resolution,
+        source=f"{path} ({_LEVEL})",
     )
+
+
+def _missing(path: Path, key: str, frames, log) -> str:
+    """Why ``key`` is not in the decoded log, and how to get it."""
+    import numpy as np
+
+    from truckroad_sim.can import load_database, pgn_of
+
+    message = key.split(".")[0]
+    msg = load_database().get_message_by_name(message)
+    pgn, sender = pgn_of(msg.frame_id), msg.frame_id & 0xFF
+    other = {k: n for k, n in log.excluded.items() if k.startswith(f"{message} from source ")}
+    if other:
+        seen = ", ".join(f"{k.rsplit(' ', 1)[1]} ({n} frames)" for k, n in other.items())
+        best = max(other, key=other.__getitem__).rsplit(" ", 1)[1]
+        return (
+            f"{path}: no {message} (PGN {pgn}) from source {sender:#04x}, the DBC's sender; "
+            f"{message} came from {seen}: pick one with --source {message}={best}"
+        )
+    channels = [k for k in log.excluded if k.startswith("channel ")]
+    if channels and np.any(_pgn_of_ids(frames.can_id) == pgn):
+        return (
+            f"{path}: no {message} (PGN {pgn}) on channel {log.meta.get('channel')}, the "
+            f"channel with the most DBC frames; the log also has {', '.join(channels)}: "
+            f"decode another with 'truckroad can decode {path} --channel N' to see what it holds"
+        )
+    found = sorted(log.signals)
+    names = sorted({k.split(".")[0] for k in found})
+    unknown = sorted(log.unknown_ids.items(), key=lambda kv: -kv[1])[:5]
+    what = ", ".join(names) if names else "no DBC message"
+    if unknown:
+        what += "; most frequent other identifiers: " + ", ".join(
+            f"{cid:#010x} (PGN {pgn_of(cid)}, {n} frames)" for cid, n in unknown
+        )
+    return (
+        f"{path}: no {message} (PGN {pgn}) frames; the log holds {what}. The estimate needs "
+        f"{_LEVEL} and {_SPEED} (see 'truckroad can decode {path}')"
+    )
+
+
+def _pgn_of_ids(ids):
+    """PGNs of an array of 29-bit identifiers (destination removed for PDU1)."""
+    import numpy as np
+
+    pgn = (np.asarray(ids, dtype=np.int64) >> 8) & 0x3FFFF
+    return np.where(((pgn >> 8) & 0xFF) < 240, pgn & 0x3FF00, pgn)
+
+
+def _gaps(t, limit: float):
+    """``(start, stop)`` of intervals between samples ``t`` longer than ``limit`` [s]."""
+    import numpy as np
+
+    dt = np.diff(t)
+    k = np.flatnonzero(dt > limit)
+    return [(float(t[i]), float(t[i + 1])) for i in k]
+
+
+def _longest_stretch(path, log, t_level, t_speed, notes):
+    """Start and end [s] of the longest time span where level and speed both have valid
+    samples no more than :data:`MAX_GAP_S` (plus their own period) apart."""
+    import numpy as np
+
+    from truckroad_sim.io import FileFormatError
+
+    lo, hi = max(t_level[0], t_speed[0]), min(t_level[-1], t_speed[-1])
+    if hi <= lo:
+        raise FileFormatError(
+            f"{path}: {_LEVEL} (t = {t_level[0]:.1f}-{t_level[-1]:.1f} s) and {_SPEED} "
+            f"(t = {t_speed[0]:.1f}-{t_speed[-1]:.1f} s) do not overlap in time"
+        )
+    gaps = []
+    for key, t in ((_LEVEL, t_level), (_SPEED, t_speed)):
+        period = float(np.median(np.diff(t)))
+        for a, b in _gaps(t, MAX_GAP_S + period):
+            frames = log[key].t
+            na = int(np.count_nonzero((frames > a) & (frames < b)))
+            why = f"{na} frames not available or error" if na else "no frames"
+            gaps.append((a, b, f"{b - a:.1f} s of {key.split('.')[0]} from t = {a:.1f} s ({why})"))
+    gaps = [g for g in gaps if g[1] > lo and g[0] < hi]
+    if not gaps:
+        return lo, hi
+    merged: list[list[float]] = []  # a level gap and a speed gap may overlap
+    for a, b, _ in sorted(gaps):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    starts = [lo] + [b for _, b in merged]
+    stops = [a for a, _ in merged] + [hi]
+    best = max(zip(starts, stops, strict=True), key=lambda ab: ab[1] - ab[0])
+    a, b = best
+    notes.append(
+        f"{len(gaps)} gap(s) of more than {MAX_GAP_S:g} s without a valid sample ("
+        + "; ".join(g[2] for g in sorted(gaps)[:5])
+        + (", ..." if len(gaps) > 5 else "")
+        + f"): estimated on the longest stretch without one, t = {a:.1f}-{b:.1f} s "
+        f"({b - a:.1f} of {hi - lo:.1f} s); cut the log to estimate another"
+    )
+    return a, b
+
+
+def _on_schedule(path, t, y, notes):
+    """The level samples on a uniform time grid: ``(grid times [s], level [m], rate [Hz])``.
+
+    Frames of a broadcast (or polled) message sit on a fixed schedule with small jitter:
+    each frame's slot is its rounded step count from the first, the period the
+    least-squares slope of time over slot. Empty slots (lost or not-available frames)
+    are filled by linear interpolation in index. Frames that do not fit a fixed schedule
+    (irregular stamps, two frames in one slot) are linearly interpolated onto a grid at
+    their median rate instead, with a warning.
+    """
+    import numpy as np
+
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    if not period > 0:
+        from truckroad_sim.io import FileFormatError
+
+        raise FileFormatError(
+            f"{path}: most {_LEVEL} frames share their time stamp with another (median "
+            "interval 0 s); the log's time stamps are broken"
+        )
+    slots = None
+    for _ in range(3):  # a refined period puts the slots of long logs right
+        steps = np.rint(dt / period).astype(np.int64)
+        if np.any(steps < 1):
+            break
+        k = np.concatenate([[0], np.cumsum(steps)])
+        period, t0 = np.polyfit(k.astype(float), t, 1)
+        slots = k
+    if slots is not None:
+        resid = t - (t0 + period * slots)
+        if np.max(np.abs(resid)) > MAX_SLOT_RESIDUAL * period:
+            slots = None
+    if slots is None:
+        fs = 1.0 / float(np.median(dt))
+        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fs)) + 1) / fs
+        notes.append(
+            f"the {_LEVEL} frames do not follow a fixed period (median interval "
+            f"{1e3 / fs:.1f} ms, intervals {1e3 * dt.min():.1f}-{1e3 * dt.max():.1f} ms); "
+            f"resampled by linear interpolation at {fs:.4g} Hz, which attenuates the level "
+            "near half that rate"
+        )
+        return grid, np.interp(grid, t, y), fs
+    full = np.arange(slots[-1] + 1)
+    lost = full.size - slots.size
+    if lost:
+        run = int(np.max(np.diff(slots))) - 1
+        notes.append(
+            f"{lost} of {full.size} {_LEVEL} samples missing or not available (up to {run} "
+            "in a row), filled by linear interpolation"
+        )
+    return t0 + period * full, np.interp(full, slots, y), 1.0 / period
 
 
 def _quietly(path: Path, read):
@@ -231,7 +454,14 @@ def _estimate(args: argparse.Namespace) -> int:
     from truckroad_sim.io import FileFormatError, atomic_write_json
 
     try:
-        sig = load_signal(args.file, args.level, args.axle_load, args.ecu_cutoff, args.resolution)
+        sig = load_signal(
+            args.file,
+            args.level,
+            args.axle_load,
+            args.ecu_cutoff,
+            args.resolution,
+            dict(args.source or ()),
+        )
     except FileFormatError as exc:  # the library's hint names its keyword, not the option
         raise FileFormatError(
             str(exc).replace("pass level='attribute name'", "pass --level NAME (a 1-D series)")
