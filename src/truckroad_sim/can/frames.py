@@ -12,6 +12,7 @@ such a file.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as _dt
 import math
 import re
@@ -578,6 +579,12 @@ def read_log(path: str | Path) -> Frames:
     except Exception as exc:
         raise ValueError(f"{p}: cannot read as a CAN log: {_why(exc)}") from None
     frames, n_objects, error = _collect(reader)
+    if suffix == ".trc" and frames.channel is not None:
+        # PEAK numbers buses from 1 and python-can's TRC reader passes that number on
+        # (its writer adds 1 to a 0-based channel); BLF and ASC readers count from 0
+        frames = dataclasses.replace(
+            frames, channel=np.where(frames.channel > 0, frames.channel - 1, -1).astype(np.int16)
+        )
     notes: list[str] = []
     if error is not None:
         if n_objects == 0:
