@@ -253,3 +253,65 @@ def test_a_trc_written_by_python_can_reads_back_on_its_channel(tmp_path):
     path = write_log(frames, tmp_path / "out.trc", channel=0)  # "Bus 1" in the file
     assert set(read_log(path).channel.tolist()) == {0}
     assert decode(read_log(path)).meta["channel"] == 1
+
+
+VECTOR_HEAD = """date Mon Jun 1 02:00:00.000 pm 2009
+base hex  timestamps {stamps}
+internal events logged
+// version 9.0.0
+Begin Triggerblock Mon Jun 1 02:00:00.000 pm 2009
+   0.000000 Start of measurement
+"""
+
+
+def vector_asc(path, frames, stamps="absolute", base="hex"):
+    """An ASC file as CANalyzer writes it: comments, a status event, 'Rx ... d 8' lines
+    with length and bit count; relative stamps count from the event before."""
+    lines, prev = [], 0.0
+    events = [(0.0002, "CAN 1 Status:chip status error active")]
+    events += [
+        (float(t), (int(i), bytes(d)))
+        for t, i, d in zip(frames.t, frames.can_id, frames.data, strict=True)
+    ]
+    events.sort(key=lambda e: e[0])
+    for t, what in events:
+        stamp = t - prev if stamps == "relative" else t
+        prev = t
+        if isinstance(what, str):
+            lines.append(f"{stamp:11.6f} {what}")
+            continue
+        cid, data = what
+        if base == "hex":
+            ident, payload = f"{cid:X}x", " ".join(f"{b:02X}" for b in data)
+        else:
+            ident, payload = f"{cid}x", " ".join(str(b) for b in data)
+        lines.append(
+            f"{stamp:11.6f} 1  {ident:<15} Rx   d 8 {payload}  Length = 544000 BitCount = 140"
+            f" ID = {cid}x"
+        )
+    head = VECTOR_HEAD.format(stamps=stamps).replace("base hex", f"base {base}")
+    path.write_text(head + "\n".join(lines) + "\nEnd TriggerBlock\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("stamps", "base"), [("absolute", "hex"), ("relative", "hex"), ("relative", "dec")]
+)
+def test_vector_asc_files_with_relative_stamps_and_decimal_base(tmp_path, stamps, base):
+    frames, level = truck_log(n=300)
+    frames = frames.select(frames.t > 0)  # stamps after the start event
+    path = vector_asc(tmp_path / f"{stamps}_{base}.asc", frames, stamps, base)
+    back = read_log(path)
+    assert back.warnings == ()
+    # the same frames at the same times (1 us in the file) as written
+    np.testing.assert_array_equal(back.can_id, frames.can_id)
+    np.testing.assert_allclose(back.t, frames.t - frames.t[0], rtol=0, atol=2e-6)
+    np.testing.assert_array_equal(decode(back)["ASC3.RelativeLevelRearAxleLeft"].value, level)
+
+
+def test_an_empty_log_says_so(tmp_path):
+    for suffix in (".blf", ".asc", ".trc", ".csv"):
+        path = tmp_path / f"empty{suffix}"
+        path.write_bytes(b"")
+        with pytest.raises(ValueError, match=rf"empty{suffix}: empty file \(0 bytes\)"):
+            read_log(path)

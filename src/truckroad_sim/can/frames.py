@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import io
 import math
 import re
 import warnings as _warnings
@@ -412,6 +413,51 @@ def _asc_trigger_time(path: Path) -> float | None:
     return None
 
 
+_ASC_BASE_RE = re.compile(r"^\s*base\s+(hex|dec)\s+timestamps\s+(absolute|relative)", re.I)
+_ASC_STAMP_RE = re.compile(r"^(\s*)(\d+(?:\.\d*)?)(?=\s|$)")
+
+
+def _asc_relative(path: Path) -> bool:
+    """Whether the ASC header says ``timestamps relative`` (each event's time counts from
+    the event before it, as Vector tools write it when so configured)."""
+    with (
+        contextlib.suppress(OSError, UnicodeDecodeError),
+        open(path, encoding="latin-1") as fh,
+    ):
+        for _, line in zip(range(50), fh, strict=False):
+            m = _ASC_BASE_RE.match(line)
+            if m:
+                return m[2].lower() == "relative"
+    return False
+
+
+def _asc_absolute_text(path: Path) -> str:
+    """The ASC file with relative time stamps summed up to absolute ones.
+
+    python-can's reader takes every time stamp as absolute whatever the header says. Each
+    event line of the file counts, also those python-can does not return (start of
+    measurement, bus statistics, status): its time is part of the sum. Summed in whole
+    nanoseconds, so a long log does not accumulate rounding.
+    """
+    out, total, body = [], 0, False
+    with open(path, encoding="latin-1") as fh:
+        for line in fh:
+            if not body:
+                m = _ASC_BASE_RE.match(line)
+                if m:
+                    line = line[: m.start(2)] + "absolute" + line[m.end(2) :]
+                body = _TRIGGER_RE.match(line) is not None
+                out.append(line)
+                continue
+            m = _ASC_STAMP_RE.match(line)
+            if m:
+                whole, _, frac = m[2].partition(".")
+                total += int(whole) * 10**9 + int((frac + "000000000")[:9])
+                line = f"{m[1]}{total // 10**9}.{total % 10**9:09d}{line[m.end(2) :]}"
+            out.append(line)
+    return "".join(out)
+
+
 def _asc_complete(path: Path) -> bool:
     """Whether the ASC file ends with its ``End TriggerBlock`` line."""
     with contextlib.suppress(OSError), open(path, "rb") as fh:
@@ -574,8 +620,13 @@ def read_log(path: str | Path) -> Frames:
         raise FileNotFoundError(f"{p}: no such CAN log")
     suffix = p.suffix.lower()
     _check_log_size(p, suffix)
+    if p.stat().st_size == 0:
+        raise ValueError(f"{p}: empty file (0 bytes); a CAN log holds at least a header")
     try:
-        reader = can.LogReader(str(p))
+        if suffix == ".asc" and _asc_relative(p):
+            reader = can.ASCReader(io.StringIO(_asc_absolute_text(p)))
+        else:
+            reader = can.LogReader(str(p))
     except Exception as exc:
         raise ValueError(f"{p}: cannot read as a CAN log: {_why(exc)}") from None
     frames, n_objects, error = _collect(reader)
