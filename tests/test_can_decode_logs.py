@@ -315,3 +315,41 @@ def test_an_empty_log_says_so(tmp_path):
         path.write_bytes(b"")
         with pytest.raises(ValueError, match=rf"empty{suffix}: empty file \(0 bytes\)"):
             read_log(path)
+
+
+def blf_with_other_objects(path, frames):
+    """A BLF as a Vector logger writes one: an APP_TEXT metadata object first and a
+    CAN_STATISTIC object every 100 frames, among the CAN messages (python-can skips both)."""
+    import struct
+
+    import can
+
+    from truckroad_sim.can.frames import DEFAULT_START
+
+    w = can.BLFWriter(str(path))
+    text = b"<channels><channel number='1' name='J1939'/></channels>"
+    w._add_object(65, struct.pack("<LLL", 0, len(text), 0) + text, DEFAULT_START)
+    for k, m in enumerate(frames.to_messages()):
+        m.timestamp += DEFAULT_START
+        w.on_message_received(m)
+        if k % 100 == 0:
+            stats = struct.pack("<HHLLLLLLLL", 1, 0, 1000, 100, 0, 0, 0, 0, 0, 0)
+            w._add_object(4, stats, m.timestamp)
+    w.stop()
+    return path
+
+
+def test_a_blf_with_objects_python_can_skips_reads_without_a_warning(tmp_path):
+    frames, level = truck_log(n=300)
+    path = blf_with_other_objects(tmp_path / "vector.blf", frames)
+    back = read_log(path)
+    assert back.warnings == ()  # metadata and statistics are not lost frames
+    np.testing.assert_array_equal(back.can_id, frames.can_id)
+    np.testing.assert_array_equal(decode(back)["ASC3.RelativeLevelRearAxleLeft"].value, level)
+    # a header that counts more objects than the file holds is still reported
+    blob = bytearray(path.read_bytes())
+    promised = int.from_bytes(blob[32:36], "little")
+    blob[32:36] = (promised + 3).to_bytes(4, "little")
+    (tmp_path / "more.blf").write_bytes(bytes(blob))
+    with pytest.warns(UserWarning, match=rf"header counts {promised + 3} objects, {len(frames)}"):
+        read_log(tmp_path / "more.blf")

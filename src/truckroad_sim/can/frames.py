@@ -499,14 +499,17 @@ _TEXT_FRAME_BYTES = 40
 BLF_CONTAINER_LIMIT = 64 * 2**20
 
 
-def _check_log_size(p: Path, suffix: str) -> None:
-    """Refuse a log whose frames would not fit in memory, before python-can reads it."""
+def _check_log_size(p: Path, suffix: str) -> _BlfObjectCounter | None:
+    """Refuse a log whose frames would not fit in memory, before python-can reads it.
+    For a BLF, returns its objects counted by type."""
     from truckroad_sim.limits import check_memory
 
+    counter = None
     if suffix == ".blf":
-        n = _blf_inflated_bytes(p) // _BLF_FRAME_BYTES
+        counter = _BlfObjectCounter()
+        n = _blf_inflated_bytes(p, counter) // _BLF_FRAME_BYTES
     elif suffix == ".mf4":  # asammdf reads its own way
-        return
+        return None
     else:
         n = p.stat().st_size // _TEXT_FRAME_BYTES
     check_memory(
@@ -514,12 +517,64 @@ def _check_log_size(p: Path, suffix: str) -> None:
         f"{p}: reading a log of up to {n} frames",
         "read a shorter log (split it with python-can's can.logconvert, or by time)",
     )
+    return counter
 
 
-def _blf_inflated_bytes(path: Path) -> int:
+#: BLF object types python-can's reader returns (CAN_MESSAGE, CAN_ERROR_EXT,
+#: CAN_MESSAGE2, CAN_FD_MESSAGE, CAN_FD_MESSAGE_64); loggers also write others (APP_TEXT
+#: metadata, CAN_STATISTIC, driver errors, markers), which it passes over.
+_BLF_READ_TYPES = frozenset({1, 73, 86, 100, 101})
+
+
+class _BlfObjectCounter:
+    """Counts the objects in the inflated stream of a BLF's containers, by type.
+
+    An object may continue in the next container; between objects there may be up to
+    4 bytes of padding (python-can looks for the next ``LOBJ`` within 8 bytes). A stream
+    that does not parse stops the count (``broken``).
+    """
+
+    def __init__(self) -> None:
+        self.types: dict[int, int] = {}
+        self.broken = False
+        self._buf = bytearray()
+
+    def feed(self, chunk: bytes) -> None:
+        import struct
+
+        if self.broken:
+            return
+        buf = self._buf
+        buf += chunk
+        pos = 0
+        while True:
+            i = buf.find(b"LOBJ", pos, pos + 8)
+            if i < 0:
+                self.broken = len(buf) - pos >= 8
+                break
+            if len(buf) < i + 16:
+                break
+            size, kind = struct.unpack_from("<LL", buf, i + 8)
+            if not 16 <= size <= 2**20:  # no frame object is larger than 1 MiB
+                self.broken = True
+                break
+            if len(buf) < i + size:
+                break
+            self.types[kind] = self.types.get(kind, 0) + 1
+            pos = i + size
+        del buf[:pos]
+
+    @property
+    def count(self) -> int:
+        """Objects counted."""
+        return sum(self.types.values())
+
+
+def _blf_inflated_bytes(path: Path, counter: _BlfObjectCounter | None = None) -> int:
     """Total size of a BLF's objects with every container inflated [bytes], counted in
     1 MiB pieces without keeping them: python-can inflates a container whole, so a
     container that claims 128 kB and inflates to gigabytes must be refused first.
+    ``counter`` is fed the inflated stream, to count the objects by type.
 
     Raises
     ------
@@ -551,11 +606,16 @@ def _blf_inflated_bytes(path: Path) -> int:
                 continue
             if struct.unpack_from("<H", body)[0] != ZLIB_DEFLATE:
                 total += len(body) - 16
+                if counter is not None:
+                    counter.feed(body[16:])
                 continue
             inflater, rest, size = zlib.decompressobj(), body[16:], 0
             try:
                 while rest:
-                    size += len(inflater.decompress(rest, 2**20))
+                    piece = inflater.decompress(rest, 2**20)
+                    size += len(piece)
+                    if counter is not None:
+                        counter.feed(piece)
                     rest = inflater.unconsumed_tail
                     if size > BLF_CONTAINER_LIMIT:
                         raise ValueError(
@@ -564,7 +624,9 @@ def _blf_inflated_bytes(path: Path) -> int:
                             "refused as a likely zip bomb"
                         )
             except zlib.error:
-                pass  # damaged: the reader reports it
+                if counter is not None:
+                    counter.broken = True
+                # damaged: the reader reports it
             total += size
     return total
 
@@ -619,7 +681,7 @@ def read_log(path: str | Path) -> Frames:
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such CAN log")
     suffix = p.suffix.lower()
-    _check_log_size(p, suffix)
+    objects = _check_log_size(p, suffix)
     if p.stat().st_size == 0:
         raise ValueError(f"{p}: empty file (0 bytes); a CAN log holds at least a header")
     try:
@@ -654,7 +716,7 @@ def read_log(path: str | Path) -> Frames:
                     f"{p}: truncated BLF: {actual} of {size} bytes, {n_objects} of the "
                     f"{promised} objects its header counts were read"
                 )
-            elif n_objects < promised:
+            elif n_objects < promised and not _blf_all_accounted(objects, promised, n_objects):
                 notes.append(
                     f"{p}: its BLF header counts {promised} objects, {n_objects} were read "
                     "(the rest are damaged or of types python-can skips)"
@@ -689,6 +751,14 @@ def read_log(path: str | Path) -> Frames:
         tuple(notes),
         start_epoch,
     )
+
+
+def _blf_all_accounted(objects: _BlfObjectCounter | None, promised: int, read: int) -> bool:
+    """Whether a BLF holds all the objects its header counts, and python-can returned every
+    one of the types it reads: the others (metadata, statistics) are no loss."""
+    if objects is None or objects.broken or objects.count != promised:
+        return False
+    return read == sum(n for k, n in objects.types.items() if k in _BLF_READ_TYPES)
 
 
 def _why(exc: BaseException) -> str:
