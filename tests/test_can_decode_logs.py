@@ -353,3 +353,14 @@ def test_a_blf_with_objects_python_can_skips_reads_without_a_warning(tmp_path):
     (tmp_path / "more.blf").write_bytes(bytes(blob))
     with pytest.warns(UserWarning, match=rf"header counts {promised + 3} objects, {len(frames)}"):
         read_log(tmp_path / "more.blf")
+
+
+def test_a_truncated_trc_warns_and_keeps_the_frames_before(tmp_path, capfd):
+    frames, _ = truck_log(n=100)
+    text = peak_trc(tmp_path / "full.trc", "2.1", frames).read_text()
+    cut = tmp_path / "cut.trc"
+    cut.write_text(text[: text.rindex(" DT ") + 4])  # the last line cut after its type
+    with pytest.warns(UserWarning, match=r"cut\.trc: 1 line\(s\) could not be read as frames"):
+        back = read_log(cut)
+    assert len(back) == len(frames) - 1
+    assert "Failed to parse" not in capfd.readouterr().err  # said once, as a CanLogWarning

@@ -631,6 +631,30 @@ def _blf_inflated_bytes(path: Path, counter: _BlfObjectCounter | None = None) ->
     return total
 
 
+@contextlib.contextmanager
+def _text_reader_complaints():
+    """The warnings python-can's TRC reader logs for lines it skips (its own message, the
+    line quoted), collected instead of printed."""
+    import logging
+
+    found: list[str] = []
+
+    class _Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if record.levelno >= logging.WARNING:
+                found.append(" ".join(record.getMessage().split())[:120])
+
+    log = logging.getLogger("can.io.trc")
+    handler, propagate = _Keep(), log.propagate
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        yield found
+    finally:
+        log.removeHandler(handler)
+        log.propagate = propagate
+
+
 def _collect(reader) -> tuple[Frames, int, str | None]:
     """Frames of a python-can reader, the number of objects it yielded, and the error that
     ended the read early (None if it read to the end)."""
@@ -691,7 +715,8 @@ def read_log(path: str | Path) -> Frames:
             reader = can.LogReader(str(p))
     except Exception as exc:
         raise ValueError(f"{p}: cannot read as a CAN log: {_why(exc)}") from None
-    frames, n_objects, error = _collect(reader)
+    with _text_reader_complaints() as complaints:
+        frames, n_objects, error = _collect(reader)
     if suffix == ".trc" and frames.channel is not None:
         # PEAK numbers buses from 1 and python-can's TRC reader passes that number on
         # (its writer adds 1 to a 0-based channel); BLF and ASC readers count from 0
@@ -721,7 +746,14 @@ def read_log(path: str | Path) -> Frames:
                     f"{p}: its BLF header counts {promised} objects, {n_objects} were read "
                     "(the rest are damaged or of types python-can skips)"
                 )
-    elif suffix == ".asc" and not _asc_complete(p):
+    elif complaints:
+        # python-can's text readers log a line they cannot parse and go on: the last line
+        # of a cut file, or a damaged one
+        notes.append(
+            f"{p}: {len(complaints)} line(s) could not be read as frames ({complaints[0]}); "
+            f"truncated or damaged; {len(frames)} frames read"
+        )
+    if suffix == ".asc" and not _asc_complete(p):
         notes.append(f"{p}: truncated ASC (no 'End TriggerBlock' line); {len(frames)} frames read")
     if len(frames) == 0:
         skipped = ", ".join(f"{v} {k}" for k, v in frames.skipped.items()) or "nothing"
