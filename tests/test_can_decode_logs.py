@@ -364,3 +364,22 @@ def test_a_truncated_trc_warns_and_keeps_the_frames_before(tmp_path, capfd):
         back = read_log(cut)
     assert len(back) == len(frames) - 1
     assert "Failed to parse" not in capfd.readouterr().err  # said once, as a CanLogWarning
+
+
+def test_auto_channel_is_the_one_with_the_suspension_not_the_busiest_other_senders():
+    frames, level = truck_log(n=100)
+    t = np.arange(0.0, 10.0, 0.1)
+    others = [
+        (t + 0.001 * k, j1939_id(6, CCVS1, sa), ccvs1(np.full(t.size, 50.0)))
+        for k, sa in enumerate((0x17, 0x27, 0x0B, 0xEE))
+    ]
+    chassis = frames_of(*others)  # CCVS1 from four other ECUs, on channel 1
+    both = Frames(
+        np.concatenate([chassis.t, frames.t]),
+        np.concatenate([chassis.can_id, frames.can_id]),
+        np.concatenate([chassis.data, frames.data]),
+        np.concatenate([np.zeros(len(chassis), np.int16), np.ones(len(frames), np.int16)]),
+    )
+    log = decode(both.select(np.argsort(both.t, kind="stable")))
+    assert log.meta["channel"] == 2  # 400 CCVS1 frames of others on 1; 200 of ASC3, CCVS1 on 2
+    np.testing.assert_array_equal(log["ASC3.RelativeLevelRearAxleLeft"].value, level)

@@ -344,7 +344,8 @@ def decode(
         Frames as :func:`~truckroad_sim.can.read_log` returns them.
     channel : int, "auto" or None
         Bus channel to decode, numbered as the log numbers it (from 1). ``"auto"``: the
-        channel that carries the most frames of DBC messages (the lowest of equals);
+        channel that carries the most frames of DBC messages from their senders (as
+        ``any_source`` and ``sources`` choose them; the lowest of equals);
         None: every channel. Frames of other channels are counted, not decoded.
     any_source : bool
         Decode a DBC message from any source address (merged in time order). By default
@@ -381,7 +382,11 @@ def decode(
             msgs[int(cid)] = db.get_message_by_frame_id(int(cid))
         except KeyError:
             continue
-        known |= ids == cid
+        # the channel "auto" picks is the one with the frames that will be decoded: the
+        # same PGN from other sources (CCVS1 from every ECU that sends it) does not count
+        msg = msgs[int(cid)]
+        if any_source or int(cid) & 0xFF == wanted.get(msg.name, msg.frame_id & 0xFF):
+            known |= ids == cid
     keep = ~_repeats(frames)
     if not keep.all():
         excluded["duplicate frames"] = int(np.count_nonzero(~keep))
