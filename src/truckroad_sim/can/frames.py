@@ -12,7 +12,9 @@ such a file.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as _dt
+import io
 import math
 import re
 import warnings as _warnings
@@ -411,6 +413,51 @@ def _asc_trigger_time(path: Path) -> float | None:
     return None
 
 
+_ASC_BASE_RE = re.compile(r"^\s*base\s+(hex|dec)\s+timestamps\s+(absolute|relative)", re.I)
+_ASC_STAMP_RE = re.compile(r"^(\s*)(\d+(?:\.\d*)?)(?=\s|$)")
+
+
+def _asc_relative(path: Path) -> bool:
+    """Whether the ASC header says ``timestamps relative`` (each event's time counts from
+    the event before it, as Vector tools write it when so configured)."""
+    with (
+        contextlib.suppress(OSError, UnicodeDecodeError),
+        open(path, encoding="latin-1") as fh,
+    ):
+        for _, line in zip(range(50), fh, strict=False):
+            m = _ASC_BASE_RE.match(line)
+            if m:
+                return m[2].lower() == "relative"
+    return False
+
+
+def _asc_absolute_text(path: Path) -> str:
+    """The ASC file with relative time stamps summed up to absolute ones.
+
+    python-can's reader takes every time stamp as absolute whatever the header says. Each
+    event line of the file counts, also those python-can does not return (start of
+    measurement, bus statistics, status): its time is part of the sum. Summed in whole
+    nanoseconds, so a long log does not accumulate rounding.
+    """
+    out, total, body = [], 0, False
+    with open(path, encoding="latin-1") as fh:
+        for line in fh:
+            if not body:
+                m = _ASC_BASE_RE.match(line)
+                if m:
+                    line = line[: m.start(2)] + "absolute" + line[m.end(2) :]
+                body = _TRIGGER_RE.match(line) is not None
+                out.append(line)
+                continue
+            m = _ASC_STAMP_RE.match(line)
+            if m:
+                whole, _, frac = m[2].partition(".")
+                total += int(whole) * 10**9 + int((frac + "000000000")[:9])
+                line = f"{m[1]}{total // 10**9}.{total % 10**9:09d}{line[m.end(2) :]}"
+            out.append(line)
+    return "".join(out)
+
+
 def _asc_complete(path: Path) -> bool:
     """Whether the ASC file ends with its ``End TriggerBlock`` line."""
     with contextlib.suppress(OSError), open(path, "rb") as fh:
@@ -452,14 +499,17 @@ _TEXT_FRAME_BYTES = 40
 BLF_CONTAINER_LIMIT = 64 * 2**20
 
 
-def _check_log_size(p: Path, suffix: str) -> None:
-    """Refuse a log whose frames would not fit in memory, before python-can reads it."""
+def _check_log_size(p: Path, suffix: str) -> _BlfObjectCounter | None:
+    """Refuse a log whose frames would not fit in memory, before python-can reads it.
+    For a BLF, returns its objects counted by type."""
     from truckroad_sim.limits import check_memory
 
+    counter = None
     if suffix == ".blf":
-        n = _blf_inflated_bytes(p) // _BLF_FRAME_BYTES
+        counter = _BlfObjectCounter()
+        n = _blf_inflated_bytes(p, counter) // _BLF_FRAME_BYTES
     elif suffix == ".mf4":  # asammdf reads its own way
-        return
+        return None
     else:
         n = p.stat().st_size // _TEXT_FRAME_BYTES
     check_memory(
@@ -467,12 +517,64 @@ def _check_log_size(p: Path, suffix: str) -> None:
         f"{p}: reading a log of up to {n} frames",
         "read a shorter log (split it with python-can's can.logconvert, or by time)",
     )
+    return counter
 
 
-def _blf_inflated_bytes(path: Path) -> int:
+#: BLF object types python-can's reader returns (CAN_MESSAGE, CAN_ERROR_EXT,
+#: CAN_MESSAGE2, CAN_FD_MESSAGE, CAN_FD_MESSAGE_64); loggers also write others (APP_TEXT
+#: metadata, CAN_STATISTIC, driver errors, markers), which it passes over.
+_BLF_READ_TYPES = frozenset({1, 73, 86, 100, 101})
+
+
+class _BlfObjectCounter:
+    """Counts the objects in the inflated stream of a BLF's containers, by type.
+
+    An object may continue in the next container; between objects there may be up to
+    4 bytes of padding (python-can looks for the next ``LOBJ`` within 8 bytes). A stream
+    that does not parse stops the count (``broken``).
+    """
+
+    def __init__(self) -> None:
+        self.types: dict[int, int] = {}
+        self.broken = False
+        self._buf = bytearray()
+
+    def feed(self, chunk: bytes) -> None:
+        import struct
+
+        if self.broken:
+            return
+        buf = self._buf
+        buf += chunk
+        pos = 0
+        while True:
+            i = buf.find(b"LOBJ", pos, pos + 8)
+            if i < 0:
+                self.broken = len(buf) - pos >= 8
+                break
+            if len(buf) < i + 16:
+                break
+            size, kind = struct.unpack_from("<LL", buf, i + 8)
+            if not 16 <= size <= 2**20:  # no frame object is larger than 1 MiB
+                self.broken = True
+                break
+            if len(buf) < i + size:
+                break
+            self.types[kind] = self.types.get(kind, 0) + 1
+            pos = i + size
+        del buf[:pos]
+
+    @property
+    def count(self) -> int:
+        """Objects counted."""
+        return sum(self.types.values())
+
+
+def _blf_inflated_bytes(path: Path, counter: _BlfObjectCounter | None = None) -> int:
     """Total size of a BLF's objects with every container inflated [bytes], counted in
     1 MiB pieces without keeping them: python-can inflates a container whole, so a
     container that claims 128 kB and inflates to gigabytes must be refused first.
+    ``counter`` is fed the inflated stream, to count the objects by type.
 
     Raises
     ------
@@ -504,11 +606,16 @@ def _blf_inflated_bytes(path: Path) -> int:
                 continue
             if struct.unpack_from("<H", body)[0] != ZLIB_DEFLATE:
                 total += len(body) - 16
+                if counter is not None:
+                    counter.feed(body[16:])
                 continue
             inflater, rest, size = zlib.decompressobj(), body[16:], 0
             try:
                 while rest:
-                    size += len(inflater.decompress(rest, 2**20))
+                    piece = inflater.decompress(rest, 2**20)
+                    size += len(piece)
+                    if counter is not None:
+                        counter.feed(piece)
                     rest = inflater.unconsumed_tail
                     if size > BLF_CONTAINER_LIMIT:
                         raise ValueError(
@@ -517,9 +624,35 @@ def _blf_inflated_bytes(path: Path) -> int:
                             "refused as a likely zip bomb"
                         )
             except zlib.error:
-                pass  # damaged: the reader reports it
+                if counter is not None:
+                    counter.broken = True
+                # damaged: the reader reports it
             total += size
     return total
+
+
+@contextlib.contextmanager
+def _text_reader_complaints():
+    """The warnings python-can's TRC reader logs for lines it skips (its own message, the
+    line quoted), collected instead of printed."""
+    import logging
+
+    found: list[str] = []
+
+    class _Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if record.levelno >= logging.WARNING:
+                found.append(" ".join(record.getMessage().split())[:120])
+
+    log = logging.getLogger("can.io.trc")
+    handler, propagate = _Keep(), log.propagate
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        yield found
+    finally:
+        log.removeHandler(handler)
+        log.propagate = propagate
 
 
 def _collect(reader) -> tuple[Frames, int, str | None]:
@@ -572,12 +705,24 @@ def read_log(path: str | Path) -> Frames:
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such CAN log")
     suffix = p.suffix.lower()
-    _check_log_size(p, suffix)
+    objects = _check_log_size(p, suffix)
+    if p.stat().st_size == 0:
+        raise ValueError(f"{p}: empty file (0 bytes); a CAN log holds at least a header")
     try:
-        reader = can.LogReader(str(p))
+        if suffix == ".asc" and _asc_relative(p):
+            reader = can.ASCReader(io.StringIO(_asc_absolute_text(p)))
+        else:
+            reader = can.LogReader(str(p))
     except Exception as exc:
         raise ValueError(f"{p}: cannot read as a CAN log: {_why(exc)}") from None
-    frames, n_objects, error = _collect(reader)
+    with _text_reader_complaints() as complaints:
+        frames, n_objects, error = _collect(reader)
+    if suffix == ".trc" and frames.channel is not None:
+        # PEAK numbers buses from 1 and python-can's TRC reader passes that number on
+        # (its writer adds 1 to a 0-based channel); BLF and ASC readers count from 0
+        frames = dataclasses.replace(
+            frames, channel=np.where(frames.channel > 0, frames.channel - 1, -1).astype(np.int16)
+        )
     notes: list[str] = []
     if error is not None:
         if n_objects == 0:
@@ -596,12 +741,19 @@ def read_log(path: str | Path) -> Frames:
                     f"{p}: truncated BLF: {actual} of {size} bytes, {n_objects} of the "
                     f"{promised} objects its header counts were read"
                 )
-            elif n_objects < promised:
+            elif n_objects < promised and not _blf_all_accounted(objects, promised, n_objects):
                 notes.append(
                     f"{p}: its BLF header counts {promised} objects, {n_objects} were read "
                     "(the rest are damaged or of types python-can skips)"
                 )
-    elif suffix == ".asc" and not _asc_complete(p):
+    elif complaints:
+        # python-can's text readers log a line they cannot parse and go on: the last line
+        # of a cut file, or a damaged one
+        notes.append(
+            f"{p}: {len(complaints)} line(s) could not be read as frames ({complaints[0]}); "
+            f"truncated or damaged; {len(frames)} frames read"
+        )
+    if suffix == ".asc" and not _asc_complete(p):
         notes.append(f"{p}: truncated ASC (no 'End TriggerBlock' line); {len(frames)} frames read")
     if len(frames) == 0:
         skipped = ", ".join(f"{v} {k}" for k, v in frames.skipped.items()) or "nothing"
@@ -631,6 +783,14 @@ def read_log(path: str | Path) -> Frames:
         tuple(notes),
         start_epoch,
     )
+
+
+def _blf_all_accounted(objects: _BlfObjectCounter | None, promised: int, read: int) -> bool:
+    """Whether a BLF holds all the objects its header counts, and python-can returned every
+    one of the types it reads: the others (metadata, statistics) are no loss."""
+    if objects is None or objects.broken or objects.count != promised:
+        return False
+    return read == sum(n for k, n in objects.types.items() if k in _BLF_READ_TYPES)
 
 
 def _why(exc: BaseException) -> str:
