@@ -134,6 +134,8 @@ def _export(args: argparse.Namespace) -> int:
 
     if not args.drive.is_file():
         raise FileNotFoundError(f"{args.drive}: no such Drive file")
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: give a whole number >= 0")
     for out in args.output:  # before any work
         if out.suffix.lower() not in LOG_SUFFIXES:
             raise ValueError(
