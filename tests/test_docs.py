@@ -98,6 +98,7 @@ DOCTESTED = {
     "truckroad_sim.road.spec": ["RoadSpec"],
     "truckroad_sim.estimator.along": ["estimate"],
     "truckroad_sim.estimator.signals": ["LevelSignal"],
+    "truckroad_sim.estimator.sampling": ["on_schedule"],
 }
 
 

@@ -165,11 +165,6 @@ def _is_can_log(path: Path) -> bool:
 #: (10 m at 20 m/s, a wavelength inside Method 1's bands) an interpolated line would stand
 #: in for road that was never measured, so the log is cut there instead.
 MAX_GAP_S = 0.5
-#: Largest timing residual of a frame from its slot on the fitted broadcast schedule, as
-#: a share of the period, for the frames to count as a fixed-rate schedule (bus arbitration
-#: and logger stamps jitter by a few ms at 100 ms).
-MAX_SLOT_RESIDUAL = 0.25
-
 _LEVEL = "ASC3.RelativeLevelRearAxleLeft"
 _SPEED = "CCVS1.WheelBasedVehicleSpeed"
 
@@ -286,53 +281,33 @@ def _pgn_of_ids(ids):
     return np.where(((pgn >> 8) & 0xFF) < 240, pgn & 0x3FF00, pgn)
 
 
-def _gaps(t, limit: float):
-    """``(start, stop)`` of intervals between samples ``t`` longer than ``limit`` [s]."""
-    import numpy as np
-
-    dt = np.diff(t)
-    k = np.flatnonzero(dt > limit)
-    return [(float(t[i]), float(t[i + 1])) for i in k]
-
-
 def _longest_stretch(path, log, t_level, t_speed, notes):
     """Start and end [s] of the longest time span where level and speed both have valid
     samples no more than :data:`MAX_GAP_S` (plus their own period) apart."""
-    import numpy as np
-
+    from truckroad_sim.estimator.sampling import longest_common_stretch
     from truckroad_sim.io import FileFormatError
 
-    lo, hi = max(t_level[0], t_speed[0]), min(t_level[-1], t_speed[-1])
-    if hi <= lo:
+    keys = (_LEVEL, _SPEED)
+    try:
+        a, b, found = longest_common_stretch((t_level, t_speed), MAX_GAP_S)
+    except ValueError:
         raise FileFormatError(
             f"{path}: {_LEVEL} (t = {t_level[0]:.1f}-{t_level[-1]:.1f} s) and {_SPEED} "
             f"(t = {t_speed[0]:.1f}-{t_speed[-1]:.1f} s) do not overlap in time"
-        )
-    gaps = []
-    for key, t in ((_LEVEL, t_level), (_SPEED, t_speed)):
-        period = float(np.median(np.diff(t)))
-        for a, b in _gaps(t, MAX_GAP_S + period):
-            frames = log[key].t
-            na = int(np.count_nonzero((frames > a) & (frames < b)))
-            why = f"{na} frames not available or error" if na else "no frames"
-            gaps.append((a, b, f"{b - a:.1f} s of {key.split('.')[0]} from t = {a:.1f} s ({why})"))
-    gaps = [g for g in gaps if g[1] > lo and g[0] < hi]
-    if not gaps:
-        return lo, hi
-    merged: list[list[float]] = []  # a level gap and a speed gap may overlap
-    for a, b, _ in sorted(gaps):
-        if merged and a <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], b)
-        else:
-            merged.append([a, b])
-    starts = [lo] + [b for _, b in merged]
-    stops = [a for a, _ in merged] + [hi]
-    best = max(zip(starts, stops, strict=True), key=lambda ab: ab[1] - ab[0])
-    a, b = best
+        ) from None
+    if not found:
+        return a, b
+    lo, hi = max(t_level[0], t_speed[0]), min(t_level[-1], t_speed[-1])
+    described = []
+    for i, ga, gb in sorted(found, key=lambda g: (g[1], g[2])):
+        frames = log[keys[i]].t
+        na = int(((frames > ga) & (frames < gb)).sum())
+        why = f"{na} frames not available or error" if na else "no frames"
+        described.append(f"{gb - ga:.1f} s of {keys[i].split('.')[0]} from t = {ga:.1f} s ({why})")
     notes.append(
-        f"{len(gaps)} gap(s) of more than {MAX_GAP_S:g} s without a valid sample ("
-        + "; ".join(g[2] for g in sorted(gaps)[:5])
-        + (", ..." if len(gaps) > 5 else "")
+        f"{len(found)} gap(s) of more than {MAX_GAP_S:g} s without a valid sample ("
+        + "; ".join(described[:5])
+        + (", ..." if len(found) > 5 else "")
         + f"): estimated on the longest stretch without one, t = {a:.1f}-{b:.1f} s "
         f"({b - a:.1f} of {hi - lo:.1f} s); cut the log to estimate another"
     )
@@ -340,57 +315,33 @@ def _longest_stretch(path, log, t_level, t_speed, notes):
 
 
 def _on_schedule(path, t, y, notes):
-    """The level samples on a uniform time grid: ``(grid times [s], level [m], rate [Hz])``.
-
-    Frames of a broadcast (or polled) message sit on a fixed schedule with small jitter:
-    each frame's slot is its rounded step count from the first, the period the
-    least-squares slope of time over slot. Empty slots (lost or not-available frames)
-    are filled by linear interpolation in index. Frames that do not fit a fixed schedule
-    (irregular stamps, two frames in one slot) are linearly interpolated onto a grid at
-    their median rate instead, with a warning.
-    """
+    """The level samples on the ECU's schedule: ``(grid times [s], level [m], rate [Hz])``
+    (:func:`truckroad_sim.estimator.sampling.on_schedule`), with notes on what it did."""
     import numpy as np
 
-    dt = np.diff(t)
-    period = float(np.median(dt))
-    if not period > 0:
-        from truckroad_sim.io import FileFormatError
+    from truckroad_sim.estimator.sampling import on_schedule
+    from truckroad_sim.io import FileFormatError
 
+    try:
+        s = on_schedule(t, y)
+    except ValueError as exc:
         raise FileFormatError(
-            f"{path}: most {_LEVEL} frames share their time stamp with another (median "
-            "interval 0 s); the log's time stamps are broken"
-        )
-    slots = None
-    for _ in range(3):  # a refined period puts the slots of long logs right
-        steps = np.rint(dt / period).astype(np.int64)
-        if np.any(steps < 1):
-            break
-        k = np.concatenate([[0], np.cumsum(steps)])
-        period, t0 = np.polyfit(k.astype(float), t, 1)
-        slots = k
-    if slots is not None:
-        resid = t - (t0 + period * slots)
-        if np.max(np.abs(resid)) > MAX_SLOT_RESIDUAL * period:
-            slots = None
-    if slots is None:
-        fs = 1.0 / float(np.median(dt))
-        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fs)) + 1) / fs
+            f"{path}: {_LEVEL} frames: {exc}; the log's time stamps are broken"
+        ) from None
+    if not s.regular:
+        dt = np.diff(t)
         notes.append(
             f"the {_LEVEL} frames do not follow a fixed period (median interval "
-            f"{1e3 / fs:.1f} ms, intervals {1e3 * dt.min():.1f}-{1e3 * dt.max():.1f} ms); "
-            f"resampled by linear interpolation at {fs:.4g} Hz, which attenuates the level "
+            f"{1e3 / s.fs:.1f} ms, intervals {1e3 * dt.min():.1f}-{1e3 * dt.max():.1f} ms); "
+            f"resampled by linear interpolation at {s.fs:.4g} Hz, which attenuates the level "
             "near half that rate"
         )
-        return grid, np.interp(grid, t, y), fs
-    full = np.arange(slots[-1] + 1)
-    lost = full.size - slots.size
-    if lost:
-        run = int(np.max(np.diff(slots))) - 1
+    elif s.missing:
         notes.append(
-            f"{lost} of {full.size} {_LEVEL} samples missing or not available (up to {run} "
-            "in a row), filled by linear interpolation"
+            f"{s.missing} of {s.t.size} {_LEVEL} samples missing or not available (up to "
+            f"{s.longest_missing} in a row), filled by linear interpolation"
         )
-    return t0 + period * full, np.interp(full, slots, y), 1.0 / period
+    return s.t, s.values, s.fs
 
 
 def _quietly(path: Path, read):
