@@ -91,7 +91,8 @@ def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:
         line: str | None = None,
     ) -> None:
         if category.__module__.startswith("truckroad_sim") or filename.startswith(_PACKAGE_DIR):
-            print(f"truckroad: warning: {message}", file=file or sys.stderr)
+            text = "; ".join(x.strip() for x in str(message).splitlines() if x.strip())
+            print(f"truckroad: warning: {text}", file=file or sys.stderr)
         else:
             fallback(message, category, filename, lineno, file, line)
 
