@@ -246,8 +246,18 @@ class AirSupply:
             raise ValueError(
                 f"AirSupply: cut_in {self.cut_in!r} Pa must be in [0, cut_out = {self.cut_out!r})"
             )
-        if self.compressor_flow < 0:
-            raise ValueError(f"AirSupply.compressor_flow = {self.compressor_flow!r} must be >= 0")
+        # written as "not >= 0" so that NaN is refused too
+        if not (math.isfinite(self.compressor_flow) and self.compressor_flow >= 0):
+            raise ValueError(
+                f"AirSupply.compressor_flow = {self.compressor_flow!r} kg/s must be a finite "
+                "number >= 0 (0: no compressor)"
+            )
+        ip = self.initial_pressure
+        if ip is not None and not (math.isfinite(ip) and ip >= 0):
+            raise ValueError(
+                f"AirSupply.initial_pressure = {ip!r} Pa must be a finite gauge pressure >= 0 "
+                "(None: start at cut_out)"
+            )
 
 
 @dataclass

@@ -119,8 +119,10 @@ class Longitudinal:
                 continue
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"Longitudinal.{name} = {v!r} must be a positive number")
-        if self.hold_after < 0:
-            raise ValueError(f"Longitudinal.hold_after = {self.hold_after!r} must be >= 0")
+        if not (math.isfinite(self.hold_after) and self.hold_after >= 0):  # NaN refused too
+            raise ValueError(
+                f"Longitudinal.hold_after = {self.hold_after!r} s must be a finite number >= 0"
+            )
 
     def height(self, model_cog_height: float) -> float:
         """Sprung CoG height used [m]: ``cog_height`` or else the model's."""

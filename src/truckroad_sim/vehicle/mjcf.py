@@ -26,7 +26,7 @@ import numpy as np
 from truckroad_sim.io import atomic_write_text
 from truckroad_sim.resources import models_dir
 from truckroad_sim.vehicle.params import GRAVITY, Damper, VehicleParams, preset
-from truckroad_sim.vehicle.statics import BIG_FORCE, Derived, bellows_fit, derive
+from truckroad_sim.vehicle.statics import BIG_FORCE, CHARGE_RANGE, Derived, bellows_fit, derive
 
 __all__ = [
     "CORNERS",
@@ -170,6 +170,7 @@ def _header(w: _Writer, p: VehicleParams) -> None:
 
 def _defaults(w: _Writer) -> None:
     big = f"{BIG_FORCE:.0e}".replace("+0", "")  # "1e9"
+    act = _v(CHARGE_RANGE)  # "0.05 20": derive refuses a static charge outside it
     w.open("<default>")
     w.open('<default class="truck">')
     w('<geom contype="0" conaffinity="0" group="2"/>')
@@ -221,13 +222,13 @@ def _defaults(w: _Writer) -> None:
             "bellows_piece",
             "Bellows piece: F = act g_i max(0, k_i - e); act = charge, d(act)/dt = ctrl (valve).",
             'dyntype="integrator" gaintype="affine" biastype="none" actlimited="true"\n'
-            f'         actrange="0.05 20" forcerange="0 {big}"',
+            f'         actrange="{act}" forcerange="0 {big}"',
         ),
         (
             "bellows_affine",
             "Bellows affine part: F = act (g0 + g1 e), unclipped.",
             'dyntype="integrator" gaintype="affine" biastype="none" actlimited="true"\n'
-            '         actrange="0.05 20"',
+            f'         actrange="{act}"',
         ),
         (
             "bellows_atm",

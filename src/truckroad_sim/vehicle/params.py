@@ -15,6 +15,10 @@ front-left, front-right, rear-left, rear-right (FL, FR, RL, RR).
 
 from __future__ import annotations
 
+import itertools
+import math
+import numbers
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -50,6 +54,56 @@ __all__ = [
 ]
 
 
+# --- validation --------------------------------------------------------------------------
+# Every class checks its own fields at construction (the earliest point, so a bad value
+# never reaches MuJoCo or a NaN in a simulation); checks that need more than one class
+# (loads against bump-stop travel, bellows pressure against the model's charge range, the
+# trailer's CoG against its axles) run in ``vehicle.statics.derive``, i.e. at build_model,
+# where the full field path is known. Messages: ``Class.field = value unit: rule; hint``.
+
+
+def _is_real(v: Any) -> bool:
+    """A finite real number (not a bool: ``True`` would pass as 1 otherwise)."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _fail(obj: Any, name: str, value: Any, unit: str, rule: str, hint: str = "") -> None:
+    u = f" {unit}" if unit else ""
+    tail = f"; {hint}" if hint else ""
+    raise ValueError(f"{type(obj).__name__}.{name} = {value!r}{u}: {rule}{tail}")
+
+
+def _positive(obj: Any, unit: str, hint: str, *names: str) -> None:
+    """Each named field must be a finite number > 0."""
+    for name in names:
+        v = getattr(obj, name)
+        if not (_is_real(v) and v > 0):
+            _fail(obj, name, v, unit, "must be a positive finite number", hint)
+
+
+def _non_negative(obj: Any, unit: str, hint: str, *names: str) -> None:
+    """Each named field must be a finite number >= 0."""
+    for name in names:
+        v = getattr(obj, name)
+        if not (_is_real(v) and v >= 0):
+            _fail(obj, name, v, unit, "must be a finite number >= 0", hint)
+
+
+def _finite(obj: Any, unit: str, hint: str, *names: str) -> None:
+    """Each named field must be a finite number (any sign)."""
+    for name in names:
+        v = getattr(obj, name)
+        if not _is_real(v):
+            _fail(obj, name, v, unit, "must be a finite number", hint)
+
+
+def _positive_tuple(obj: Any, name: str, n: int, unit: str, hint: str) -> None:
+    """Field ``name`` must be a tuple of ``n`` positive finite numbers."""
+    v = getattr(obj, name)
+    if not (isinstance(v, tuple | list) and len(v) == n and all(_is_real(x) and x > 0 for x in v)):
+        _fail(obj, name, v, unit, f"must be {n} positive finite numbers", hint)
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Layout [m]. x is forward from the rear axle, y to the left, z up from the road."""
@@ -63,6 +117,22 @@ class Geometry:
     tyre_radius_front: float = 0.538  # [D] 315/80R22.5
     tyre_radius_rear: float = 0.506  # [D] 315/70R22.5
     frame_height: float = 1.0  # [E] visual only: top of frame above road
+
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "m",
+            "lengths are in metres",
+            "wheelbase",
+            "track_front",
+            "track_rear",
+            "spring_spacing_front",
+            "bellows_spacing_rear",
+            "tyre_radius_front",
+            "tyre_radius_rear",
+            "frame_height",
+        )
+        _finite(self, "m", "lateral offset of the level sensor from the centre line", "sensor_y")
 
 
 @dataclass(frozen=True)
@@ -104,6 +174,33 @@ class Masses:
     kingpin_cog_height: float = 2.0  # [E] CoG of the payload share at the kingpin [m]
     kingpin_box: tuple[float, float] = (2.48, 2.6)  # [E] payload block width, height [m]
 
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "kg",
+            "axle loads include the unsprung masses; every moving body needs a mass",
+            "front_axle_load",
+            "rear_axle_load",
+            "unsprung_front",
+            "unsprung_rear",
+        )
+        _non_negative(self, "kg", "0 for a solo tractor", "kingpin_load")
+        _positive(
+            self,
+            "kg m^2",
+            "inertias about the body's own CoG",
+            "pitch_inertia",
+            "roll_inertia",
+            "yaw_inertia",
+            "axle_roll_inertia_front",
+            "axle_roll_inertia_rear",
+        )
+        _finite(self, "m", "fifth wheel ahead of the rear axle", "fifth_wheel_ahead_of_rear")
+        _positive(self, "m", "heights above the road", "cog_height", "kingpin_cog_height")
+        _positive_tuple(self, "kingpin_box", 2, "m", "payload block (width, height)")
+        if self.dynamic_index is not None:
+            _positive(self, "", "None to use the inertias; 1 decouples the axles", "dynamic_index")
+
 
 @dataclass(frozen=True)
 class Tyre:
@@ -111,6 +208,10 @@ class Tyre:
 
     stiffness: float  # [N/m]
     damping: float = 0.0  # [Ns/m] [E] 0: the thesis quarter car has none
+
+    def __post_init__(self) -> None:
+        _positive(self, "N/m", "vertical rate per side (dual pair: both tyres)", "stiffness")
+        _non_negative(self, "Ns/m", "0: undamped, as the thesis quarter car", "damping")
 
 
 @dataclass(frozen=True)
@@ -123,6 +224,10 @@ class LeafSpring:
 
     rate: float = 300e3  # [E] N/m
     design_force: float = (5000.0 - 650.0) / 2 * GRAVITY  # [D] unladen front corner load
+
+    def __post_init__(self) -> None:
+        _positive(self, "N/m", "leaf rate at the wheel", "rate")
+        _finite(self, "N", "spring force at design height", "design_force")
 
 
 @dataclass(frozen=True)
@@ -139,6 +244,29 @@ class Damper:
     knee_velocity: float | None = None  # [m/s]
     knee_slope_ratio: float = 0.4  # [-] [E] 0.25-0.5
 
+    def __post_init__(self) -> None:
+        _non_negative(self, "Ns/m", "0 removes the damping", "rebound", "compression")
+        if self.knee_velocity is not None:
+            _positive(self, "m/s", "None for a linear damper", "knee_velocity")
+        v = self.knee_slope_ratio
+        if not (_is_real(v) and 0.0 <= v <= 1.0):
+            _fail(
+                self,
+                "knee_slope_ratio",
+                v,
+                "",
+                "must be in [0, 1]",
+                "the slope above the blow-off knee as a fraction of the slope below (0.25-0.5)",
+            )
+        if self.compression > self.rebound:
+            # Unusual but not impossible (a reversed asymmetry study): warn, do not refuse.
+            warnings.warn(
+                f"Damper: compression {self.compression!r} Ns/m > rebound {self.rebound!r} Ns/m; "
+                "truck dampers are usually 2-4 times stiffer in rebound (swapped arguments?)",
+                UserWarning,
+                stacklevel=3,
+            )
+
 
 @dataclass(frozen=True)
 class BumpStop:
@@ -153,6 +281,45 @@ class BumpStop:
     rates: tuple[float, ...] = (1e6, 3e6, 8e6)  # [N/m], added at each onset
     rebound_limit: float = 0.100  # [E] extension travel to the rebound stop [m]
     rebound_rate: float = 10e6  # [E] [N/m]
+
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "m",
+            "travel from design height to the stop; <= 0 puts the truck on it at rest",
+            "gap",
+            "rebound_limit",
+        )
+        _non_negative(self, "N/m", "stiffness of the rebound stop", "rebound_rate")
+        on, rates = self.onsets, self.rates
+        if not isinstance(on, tuple | list) or not all(_is_real(x) and x >= 0 for x in on):
+            _fail(
+                self,
+                "onsets",
+                on,
+                "m",
+                "must be finite numbers >= 0",
+                "contact travel of each piece",
+            )
+        if list(on) != sorted(on):
+            _fail(self, "onsets", on, "m", "must be in increasing order", "progressive rubber stop")
+        if not isinstance(rates, tuple | list) or not all(_is_real(x) and x >= 0 for x in rates):
+            _fail(
+                self,
+                "rates",
+                rates,
+                "N/m",
+                "must be finite numbers >= 0",
+                "rate added at each onset",
+            )
+        if len(on) != len(rates):
+            _fail(
+                self,
+                "rates",
+                rates,
+                "N/m",
+                f"must have one rate per onset ({len(on)} onsets, {len(rates)} rates)",
+            )
 
 
 def _thesis_bellows_volume() -> float:
@@ -185,6 +352,57 @@ class Bellows:
     n_pieces: int = 12  # ReLU pieces of the fit (one actuator each)
     fit_range: tuple[float, float] = (-0.15, 0.16)  # bellows extension range [m]
 
+    def __post_init__(self) -> None:
+        _positive(self, "m^2", "effective area at design height", "area")
+        _finite(self, "m^2/m", "dA/de, negative: area grows in compression", "area_slope")
+        _positive(self, "m^3", "air volume at design height (bellows and piston)", "volume")
+        _positive(self, "Pa", "atmospheric pressure, 101325 Pa at sea level", "p_atm")
+        _positive(self, "", "bellows travel per wheel travel (1.0-1.7)", "lever_ratio")
+        n = self.polytropic_exponent
+        if not (_is_real(n) and 1.0 <= n <= 1.67):
+            _fail(
+                self,
+                "polytropic_exponent",
+                n,
+                "",
+                "must be in [1, 1.67]",
+                "1.0 isothermal to 1.4 adiabatic for air (1.3-1.4 dynamic)",
+            )
+        k = self.n_pieces
+        if not (isinstance(k, numbers.Integral) and not isinstance(k, bool) and k >= 1):
+            _fail(self, "n_pieces", k, "", "must be an integer >= 1", "12 fits to < 0.1 %")
+        fr = self.fit_range
+        if not (
+            isinstance(fr, tuple | list)
+            and len(fr) == 2
+            and all(_is_real(x) for x in fr)
+            and fr[0] < 0.0 < fr[1]
+        ):
+            _fail(
+                self,
+                "fit_range",
+                fr,
+                "m",
+                "must be (lower < 0, upper > 0)",
+                "bellows extension range around the design height 0",
+            )
+        # The law A / V^n needs a positive area and volume over the whole fit range: a
+        # small volume is emptied by a long compression (V0 + A0 e + a1 e^2 / 2 <= 0).
+        # A is linear and V' = A, so with A > 0 at both ends V is monotonic: the ends suffice.
+        hint = (
+            "it must stay positive: give a larger volume or area, or a shorter fit_range "
+            "(at least the travel to the stops times lever_ratio)"
+        )
+        for e in fr:
+            a = self.area + self.area_slope * e
+            if a <= 0:
+                rule = f"the bellows area is {a:.3g} m^2 at e = {e:g} m (fit_range {tuple(fr)})"
+                _fail(self, "area_slope", self.area_slope, "m^2/m", rule, hint)
+        vol = self.volume + self.area * fr[0] + 0.5 * self.area_slope * fr[0] ** 2
+        if vol <= 0:
+            rule = f"the bellows volume is {vol:.3g} m^3 at e = {fr[0]:g} m (fit_range {tuple(fr)})"
+            _fail(self, "volume", self.volume, "m^3", rule, hint)
+
 
 @dataclass(frozen=True)
 class Valve:
@@ -197,6 +415,16 @@ class Valve:
     raise_rate: float = 0.010  # [E] m/s
     lower_rate: float = 0.015  # [E] m/s
     dead_time: float = 0.15  # [E] s, solenoid plus pneumatic delay
+
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "m/s",
+            "level rate at design height at full valve opening",
+            "raise_rate",
+            "lower_rate",
+        )
+        _non_negative(self, "s", "solenoid plus pneumatic delay", "dead_time")
 
 
 @dataclass(frozen=True)
@@ -238,6 +466,55 @@ class Ecu:
     lower_above: float = 75.0 / 3.6  # [E] m/s
     raise_below: float = 60.0 / 3.6  # [E] m/s
 
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "s",
+            "ECU sampling period and filter time constants",
+            "period",
+            "tau_drive",
+            "tau_standstill",
+            "max_pulse",
+        )
+        _non_negative(
+            self,
+            "m",
+            "half-width of the band the level may leave without a correction",
+            "deadband_drive",
+            "deadband_standstill",
+        )
+        _non_negative(
+            self, "m/s", "speed below which the truck counts as standing", "standstill_speed"
+        )
+        _non_negative(self, "", "hold after a pulse, in filter time constants", "hold_factor")
+        _finite(self, "m", "level commands relative to design height", "nl2", "nl3")
+        _finite(self, "m", "level limits relative to design height", "lower_limit", "upper_limit")
+        if not self.lower_limit < self.upper_limit:
+            _fail(
+                self,
+                "lower_limit",
+                self.lower_limit,
+                "m",
+                f"must be below upper_limit = {self.upper_limit!r} m",
+                "the limits bound the commanded level (lower is usually negative)",
+            )
+        _non_negative(
+            self,
+            "m/s",
+            "speed thresholds of the speed-dependent level",
+            "lower_above",
+            "raise_below",
+        )
+        if self.raise_below > self.lower_above:
+            _fail(
+                self,
+                "raise_below",
+                self.raise_below,
+                "m/s",
+                f"must not exceed lower_above = {self.lower_above!r} m/s",
+                "the two thresholds form a hysteresis band",
+            )
+
 
 @dataclass(frozen=True)
 class Roll:
@@ -259,6 +536,12 @@ class Roll:
     anti_roll_rear: float = 300e3  # [E] [N m/rad]
     roll_axis: bool = True  # switch
     anti_roll_bars: bool = True  # switch
+
+    def __post_init__(self) -> None:
+        _finite(
+            self, "m", "roll-centre heights above the road", "roll_centre_front", "roll_centre_rear"
+        )
+        _non_negative(self, "N m/rad", "0 removes the bar", "anti_roll_front", "anti_roll_rear")
 
 
 def _trailer_bellows() -> Bellows:
@@ -320,6 +603,61 @@ class Trailer:
     def payload_cog_height(self) -> float:
         """Payload CoG above the road [m]: half the block height above the deck."""
         return self.deck_height + self.payload_box[2] / 2
+
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "m",
+            "trailer lengths and heights",
+            "kingpin_height",
+            "track",
+            "bellows_spacing",
+            "tyre_radius",
+            "deck_height",
+        )
+        _finite(
+            self,
+            "m",
+            "rearward from the kingpin",
+            "tare_cog_behind_kingpin",
+            "payload_cog_behind_kingpin",
+            "sensor_y",
+        )
+        _positive(self, "m", "CoG above the road", "tare_cog_height")
+        _positive(self, "kg", "every moving body needs a mass", "tare_sprung", "unsprung_per_axle")
+        _non_negative(self, "kg", "0 for an empty trailer", "payload")
+        _positive(
+            self,
+            "kg m^2",
+            "inertias about the body's own CoG",
+            "tare_roll_inertia",
+            "tare_pitch_inertia",
+            "tare_yaw_inertia",
+            "axle_roll_inertia",
+        )
+        _non_negative(
+            self,
+            "N m/rad",
+            "roll stiffness",
+            "fifth_wheel_roll_stiffness",
+            "anti_roll_per_axle",
+        )
+        ax = self.axle_offsets
+        if not (
+            isinstance(ax, tuple | list)
+            and len(ax) >= 1
+            and all(_is_real(x) and x > 0 for x in ax)
+            and all(b > a for a, b in itertools.pairwise(ax))
+        ):
+            _fail(
+                self,
+                "axle_offsets",
+                ax,
+                "m",
+                "must be one or more positive distances in increasing order",
+                "kingpin to each axle, front to rear",
+            )
+        _positive_tuple(self, "payload_box", 3, "m", "payload block length, width, height")
 
 
 @dataclass(frozen=True)

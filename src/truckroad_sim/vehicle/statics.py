@@ -14,10 +14,26 @@ import numpy as np
 from truckroad_sim.vehicle.bellows import BellowsFit, fit_bellows
 from truckroad_sim.vehicle.params import GRAVITY, Bellows, VehicleParams
 
-__all__ = ["BIG_FORCE", "Derived", "TrailerDerived", "bellows_fit", "derive"]
+__all__ = ["BIG_FORCE", "CHARGE_RANGE", "Derived", "TrailerDerived", "bellows_fit", "derive"]
 
 #: Stands in for an unbounded side of a one-sided force range [N].
 BIG_FORCE = 1e9
+#: Range of the bellows charge act (absolute pressure at design height [atm]) that the
+#: MJCF's integrator actuators allow (``actrange``). MuJoCo clamps act to it on the first
+#: step, so a static charge outside it is no equilibrium: the truck would sink silently.
+CHARGE_RANGE = (0.05, 20.0)
+
+
+def _check_charge(p: VehicleParams, charge: float, pressure: float, where: str, load: str) -> None:
+    """Refuse a static bellows charge outside :data:`CHARGE_RANGE` (MuJoCo would clamp it)."""
+    lo, hi = CHARGE_RANGE
+    if not lo <= charge <= hi:
+        raise ValueError(
+            f"{p.name}: {where}: static charge {charge:.3g} (gauge pressure "
+            f"{pressure / 1e5:.3g} bar) is outside the model's range {lo:g}..{hi:g} atm for "
+            f"{load}; the bellows cannot carry this load: give a larger {where}.area or "
+            f"{where}.lever_ratio (real bellows work below about 8 bar)"
+        )
 
 
 @lru_cache(maxsize=8)
@@ -218,8 +234,16 @@ def derive(p: VehicleParams) -> Derived:
     wb = g.wheelbase
     sf = m.front_axle_load - m.unsprung_front
     sr = m.rear_axle_load - m.unsprung_rear
-    if sf <= 0 or sr <= 0:
-        raise ValueError(f"{p.name}: axle loads must exceed the unsprung masses")
+    for axle, load, unsprung in (
+        ("front", m.front_axle_load, m.unsprung_front),
+        ("rear", m.rear_axle_load, m.unsprung_rear),
+    ):
+        if load <= unsprung:
+            raise ValueError(
+                f"{p.name}: masses.{axle}_axle_load = {load!r} kg must exceed "
+                f"masses.unsprung_{axle} = {unsprung!r} kg; axle loads must exceed the "
+                "unsprung masses (the axle load includes the axle, its wheels and brakes)"
+            )
     m_tr = sf + sr
     x_tr = wb * sf / m_tr  # moment balance about the rear axle
     ms = m_tr + m.kingpin_load
@@ -273,21 +297,48 @@ def derive(p: VehicleParams) -> Derived:
         if not 0.0 < t_mass[1] < lg:
             raise ValueError(
                 f"{p.name}: trailer CoG {t_mass[1]:.2f} m behind the kingpin must lie between "
-                f"the kingpin and the axle-group centre ({lg:.2f} m)"
+                f"the kingpin and the axle-group centre ({lg:.2f} m); check "
+                f"trailer.payload_cog_behind_kingpin = {tr.payload_cog_behind_kingpin!r} m, "
+                f"trailer.tare_cog_behind_kingpin = {tr.tare_cog_behind_kingpin!r} m and "
+                f"trailer.axle_offsets = {tr.axle_offsets!r} m"
             )
         # Equal axle loads (one valve: equal charge at equal height): the group acts at
         # its centre; moments about the kingpin give the group and kingpin loads.
         f_kp = t_mass[0] * GRAVITY * (1.0 - t_mass[1] / lg)
     f_front = (ms * GRAVITY * x_cm + f_kp * x_kp) / wb / 2
     f_rear = (ms * GRAVITY * (wb - x_cm) + f_kp * (wb - x_kp)) / wb / 2
+    if f_front <= 0 or f_rear <= 0:
+        # the sprung CoM (with any kingpin load) outside the axles: a tyre would pull
+        raise ValueError(
+            f"{p.name}: static spring force per side front {f_front:.4g} N, rear {f_rear:.4g} N: "
+            f"the sprung CoM ({x_cm:.3g} m ahead of the rear axle) must lie between the axles "
+            f"(geometry.wheelbase = {wb!r} m); check masses.fifth_wheel_ahead_of_rear = "
+            f"{x_kp!r} m and the loads"
+        )
     t_front = f_front + m.unsprung_front * GRAVITY / 2
     t_rear = f_rear + m.unsprung_rear * GRAVITY / 2
     sag = -(f_front - p.leaf_front.design_force) / p.leaf_front.rate
-    if sag <= -p.bumpstop_front.gap:
-        raise ValueError(f"{p.name}: front static sag {sag * 1e3:.0f} mm reaches the bump stop")
+    bs = p.bumpstop_front
+    if sag <= -bs.gap or sag >= bs.rebound_limit:
+        stop, travel = (
+            ("bump", f"bumpstop_front.gap = {bs.gap!r} m")
+            if sag < 0
+            else (
+                "rebound",
+                f"bumpstop_front.rebound_limit = {bs.rebound_limit!r} m",
+            )
+        )
+        raise ValueError(
+            f"{p.name}: front static sag {sag * 1e3:.0f} mm reaches the {stop} stop "
+            f"({travel}): the front corner load {f_front:.4g} N differs too much from "
+            f"leaf_front.design_force = {p.leaf_front.design_force:.4g} N at "
+            f"leaf_front.rate = {p.leaf_front.rate:.4g} N/m; set design_force to the corner "
+            "load (the steel spring's design height)"
+        )
     r = b.lever_ratio
     fb = f_rear / r
     charge, kb, dact_de = _bellows_statics(b, fb, 0.0)
+    _check_charge(p, charge, fb / b.area, "bellows", f"a rear corner load of {f_rear:.4g} N")
     # At fixed load, dF = per_act d(act) - kb de = 0 and de = r dz at the wheel.
     dact_dz = dact_de * r
     # Chassis heave/pitch that put the rear at design height and the front at its sag.
@@ -341,7 +392,22 @@ def _trailer_derived(
     r = b.lever_ratio
     fb = f_ax / r
     eb = r * extension
+    stop = tr.bumpstop
+    if extension <= -stop.gap or extension >= stop.rebound_limit:
+        raise ValueError(
+            f"{p.name}: trailer static extension {extension * 1e3:.0f} mm (the kingpin height "
+            "change of the tractor's static pitch) reaches a stop of trailer.bumpstop (gap "
+            f"{stop.gap!r} m, rebound_limit {stop.rebound_limit!r} m); level the tractor's "
+            "front (leaf_front.design_force) or give the trailer more travel"
+        )
     charge, kb, dact_de = _bellows_statics(b, fb, eb)
+    _check_charge(
+        p,
+        charge,
+        fb / (b.area + b.area_slope * eb),
+        "trailer.bellows",
+        f"a trailer axle side load of {f_ax:.4g} N",
+    )
     dact_dz = dact_de * r
     return TrailerDerived(
         sprung_mass=ms,
