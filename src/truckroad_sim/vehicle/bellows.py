@@ -227,7 +227,17 @@ def fit_bellows(
         lambda z: _solve(e, target, w, to_knots(z), anchor)[2], opt.x, diff_step=1e-5
     )
     knots = to_knots(opt.x)
-    coef, _, _ = _solve(e, target, w, knots, anchor)
+    # A knot at or beyond the last sample makes its piece max(0, k - e) = k - e on the
+    # whole grid, collinear with the affine part: the solver then returns a huge gain
+    # (1e13 seen for V0 = 10.8 L) cancelled by a huge affine term, which loses the value
+    # and slope at e = 0 to rounding (1.8 % off the design-height rate). A knot at or
+    # below the first sample gives a zero column. Such pieces carry nothing the others
+    # cannot: solve without them and give them zero gain.
+    active = (knots > e[0]) & (knots < e[-1])
+    coef = np.zeros(knots.size + 2)
+    sub, _, _ = _solve(e, target, w, knots[active], anchor)
+    coef[:2] = sub[:2]
+    coef[2:][active] = sub[2:]
     c_ref = p_atm * volume**n
     scale = c_ref * f_ref
     return BellowsFit(

@@ -319,6 +319,7 @@ class BumpStop:
                 rates,
                 "N/m",
                 f"must have one rate per onset ({len(on)} onsets, {len(rates)} rates)",
+                "rates[i] is the rate added at onsets[i]",
             )
 
 
