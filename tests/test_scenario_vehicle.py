@@ -153,3 +153,38 @@ def test_trailer_switch(tmp_path) -> None:
     with pytest.raises(ConfigError, match=r"combination_40t") as exc:
         load_scenario(bad)
     assert str(bad) in str(exc.value)
+
+
+def test_masses_table_sets_the_loads_and_the_truck_carries_them(tmp_path) -> None:
+    """A load sweep from TOML: ``[vehicle.masses]`` replaces the preset's loads, and the
+    statics carry them (the tyre forces sum to m g: a physical identity)."""
+    from truckroad_sim.vehicle.statics import derive
+
+    body = "[vehicle.masses]\nkingpin_load = 9000.0\nrear_axle_load = 2800.0\n"
+    sc = load_scenario(_write(tmp_path, body))
+    p = vehicle_params(sc)
+    base = preset("laden_40t").masses
+    assert (p.masses.kingpin_load, p.masses.rear_axle_load) == (9000.0, 2800.0)
+    assert p.masses.front_axle_load == base.front_axle_load  # unset keys keep the preset's
+    total = p.masses.front_axle_load + 2800.0 + 9000.0  # [kg]
+    assert sum(derive(p).axle_loads) == pytest.approx(total, rel=1e-12)
+    # a lighter kingpin load lowers the rear bellows' static pressure
+    empty = _write(tmp_path, "[vehicle.masses]\nkingpin_load = 0.0\n")
+    light = vehicle_params(load_scenario(empty))
+    assert derive(light).bellows_pressure < derive(p).bellows_pressure
+
+
+@pytest.mark.parametrize(
+    ("body", "match"),
+    [
+        ("[vehicle.masses]\nkingpin = 9000.0\n", r"vehicle\.masses\.kingpin.*unknown key"),
+        ("[vehicle.masses]\nrear_axle_load = -1.0\n", r"key 'vehicle'.*rear_axle_load = -1"),
+        # 30 t on the rear axle needs more bellows charge than the model's range
+        ("[vehicle.masses]\nrear_axle_load = 30000.0\n", r"key 'vehicle'.*charge"),
+    ],
+)
+def test_bad_masses_name_file_and_key(tmp_path, body, match) -> None:
+    p = _write(tmp_path, body)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_scenario(p)
+    assert str(p) in str(exc.value)

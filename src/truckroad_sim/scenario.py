@@ -34,6 +34,7 @@ from truckroad_sim.road.spec import RoadSpec
 __all__ = [
     "DriveScenario",
     "EstimatorScenario",
+    "MassesScenario",
     "RealismScenario",
     "Scenario",
     "SensorScenario",
@@ -116,6 +117,45 @@ class RealismScenario:
 
 
 @dataclass(frozen=True)
+class MassesScenario:
+    """The ``[vehicle.masses]`` table: loads replacing the preset's (unset = the preset's).
+
+    The static loads are what the axles carry at rest, sprung plus unsprung; the level
+    controller's static charge follows them (``vehicle.params.Masses``, whose checks
+    apply: e.g. a rear axle needing more than the bellows' charge range is refused).
+
+    Parameters
+    ----------
+    front_axle_load, rear_axle_load : float, optional
+        Static axle loads of the tractor without payload [kg].
+    kingpin_load : float, optional
+        Payload share carried at the fifth wheel [kg] (a semitrailer's kingpin load as a
+        point mass; 0 for the solo tractor).
+    unsprung_front, unsprung_rear : float, optional
+        Unsprung masses per axle [kg].
+    cog_height : float, optional
+        Tractor sprung CoG height above the road [m].
+    kingpin_cog_height : float, optional
+        CoG height of the kingpin payload share [m].
+    """
+
+    front_axle_load: float | None = None
+    rear_axle_load: float | None = None
+    kingpin_load: float | None = None
+    unsprung_front: float | None = None
+    unsprung_rear: float | None = None
+    cog_height: float | None = None
+    kingpin_cog_height: float | None = None
+
+    def apply(self, params):
+        """``params`` (a ``VehicleParams``) with the set loads."""
+        from dataclasses import asdict, replace
+
+        changes = {k: float(v) for k, v in asdict(self).items() if v is not None}
+        return replace(params, masses=replace(params.masses, **changes)) if changes else params
+
+
+@dataclass(frozen=True)
 class VehicleScenario:
     """Which truck drives (the parameters live in :mod:`truckroad_sim.vehicle`).
 
@@ -135,9 +175,15 @@ class VehicleScenario:
         them off).
     tyre_footprint : {"point", "rigid", "tandem"}, optional
         Tyre enveloping model replacing the preset's (``point``: point contact).
+    masses : MassesScenario, optional
+        The ``[vehicle.masses]`` loads (axle loads, kingpin payload, unsprung masses, CoG
+        heights) replacing the preset's, e.g. a load sweep ``"vehicle.masses.kingpin_load"``.
     realism : RealismScenario, optional
         The ``[vehicle.realism]`` switches (tyre footprint and damping, air supply,
         longitudinal, roll axis, anti-roll bars, payload inertia), applied after the above.
+
+    The resulting parameters (:meth:`params`) are checked when the scenario is made, so
+    an impossible truck is refused with the file and key, before any case runs.
     """
 
     preset: Literal["thesis", "unladen", "laden_40t", "empty_trailer", "combination_40t"] = "thesis"
@@ -147,6 +193,7 @@ class VehicleScenario:
     dynamic_index: float | None = None
     roll: bool | None = None
     tyre_footprint: Literal["point", "rigid", "tandem"] | None = None
+    masses: MassesScenario | None = None
     realism: RealismScenario | None = None
 
     def __post_init__(self) -> None:
@@ -175,6 +222,41 @@ class VehicleScenario:
             v = getattr(self, name)
             if v is not None and not 0 < v < 1e6:
                 raise ValueError(f"{name} must be a damping rate in N s/m, got {v!r}")
+        if self.masses is not None:
+            from truckroad_sim.vehicle.statics import derive
+
+            derive(self.params())  # the statics' checks: loads, charge range, stops
+
+    def params(self):
+        """The :class:`~truckroad_sim.vehicle.params.VehicleParams` of this table."""
+        import dataclasses
+
+        from truckroad_sim.vehicle.params import Damper, preset
+
+        p = preset(self.preset)
+        if self.damper_rear_rebound is not None or self.damper_rear_compression is not None:
+            d = p.damper_rear
+            p = p.with_(
+                damper_rear=Damper(
+                    rebound=self.damper_rear_rebound or d.rebound,
+                    compression=self.damper_rear_compression or d.compression,
+                    knee_velocity=d.knee_velocity,
+                    knee_slope_ratio=d.knee_slope_ratio,
+                )
+            )
+        if self.dynamic_index is not None:
+            p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=self.dynamic_index))
+        if self.roll is not None:
+            p = p.with_(
+                roll=dataclasses.replace(p.roll, roll_axis=self.roll, anti_roll_bars=self.roll)
+            )
+        if self.tyre_footprint is not None:
+            p = p.with_(
+                tyre_footprint=dataclasses.replace(p.tyre_footprint, model=self.tyre_footprint)
+            )
+        if self.masses is not None:
+            p = self.masses.apply(p)
+        return p if self.realism is None else self.realism.apply(p)
 
 
 @dataclass(frozen=True)

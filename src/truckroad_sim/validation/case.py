@@ -60,28 +60,9 @@ __all__ = [
 
 
 def vehicle_params(scenario: Scenario):
-    """The :class:`~truckroad_sim.vehicle.params.VehicleParams` of a scenario."""
-    from truckroad_sim.vehicle.params import Damper, preset
-
-    v = scenario.vehicle
-    p = preset(v.preset)
-    if v.damper_rear_rebound is not None or v.damper_rear_compression is not None:
-        d = p.damper_rear
-        p = p.with_(
-            damper_rear=Damper(
-                rebound=v.damper_rear_rebound or d.rebound,
-                compression=v.damper_rear_compression or d.compression,
-                knee_velocity=d.knee_velocity,
-                knee_slope_ratio=d.knee_slope_ratio,
-            )
-        )
-    if v.dynamic_index is not None:
-        p = p.with_(masses=dataclasses.replace(p.masses, dynamic_index=v.dynamic_index))
-    if v.roll is not None:
-        p = p.with_(roll=dataclasses.replace(p.roll, roll_axis=v.roll, anti_roll_bars=v.roll))
-    if v.tyre_footprint is not None:
-        p = p.with_(tyre_footprint=dataclasses.replace(p.tyre_footprint, model=v.tyre_footprint))
-    return p if v.realism is None else v.realism.apply(p)
+    """The :class:`~truckroad_sim.vehicle.params.VehicleParams` of a scenario
+    (:meth:`~truckroad_sim.scenario.VehicleScenario.params`)."""
+    return scenario.vehicle.params()
 
 
 def matched_quarter_car(params) -> QuarterCar:
