@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -224,3 +225,14 @@ def test_bad_drive_arguments_are_clear_errors(unladen, kwargs, message) -> None:
     vehicle = "unladen" if timestep is not None else unladen
     with pytest.raises(ValueError, match=message):
         simulate(noise_road(200.0), vehicle=vehicle, case="short", timestep=timestep, **kwargs)
+
+
+def test_an_ecu_period_off_the_physics_grid_is_reported(unladen) -> None:
+    """The controller acts on whole physics steps: a 10 ms ECU period at a 4 ms step
+    runs at 8 ms, which used to happen silently."""
+    with pytest.warns(UserWarning, match=r"ECU period 0.01 s is not a multiple of the physics "
+                      r"step 0.004 s: it runs at 0.008 s \(2 steps\)"):  # fmt: skip
+        simulate(noise_road(200.0), 20.0, "unladen", duration=0.5, timestep=0.004)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the default 2 ms step divides it
+        simulate(noise_road(200.0), 20.0, unladen, duration=0.5)

@@ -9,8 +9,10 @@ the ECU decisions and the Drive's record buffers.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
@@ -339,10 +341,15 @@ class DriveRun:
                 self.lon_force = np.column_stack([self.lon_force, couple])
             self.hold = braking_mask(accel, lon, dt)
 
-        # ECU samples and their targets are known in advance (time and speed only).
-        self.ctl = ctl = LevelController(
-            p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt
-        )
+        # ECU samples and their targets are known in advance (time and speed only). With
+        # the ECU off its timing does not matter: no warning about a period off the grid.
+        quiet = warnings.catch_warnings() if not ecu else contextlib.nullcontext()
+        with quiet:
+            if not ecu:
+                warnings.simplefilter("ignore", UserWarning)
+            self.ctl = ctl = LevelController(
+                p.ecu, p.valve, (dv.charge_rate_raise, dv.charge_rate_lower), dt
+            )
         self.samples = ctl.samples_in(0, n)
         v_s = kin.v_row[self.samples]
         self.tgt_s = level_targets(level, p.ecu, self.samples * dt, v_s)
@@ -356,9 +363,11 @@ class DriveRun:
         x0 = np.array([kin.x_row[0]])
         heights0 = self._heights(x0)[0]
         if td is not None:
-            self.tctl = LevelController(
-                p.ecu, p.trailer.valve, (td.charge_rate_raise, td.charge_rate_lower), dt
-            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # the tractor's controller warned
+                self.tctl = LevelController(
+                    p.ecu, p.trailer.valve, (td.charge_rate_raise, td.charge_rate_lower), dt
+                )
             self.c_tlevel = tm.sensor["level_semitrailer"].start
             self.t_level = [float("nan"), float("nan")]  # raw trailer level, first/last step
             if self.air is not None:

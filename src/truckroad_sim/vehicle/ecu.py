@@ -28,6 +28,7 @@ level.
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -37,11 +38,37 @@ from scipy.signal import lfilter
 
 from truckroad_sim.vehicle.params import Ecu, Valve
 
-__all__ = ["LevelCommand", "LevelController", "Pulse", "hold_end", "level_targets", "resolve_level"]
+__all__ = [
+    "LevelCommand",
+    "LevelController",
+    "Pulse",
+    "hold_end",
+    "level_targets",
+    "resolve_level",
+    "steps_of",
+]
 
 #: A commanded level: preset name, offset from normal level [m], or a schedule of
 #: ``(time [s], level)`` pairs (level as name or metres) held from each time on.
 LevelCommand = str | float | Sequence[tuple[float, str | float]]
+
+
+def steps_of(duration: float, dt: float, what: str, minimum: int = 1) -> int:
+    """Physics steps [1] of ``duration`` [s] at step ``dt`` [s] (at least ``minimum``).
+
+    The controller acts on whole steps: a period that is not a multiple of the step
+    runs at the nearest multiple, which a ``UserWarning`` naming ``what`` reports (e.g.
+    a 10 ms ECU period at a 4 ms step samples every 8 ms).
+    """
+    k = max(minimum, round(duration / dt))
+    if abs(k * dt - duration) > 1e-9 * max(duration, dt):
+        warnings.warn(
+            f"{what} {duration:g} s is not a multiple of the physics step {dt:g} s: it "
+            f"runs at {k * dt:g} s ({k} steps); choose a step that divides it",
+            UserWarning,
+            stacklevel=3,
+        )
+    return k
 
 
 def hold_end(
@@ -169,8 +196,8 @@ class LevelController:
         level0: float = 0.0,
     ) -> None:
         self.ecu, self.valve, self.dt = ecu, valve, dt
-        self.period = max(1, round(ecu.period / dt))
-        self.dead = round(valve.dead_time / dt)
+        self.period = steps_of(ecu.period, dt, "ECU period")
+        self.dead = steps_of(valve.dead_time, dt, "valve dead time", minimum=0)
         self.rate_raise, self.rate_lower = charge_rates
         self.y = float(level0)
         self.busy_until = 0  # no decision at samples with step < busy_until
