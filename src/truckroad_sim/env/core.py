@@ -31,6 +31,19 @@ calls, numpy (vectorised over the trucks) computes
 
 from __future__ import annotations
 
+import numbers
+import os
+import sys
+
+# Headless machines (no display): MuJoCo picks its GL backend when it is first
+# imported, so choose EGL before that happens unless the user chose one. Here, not only
+# in ride_height: importing env.vector or env.sb3 first imports this module first.
+if (
+    "mujoco" not in sys.modules
+    and "MUJOCO_GL" not in os.environ
+    and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+):
+    os.environ["MUJOCO_GL"] = "egl"
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
@@ -246,7 +259,12 @@ def decision_periods(decision_period: Any, control_period: float, who: str = "")
     """Control periods in one agent step of ``decision_period`` [s]; a clear error unless
     it is a whole number (>= 1) of ``control_period`` [s]."""
     dp = decision_period
-    ok = isinstance(dp, (int, float)) and bool(np.isfinite(dp))
+    # numpy scalars are numbers too; a bool is not a period (True would be 1 s)
+    ok = (
+        isinstance(dp, numbers.Real)
+        and not isinstance(dp, (bool, np.bool_))
+        and bool(np.isfinite(dp))
+    )
     periods = round(dp / control_period) if ok else 0
     if not (ok and periods >= 1 and abs(periods * control_period - dp) <= 1e-9 * dp):
         raise ValueError(
@@ -448,10 +466,19 @@ class TruckCore:
         self._res3 = np.array([self.res[0], self.res[1], self.res[1]])[None, :, None]
         self.fs = 1.0 / (self.adc_every * dt)
         self.n_adc = nsub // self.adc_every
+        for name in ("short_window", "long_window", "raw_window"):
+            w = getattr(config, name)
+            if not (isinstance(w, numbers.Real) and np.isfinite(w) and w * self.fs >= 0.5):
+                raise ValueError(
+                    f"{name} {w!r} s: give a finite window of at least one ADC sample "
+                    f"({1.0 / self.fs:g} s at the {config.signal_chain!r} chain's rate)"
+                )
         self.w_short = round(config.short_window * self.fs)
         self.w_long = round(config.long_window * self.fs)
         self.w_raw = round(config.raw_window * self.fs)
-        self.w_buf = max(self.w_long, self.w_raw)
+        # every window must fit: a short window longer than the long one would read a
+        # shorter buffer and divide by its own length (a wrong mean, no error)
+        self.w_buf = max(self.w_short, self.w_long, self.w_raw)
         self.sos = scipy.signal.butter(
             4, config.bandpass, btype="bandpass", fs=self.fs, output="sos"
         )

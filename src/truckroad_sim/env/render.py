@@ -46,6 +46,10 @@ class FrameRenderer:
             vis.vis.headlight.ambient[:] = 0.45
             vis.vis.headlight.diffuse[:] = 0.7
             vis.vis.headlight.active = 1
+            # the MJCF's offscreen buffer (640 x 480) would refuse larger frames: the env
+            # checked width and height at construction, so make the buffer fit them
+            g = vis.vis.global_
+            g.offwidth, g.offheight = max(g.offwidth, self.width), max(g.offheight, self.height)
             try:
                 r = mujoco.Renderer(vis, self.height, self.width)
             except mujoco.FatalError as exc:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import os
 import sys
 
@@ -32,9 +33,11 @@ from truckroad_sim.env.core import (
     truck_model,
 )
 from truckroad_sim.env.routes import (
+    CLASSES,
     DEFAULT_CLASS_PROBS,
     DEFAULT_CLASS_SPEEDS,
     DOCK_RANGE,
+    SPEED_RANGE,
     Route,
     RouteSpec,
     frozen_route,
@@ -159,10 +162,34 @@ class EnvConfig:
             raise ValueError(f"RideHeight version {version!r}: use one of {', '.join(VERSIONS)}")
         for key in ("payloads", "levels", "segment_length"):
             if key in kw:
+                # a bare string would become its characters (levels="normal": 'n', 'o', ...)
+                if isinstance(kw[key], (str, bytes)) or not _iterable(kw[key]):
+                    raise ValueError(
+                        f"RideHeight {key} {kw[key]!r}: give a list, e.g. "
+                        f"{key}={list(getattr(cls, key))!r}"
+                    )
                 kw[key] = tuple(kw[key])
+        for key in ("class_probs", "class_speeds"):
+            if key in kw and not isinstance(kw[key], Mapping):
+                raise ValueError(
+                    f"RideHeight {key} {kw[key]!r}: give a dict per ISO class, e.g. "
+                    f"{dict(getattr(cls(), key))!r}"
+                )
         if "class_speeds" in kw:
-            kw["class_speeds"] = {k: tuple(v) for k, v in dict(kw["class_speeds"]).items()}
+            speeds = {}
+            for k, v in kw["class_speeds"].items():
+                if isinstance(v, (str, bytes)) or not _iterable(v):
+                    raise ValueError(
+                        f"RideHeight class_speeds[{k!r}] = {v!r}: give (low, high) in km/h"
+                    )
+                speeds[k] = tuple(v)
+            kw["class_speeds"] = speeds
         defaults = DEFAULT_WEIGHTS if version == "v0" else DEFAULT_WEIGHTS_V1
+        if kw.get("weights") is not None and not isinstance(kw["weights"], Mapping):
+            raise ValueError(
+                f"RideHeight-{version} weights {kw['weights']!r}: give a dict of term to "
+                f"weight, e.g. {{'aero': 1.0}}; terms: {sorted(defaults)}"
+            )
         given = dict(kw.get("weights") or {})
         unknown_w = set(given) - set(defaults)
         if unknown_w:
@@ -171,7 +198,7 @@ class EnvConfig:
                 f"known: {sorted(defaults)}"
             )
         for k, w in given.items():
-            if not (isinstance(w, (int, float)) and np.isfinite(w) and w >= 0):
+            if not (_real(w) and np.isfinite(w) and w >= 0):
                 raise ValueError(
                     f"RideHeight-{version} weights[{k!r}] = {w!r}: give a finite number >= 0"
                 )
@@ -195,7 +222,9 @@ class EnvConfig:
         for p in cfg.payloads:
             if p not in PAYLOADS:
                 raise ValueError(f"payload {p!r}: use one of {', '.join(PAYLOADS)}")
-        if not (np.isfinite(cfg.route_length) and cfg.route_length >= 100.0):
+        if not (
+            _real(cfg.route_length) and np.isfinite(cfg.route_length) and cfg.route_length >= 100.0
+        ):
             raise ValueError(f"route_length {cfg.route_length!r} m: give at least 100 m")
         if cfg.route_set not in ("random", "train"):
             raise ValueError(
@@ -204,14 +233,20 @@ class EnvConfig:
             )
         if cfg.route_set == "train" and version != "v1":
             raise ValueError("route_set='train' is a v1 route set: pass version='v1'")
-        if cfg.max_episode_steps is not None and int(cfg.max_episode_steps) < 1:
+        if cfg.max_episode_steps is not None and not (
+            _integer(cfg.max_episode_steps) and cfg.max_episode_steps >= 1
+        ):
             raise ValueError(f"max_episode_steps {cfg.max_episode_steps!r}: give an int >= 1")
+        if not _integer(cfg.preview_points):
+            raise ValueError(f"preview_points {cfg.preview_points!r}: give an int (0: no preview)")
+        if not (_real(cfg.preview_range) and np.isfinite(cfg.preview_range)):
+            raise ValueError(f"preview_range {cfg.preview_range!r} m: give a finite distance")
         if cfg.preview_points < 0 or (cfg.preview_points > 0) != (cfg.preview_range > 0):
             raise ValueError(
                 f"preview_points {cfg.preview_points!r} and preview_range "
                 f"{cfg.preview_range!r} m: both positive for a preview, both 0 without"
             )
-        if not (0.0 <= cfg.preview_dropout < 1.0) or cfg.preview_noise < 0:
+        if not (0.0 <= cfg.preview_dropout < 1.0) or not (0.0 <= cfg.preview_noise < np.inf):
             raise ValueError(
                 f"preview_dropout {cfg.preview_dropout!r} must be in [0, 1) and preview_noise "
                 f"{cfg.preview_noise!r} m >= 0"
@@ -221,7 +256,7 @@ class EnvConfig:
                 f"window_speed {cfg.window_speed!r} m/s: give a finite speed >= 0 (the "
                 "driving window applies above it)"
             )
-        if not cfg.window_low < 0.0 < cfg.window_high or cfg.ramp_tolerance <= 0:
+        if not cfg.window_low < 0.0 < cfg.window_high or not 0.0 < cfg.ramp_tolerance < np.inf:
             raise ValueError(
                 f"height window ({cfg.window_low!r}, {cfg.window_high!r}) m must contain 0 "
                 f"and ramp_tolerance {cfg.ramp_tolerance!r} m be > 0"
@@ -231,11 +266,14 @@ class EnvConfig:
                 f"ecu_hold_by_mode {cfg.ecu_hold_by_mode!r}: give True (the ECU's standstill "
                 "hold at standstill) or False (the hold of the mode that decided the pulse)"
             )
-        if not 0.0 < cfg.compressor_efficiency <= 1.0 or cfg.reservoir_pressure <= 101325.0:
+        if not 0.0 < cfg.compressor_efficiency <= 1.0 or not (
+            101325.0 < cfg.reservoir_pressure < np.inf
+        ):
             raise ValueError(
                 f"compressor_efficiency {cfg.compressor_efficiency!r} must be in (0, 1] and "
                 f"reservoir_pressure {cfg.reservoir_pressure!r} Pa above atmospheric"
             )
+        _check_rest(cfg)
         return cfg
 
     def core(self) -> CoreConfig:
@@ -247,6 +285,147 @@ class EnvConfig:
 
 #: Names of EnvConfig's fields (those of CoreConfig among them go to the core).
 _ENV_FIELDS = frozenset(EnvConfig.__dataclass_fields__)
+#: Options that shape v0's random routes only: v1 draws class and speed segments
+#: independently (``routes.sample_route_v1``) and would silently ignore them.
+_V0_ROUTE_OPTIONS = ("class_probs", "class_speeds", "segment_length", "speed_wobble")
+
+
+def _iterable(value: Any) -> bool:
+    try:
+        iter(value)
+    except TypeError:
+        return False
+    return True
+
+
+def _real(value: Any) -> bool:
+    """A real number (numpy scalars too), not a bool (True is no weight or period)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def _finite(name: str, value: Any, low: float, unit: str, strict: bool = False) -> None:
+    """A clear error unless ``value`` is a finite number >= ``low`` (> with ``strict``)."""
+    ok = _real(value) and bool(np.isfinite(value)) and (value > low if strict else value >= low)
+    if not ok:
+        rel = ">" if strict else ">="
+        raise ValueError(f"RideHeight {name} {value!r}{unit}: give a finite number {rel} {low:g}")
+
+
+def _check_rest(cfg: EnvConfig) -> None:
+    """The checks of :meth:`EnvConfig.from_kwargs` on the options that reach the core or
+    the route draw only later (a bad value there failed mid-episode, hung the route draw
+    or gave NaN rewards and observations outside the space)."""
+    if not cfg.payloads:
+        raise ValueError(f"RideHeight payloads (): give at least one of {', '.join(PAYLOADS)}")
+    ecu = truck_model("unladen").params.ecu
+    if not cfg.levels:
+        raise ValueError(f"RideHeight levels (): give at least one, e.g. {list(DEFAULT_LEVELS)}")
+    seen: dict[float, str | float] = {}
+    for lv in cfg.levels:
+        if not (isinstance(lv, str) or _real(lv)):
+            raise ValueError(f"RideHeight levels: {lv!r} is neither a preset name nor metres")
+        try:
+            value = resolve_level(lv, ecu)
+        except ValueError:
+            raise ValueError(
+                f"RideHeight levels: unknown level {lv!r}: use normal, NL2, NL3, '<n> mm' or metres"
+            ) from None
+        raw = lv if _real(lv) else value
+        if isinstance(lv, str) and lv.strip().lower().endswith("mm"):
+            raw = float(lv.strip()[:-2]) * 1e-3  # parsed above; unclipped
+        # resolve_level clips to the ECU limits: a number outside them is a unit slip
+        # (levels=(-40, 0, 40) meant mm), not a request for the limit
+        if not (np.isfinite(raw) and ecu.lower_limit <= float(raw) <= ecu.upper_limit):
+            raise ValueError(
+                f"RideHeight levels: {lv!r} is outside the ECU's limits "
+                f"[{ecu.lower_limit:g}, {ecu.upper_limit:g}] m (numbers are metres; "
+                "'-40 mm' for millimetres)"
+            )
+        if value in seen:
+            raise ValueError(
+                f"RideHeight levels: {lv!r} and {seen[value]!r} are the same level "
+                f"({value * 1e3:g} mm): give each level once"
+            )
+        seen[value] = lv
+    if cfg.version == "v1":
+        base = EnvConfig()
+        for key in _V0_ROUTE_OPTIONS:
+            if getattr(cfg, key) != getattr(base, key):
+                raise ValueError(
+                    f"RideHeight-v1 {key} {getattr(cfg, key)!r}: shapes v0's random routes "
+                    "only (v1 draws class and speed segments independently); drop it, or "
+                    "give v1 routes with reset(options={'route': RouteSpec})"
+                )
+    seg = cfg.segment_length
+    if not (
+        len(seg) == 2 and all(_real(x) and np.isfinite(x) for x in seg) and 0 < seg[0] <= seg[1]
+    ):
+        raise ValueError(
+            f"RideHeight segment_length {seg!r} m: give (shortest, longest) with "
+            "0 < shortest <= longest, e.g. (300.0, 1200.0)"
+        )
+    if not (_real(cfg.speed_wobble) and 0.0 <= cfg.speed_wobble <= 0.3):
+        raise ValueError(
+            f"RideHeight speed_wobble {cfg.speed_wobble!r}: a relative speed variation in [0, 0.3]"
+        )
+    for c, p in cfg.class_probs.items():
+        if c not in CLASSES:
+            raise ValueError(
+                f"RideHeight class_probs: unknown class {c!r}; use {', '.join(CLASSES)}"
+            )
+        if not (_real(p) and np.isfinite(p) and p >= 0):
+            raise ValueError(f"RideHeight class_probs[{c!r}] = {p!r}: give a finite number >= 0")
+    probs = cfg.class_probs or DEFAULT_CLASS_PROBS  # empty: the defaults (sample_route)
+    if not any(p > 0 for p in probs.values()):
+        raise ValueError(
+            f"RideHeight class_probs {cfg.class_probs!r}: give at least one class a "
+            "positive probability"
+        )
+    speeds = cfg.class_speeds or DEFAULT_CLASS_SPEEDS
+    v_lo, v_hi = (3.6 * v for v in SPEED_RANGE)
+    for c, sp in speeds.items():
+        if c not in CLASSES:
+            raise ValueError(
+                f"RideHeight class_speeds: unknown class {c!r}; use {', '.join(CLASSES)}"
+            )
+        if not (
+            len(sp) == 2
+            and all(_real(x) and np.isfinite(x) for x in sp)
+            and max(v_lo, 1e-3) <= sp[0] <= sp[1] <= v_hi
+        ):
+            raise ValueError(
+                f"RideHeight class_speeds[{c!r}] = {sp!r} km/h: give (low, high) with "
+                f"0 < low <= high <= {v_hi:g} km/h"
+            )
+    missing = [c for c, p in probs.items() if p > 0 and c not in speeds]
+    if missing:
+        raise ValueError(
+            f"RideHeight class_speeds: no speed range for class(es) {missing} that "
+            "class_probs draws; give (low, high) km/h for each"
+        )
+    for name, unit in (
+        ("drag_area", " m^2"),
+        ("air_density", " kg/m^3"),
+        ("drag_per_10mm", ""),
+        ("near_miss_margin", " m"),
+        ("lookahead", " m"),
+    ):
+        _finite(name, getattr(cfg, name), 0.0, unit)
+    for name in ("short_window", "long_window", "raw_window"):
+        _finite(name, getattr(cfg, name), 0.0, " s", strict=True)
+    _finite("reward_scale", cfg.reward_scale, 0.0, "", strict=True)
+    if not isinstance(cfg.dock_horizon, (bool, np.bool_)):
+        raise ValueError(
+            f"RideHeight dock_horizon {cfg.dock_horizon!r}: give True or False (default: on in v1)"
+        )
+    for name in ("width", "height"):
+        v = getattr(cfg, name)
+        if not (_integer(v) and 1 <= v <= 8192):
+            raise ValueError(f"RideHeight {name} {v!r} px: give an int in 1..8192")
 
 
 class EnvLogic:
@@ -278,6 +457,37 @@ class EnvLogic:
             self.action_space = spaces.Discrete(3)
         else:
             self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+
+    def actions(self, actions: Any, n: int) -> np.ndarray:
+        """``actions`` of ``n`` trucks as a flat array (n,); a clear error for a wrong
+        size, a non-number, an index outside the action space or a NaN command (numpy
+        indexing would wrap -1 to the highest level and a NaN target would reach the
+        ECU)."""
+        a = np.asarray(actions)
+        space = self.action_space
+        if a.size != n or a.dtype.kind not in "biuf":
+            want = "an int index" if isinstance(space, spaces.Discrete) else "a float in [-1, 1]"
+            raise ValueError(
+                f"RideHeight action {actions!r}: give "
+                + (f"one, {want}" if n == 1 else f"{n}, {want} each")
+                + f" (action space {space})"
+            )
+        a = a.reshape(n)
+        if isinstance(space, spaces.Discrete):
+            if not (np.isfinite(a).all() and (a == np.round(a)).all()) or not (
+                (a >= 0).all() and (a < space.n).all()
+            ):
+                raise ValueError(
+                    f"RideHeight action {actions!r}: give an int index 0..{space.n - 1} "
+                    f"(action space {space})"
+                )
+            return a.astype(np.int64)
+        if not np.isfinite(a).all():
+            raise ValueError(
+                f"RideHeight action {actions!r}: give a finite float in [-1, 1] "
+                "(values outside are clipped)"
+            )
+        return a
 
     def targets(self, actions: np.ndarray, index: np.ndarray, ids: np.ndarray) -> tuple:
         """(target [m], new preset index) of trucks ``ids`` for their ``actions``."""
@@ -475,7 +685,9 @@ class RideHeightEnv(gym.Env):
     ``("-40 mm", "NL2" = -25 mm, "normal" = 0, "NL3" = +40 mm)`` relative to normal
     level 1. ``"relative"``: ``Discrete(3)``, 0 one preset lower, 1 hold, 2 one higher.
     ``"continuous"``: ``Box(-1, 1, (1,))`` mapped linearly onto the lowest..highest
-    preset, rounded to 1 mm. With the dock horizon (v1, ``dock_horizon=True``) the
+    preset, rounded to 1 mm (a value outside -1..1 is clipped; NaN is an error). A
+    discrete index outside the space, a fractional one or an action of the wrong size
+    raises ``ValueError``. With the dock horizon (v1, ``dock_horizon=True``) the
     discrete action has one more entry, the last: the route's dock height (a memory
     level, as the ramp button of an air-suspension remote), and the continuous range
     also covers the dock heights (-60..+80 mm); ``"relative"`` steps through the
@@ -731,7 +943,7 @@ class RideHeightEnv(gym.Env):
                 "diverged simulation): call reset() before step()"
             )
         core = self.core
-        tgt, idx = self._logic.targets(np.asarray(action)[None], self._index, self._ids)
+        tgt, idx = self._logic.targets(self._logic.actions(action, 1), self._index, self._ids)
         changed = np.abs(tgt - core.target[self._ids]) > 5e-4
         self._index[:] = idx
         core.since_change[self._ids] = np.where(changed, 0.0, core.since_change[self._ids])

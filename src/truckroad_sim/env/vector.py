@@ -13,6 +13,7 @@ interface, equal to ``make_vec_env`` over the single env) or on ``make_vec_env``
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, ClassVar
 
 import numpy as np
@@ -104,10 +105,14 @@ class RideHeightVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
+        elif isinstance(seed, numbers.Integral) and not isinstance(seed, (bool, np.bool_)):
+            # numpy ints too (a seed drawn with numpy); sub-env i gets seed + i
+            seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            seeds = [
+                int(x) if isinstance(x, numbers.Integral) and not isinstance(x, bool) else x
+                for x in seed
+            ]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
         per_env = None
@@ -131,7 +136,9 @@ class RideHeightVectorEnv(VectorEnv):
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         n, core = self.num_envs, self.core
-        actions = np.asarray(actions)
+        if any(r is None for r in self._rngs):
+            raise RuntimeError("call reset() before step()")
+        actions = self._logic.actions(actions, n)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
