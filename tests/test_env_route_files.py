@@ -144,3 +144,22 @@ def test_env_routes_save_writes_a_template_that_loads(tmp_path):
     assert main(["env", "routes", "--set", "v1-validation", "--save", str(f)]) == 0
     assert load_routes(f) == route_set("validation")
     assert main(["env", "routes", "--set", "v1-nope"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"segment_length": (0.0, 0.0)}, r"segment_length \(0.0, 0.0\): need 0 < min <= max"),
+        ({"class_probs": {"A": 0.0}}, r"give at least one class a probability > 0"),
+        ({"class_probs": {"Z": 1.0}}, r"class_probs: unknown classes \['Z'\]"),
+        ({"class_speeds": {"A": (60.0, 80.0)}}, r"class_speeds has no .* for B, C, D, E"),
+        ({"length": -1.0}, r"route length -1.0 m"),
+    ],
+)
+def test_drawing_a_route_with_bad_arguments_is_a_clear_error(kwargs, message):
+    """segment_length (0, 0) used to loop for ever (zero-length segments never reach
+    the route length); the others failed inside numpy without naming the argument."""
+    from truckroad_sim.env.routes import sample_route
+
+    with pytest.raises(ValueError, match=message):
+        sample_route(np.random.default_rng(0), **kwargs)

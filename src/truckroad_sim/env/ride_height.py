@@ -752,9 +752,10 @@ class RideHeightEnv(gym.Env):
 
     No termination: bump hits never end an episode. Truncation when the front axle
     reaches the route end (v0: ``route_length`` default 5 km, 2370-5609 steps of 0.1 s
-    measured on the 12 v0 test routes; v1: 2 km, 816-3303 control periods on the
-    frozen v1 sets, i.e. 82-331 steps at the 1 s default: train 82-331, validation
-    83-142, test 82-293; the last step of a route may be shorter), after
+    measured on the 12 v0 test routes; v1: drawn routes ``route_length`` default 3 km,
+    the frozen v1 sets 2 km, 816-3303 control periods on those sets, i.e. 82-331 steps
+    at the 1 s default: train 82-331, validation 83-142, test 82-293; the last step of a
+    route may be shorter), after
     ``max_episode_steps`` if given, and when the simulation diverges (MuJoCo warning,
     non-finite values or a suspension extension beyond 1 m), then with
     ``info["sim_diverged"] = True``. A ``step()`` after truncation raises

@@ -368,6 +368,33 @@ class Route:
         return int(self.class_index[min(max(i0, 0), n - 1) : min(max(i1, 0), n - 1) + 1].max())
 
 
+def _class_draw(probs: Mapping[str, float], length: float) -> tuple[list[str], np.ndarray]:
+    """Classes with a positive probability and their normalised probabilities."""
+    if not (math.isfinite(length) and length > 0):
+        raise ValueError(f"route length {length!r} m: give a positive number of metres")
+    unknown = sorted(set(probs) - set(CLASSES))
+    if unknown:
+        raise ValueError(f"class_probs: unknown classes {unknown}; use {', '.join(CLASSES)}")
+    bad = {c: v for c, v in probs.items() if not (math.isfinite(v) and v >= 0)}
+    if bad:
+        raise ValueError(f"class_probs {bad}: probabilities must be finite and >= 0")
+    names = [c for c in CLASSES if probs.get(c, 0.0) > 0]
+    if not names:
+        raise ValueError(f"class_probs {dict(probs)}: give at least one class a probability > 0")
+    p = np.array([probs[c] for c in names], dtype=float)
+    return names, p / p.sum()
+
+
+def _segment_range(segment_length: Sequence[float]) -> tuple[float, float]:
+    """``(lo, hi)`` segment lengths [m], checked: a zero length would never end a route."""
+    if len(segment_length) != 2:
+        raise ValueError(f"segment_length {segment_length!r}: give (min, max) metres")
+    lo, hi = float(segment_length[0]), float(segment_length[1])
+    if not (math.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"segment_length {tuple(segment_length)!r}: need 0 < min <= max metres")
+    return lo, hi
+
+
 def sample_route(
     rng: np.random.Generator,
     *,
@@ -406,12 +433,16 @@ def sample_route(
     """
     probs = dict(class_probs or DEFAULT_CLASS_PROBS)
     speeds = dict(class_speeds or DEFAULT_CLASS_SPEEDS)
-    names = [c for c in CLASSES if probs.get(c, 0.0) > 0]
-    p = np.array([probs[c] for c in names], dtype=float)
-    p /= p.sum()
+    names, p = _class_draw(probs, length)
+    missing = [c for c in names if c not in speeds]
+    if missing:
+        raise ValueError(
+            f"class_speeds has no (min, max) km/h range for {', '.join(missing)}, which "
+            "class_probs can draw"
+        )
+    lo, hi = _segment_range(segment_length)
     segs: list[tuple[float, str, float]] = []
     total = 0.0
-    lo, hi = float(segment_length[0]), float(segment_length[1])
     while total < length - 1e-9:
         seg_len = min(float(rng.uniform(lo, hi)), length - total)
         if length - total - seg_len < 0.5 * lo:  # no sliver at the end
@@ -464,10 +495,7 @@ def sample_route_v1(
     -------
     RouteSpec
     """
-    probs = dict(class_probs or V1_CLASS_PROBS)
-    names = [c for c in CLASSES if probs.get(c, 0.0) > 0]
-    p = np.array([probs[c] for c in names], dtype=float)
-    p /= p.sum()
+    names, p = _class_draw(dict(class_probs or V1_CLASS_PROBS), length)
     segs: list[tuple[float, str, float]] = []
     total = 0.0
     lo, hi = V1_CLASS_LENGTH
