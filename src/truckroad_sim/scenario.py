@@ -215,13 +215,22 @@ class VehicleScenario:
                     "kingpin point mass; use preset 'combination_40t' (or 'empty_trailer')"
                 )
         if self.dynamic_index is not None and not 0.3 <= self.dynamic_index <= 1.5:
-            raise ValueError(f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5")
+            raise ValueError(
+                f"dynamic_index {self.dynamic_index!r} is outside 0.3..1.5 (pitch inertia / "
+                "(sprung mass x a x b); 1 decouples the axles, trucks are about 0.8-1.2)"
+            )
         if not 0.3 <= self.charge_scale <= 2.0:
-            raise ValueError(f"charge_scale {self.charge_scale!r} is outside 0.3..2.0")
+            raise ValueError(
+                f"charge_scale {self.charge_scale!r} is outside 0.3..2.0 (the initial bellows "
+                "charge relative to the static one: 1 = levelled, 0.8 = starts low)"
+            )
         for name in ("damper_rear_rebound", "damper_rear_compression"):
             v = getattr(self, name)
             if v is not None and not 0 < v < 1e6:
-                raise ValueError(f"{name} must be a damping rate in N s/m, got {v!r}")
+                raise ValueError(
+                    f"{name} must be a damping rate in N s/m between 0 and 1e6, got {v!r} "
+                    "(the default rear damper: rebound 45000, compression 15000 N s/m)"
+                )
         if self.masses is not None:
             from truckroad_sim.vehicle.statics import derive
 
