@@ -1,7 +1,10 @@
-"""rgb_array frames of a truck of the core (``mujoco.Renderer``, headless with MUJOCO_GL=egl).
+"""rgb_array frames of a truck of the core (MuJoCo's offscreen renderer, headless via EGL).
 
 The GL context is made on the first frame, never at import or construction, so an env
-can be created before a fork and pickled.
+can be created before a fork and pickled. Its backend is chosen then, as for
+``sim.render`` (``MUJOCO_GL``, EGL when unset), not when mujoco was first imported:
+``mujoco.Renderer`` takes the backend fixed at that import, so a process that imported
+mujoco before this package (a test run, a notebook) had no headless context.
 """
 
 from __future__ import annotations
@@ -15,8 +18,41 @@ import numpy as np
 __all__ = ["FrameRenderer", "render_frame"]
 
 
+class _Offscreen:
+    """One model's GL context, MuJoCo render context and scene (``height`` x ``width``)."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+        from truckroad_sim.sim.render import gl_context
+
+        self.width, self.height = width, height
+        self.ctx = gl_context(width, height)
+        self.ctx.make_current()
+        self.con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+        self.scn = mujoco.MjvScene(model, maxgeom=1000)
+        self.opt = mujoco.MjvOption()
+        self.rect = mujoco.MjrRect(0, 0, width, height)
+
+    def render(self, model: mujoco.MjModel, data: mujoco.MjData, cam: mujoco.MjvCamera):
+        self.ctx.make_current()
+        mujoco.mjv_updateScene(
+            model, data, self.opt, None, cam, mujoco.mjtCatBit.mjCAT_ALL, self.scn
+        )
+        mujoco.mjr_render(self.rect, self.scn, self.con)
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(rgb, None, self.rect, self.con)
+        return np.flipud(rgb).copy()
+
+    def close(self) -> None:
+        if self.con is not None:
+            self.ctx.make_current()
+            self.con.free()
+            self.con = None
+            self.ctx.free()
+
+
 class FrameRenderer:
-    """A lazily created ``mujoco.Renderer`` per model, with a side-on tracking camera.
+    """A lazily created offscreen renderer per model, with a side-on tracking camera.
 
     Parameters
     ----------
@@ -26,8 +62,7 @@ class FrameRenderer:
 
     def __init__(self, width: int = 480, height: int = 320) -> None:
         self.width, self.height = width, height
-        self._renderers: dict[int, mujoco.Renderer] = {}
-        self._data: dict[int, mujoco.MjData] = {}
+        self._renderers: dict[int, tuple[_Offscreen, mujoco.MjModel]] = {}
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.distance = 11.0
@@ -38,8 +73,8 @@ class FrameRenderer:
     def frame(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """An (height, width, 3) uint8 image of ``data``."""
         key = id(model)
-        r = self._renderers.get(key)
-        if r is None:
+        entry = self._renderers.get(key)
+        if entry is None:
             # The truck MJCF has no lights of its own: brighten the headlight of a
             # copy, so the shared physics model stays untouched.
             vis = copy.copy(model)
@@ -51,19 +86,20 @@ class FrameRenderer:
             g = vis.vis.global_
             g.offwidth, g.offheight = max(g.offwidth, self.width), max(g.offheight, self.height)
             try:
-                r = mujoco.Renderer(vis, self.height, self.width)
-            except mujoco.FatalError as exc:
+                entry = (_Offscreen(vis, self.width, self.height), vis)
+            except Exception as exc:  # any backend failure: no GL here
                 raise RuntimeError(
-                    "no OpenGL context for rgb_array rendering: on a headless machine set "
-                    "MUJOCO_GL=egl before mujoco is first imported"
+                    f"no OpenGL context for rgb_array rendering ({type(exc).__name__}: "
+                    f"{exc}); on a headless machine EGL (MUJOCO_GL=egl, the default) or "
+                    "OSMesa (MUJOCO_GL=osmesa) is needed"
                 ) from exc
-            self._renderers[key] = r
-        r.update_scene(data, camera=self.camera)
-        return np.array(r.render(), copy=True)
+            self._renderers[key] = entry
+        r, vis = entry
+        return r.render(vis, data, self.camera)
 
     def close(self) -> None:
         """Free the GL contexts."""
-        for r in self._renderers.values():
+        for r, _ in self._renderers.values():
             r.close()
         self._renderers.clear()
 

@@ -41,6 +41,7 @@ __all__ = [
     "drive_qpos",
     "gif_delays",
     "gl_available",
+    "gl_context",
     "render_drive",
     "save_gif",
 ]
@@ -53,7 +54,10 @@ ROAD_HALF_WIDTH = 1.6
 TILE = 2.0
 
 
-def _gl_context(width: int, height: int) -> Any:
+def gl_context(width: int, height: int) -> Any:
+    """An offscreen OpenGL context of ``width`` x ``height`` [px], its backend chosen now
+    from ``MUJOCO_GL`` (EGL when unset; ``osmesa``; else MuJoCo's default), not when
+    mujoco was first imported."""
     backend = os.environ.get("MUJOCO_GL", "").strip().lower()
     if backend in ("", "egl"):
         from mujoco.egl import GLContext
@@ -67,7 +71,7 @@ def _gl_context(width: int, height: int) -> Any:
 def gl_available() -> tuple[bool, str]:
     """Whether an offscreen OpenGL context can be made here, and why not if it cannot."""
     try:
-        ctx = _gl_context(8, 8)
+        ctx = gl_context(8, 8)
         ctx.make_current()
         ctx.free()
     except Exception as exc:  # any backend failure means: no rendering here
@@ -184,7 +188,7 @@ class DriveRenderer:
         if self._cam.fixedcamid < 0:
             raise ValueError(f"no camera {camera!r} in scene_road.xml (side_view, rear_view)")
         self._opt = mujoco.MjvOption()
-        self._ctx = _gl_context(width, height)
+        self._ctx = gl_context(width, height)
         self._ctx.make_current()
         self._con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
