@@ -192,3 +192,10 @@ def test_make_vec_async_with_kwargs_equals_the_batch_env():
     finally:
         a.close()
         b.close()
+
+
+def test_route_length_with_the_frozen_training_set_is_an_error():
+    """It was ignored silently: the frozen training routes have their own 2 km."""
+    with pytest.raises(ValueError, match=r"route_length 500.0 with route_set='train'"):
+        RideHeightEnv(version="v1", route_set="train", route_length=500.0)
+    RideHeightEnv(version="v1", route_set="train")  # without it: fine

@@ -203,6 +203,12 @@ class EnvConfig:
                     f"RideHeight-{version} weights[{k!r}] = {w!r}: give a finite number >= 0"
                 )
         kw["weights"] = {**defaults, **{k: float(v) for k, v in given.items()}}
+        if kw.get("route_length") is not None and kw.get("route_set") == "train":
+            raise ValueError(
+                f"route_length {kw['route_length']!r} with route_set='train': the frozen "
+                "training routes are 2 km each; route_length sets drawn routes only "
+                "(route_set='random')"
+            )
         if kw.get("route_length") is None:
             kw["route_length"] = 5000.0 if version == "v0" else 3000.0
         if kw.get("decision_period") is None:
