@@ -232,3 +232,23 @@ def test_unit_mistake_in_a_series_file_is_one_warning_line(tmp_path, capsys) -> 
     (line,) = [x for x in err.splitlines() if "is it in mm?" in x]
     assert line.startswith("truckroad: warning: ")
     assert "signals.py" not in err
+
+
+def test_series_tables_with_semicolons_or_tabs_read_like_commas(tmp_path, capsys) -> None:
+    """Tables exported by spreadsheet tools use ';' or tabs: the same numbers give the
+    same estimate; decimal commas are refused with the reason."""
+    rng = np.random.default_rng(2)
+    t = np.arange(6000) / 100.0
+    rows = np.c_[t, np.full(t.size, 20.0), 5e-3 * rng.standard_normal(t.size)]
+    out = {}
+    for name, sep in (("c", ","), ("s", ";"), ("t", "\t")):
+        f = tmp_path / f"{name}.csv"
+        np.savetxt(f, rows, delimiter=sep, header=sep.join(("time", "speed", "level")),
+                   comments="")  # fmt: skip
+        assert main(["estimate", str(f), "--json", str(tmp_path / f"{name}.json")]) == 0
+        out[name] = json.loads((tmp_path / f"{name}.json").read_text())["method1"]["gd_n0_m3"]
+    assert out["s"] == out["c"] == out["t"]
+    bad = tmp_path / "dec.csv"
+    bad.write_text((tmp_path / "s.csv").read_text().replace(".", ","))
+    assert main(["estimate", str(bad)]) == 2
+    assert "decimal commas are not read" in capsys.readouterr().err

@@ -84,13 +84,24 @@ def load_signal(
     elif path.suffix == ".csv":
         import warnings
 
+        delimiter = _csv_delimiter(path)
         try:
             with warnings.catch_warnings():
                 # numpy warns (and then fails on) empty or ragged files: we say why instead
                 warnings.simplefilter("ignore")
-                arr = np.genfromtxt(path, delimiter=",", names=True, encoding="utf-8")
+                arr = np.genfromtxt(path, delimiter=delimiter, names=True, encoding="utf-8")
         except (ValueError, UnicodeDecodeError, IndexError, TypeError) as exc:
-            raise FileFormatError(f"{path}: not a CSV table of series: {exc}") from None
+            hint = "; numbers must use '.' as the decimal separator" if delimiter == ";" else ""
+            raise FileFormatError(f"{path}: not a CSV table of series: {exc}{hint}") from None
+        if (
+            delimiter == ";"
+            and arr.dtype.names
+            and any(np.isnan(np.asarray(arr[k], float)).all() for k in arr.dtype.names)
+        ):
+            raise FileFormatError(
+                f"{path}: a column of this ';'-separated table holds no number: numbers must "
+                "use '.' as the decimal separator (decimal commas are not read)"
+            )
         if arr.dtype.names is None:
             raise FileFormatError(f"{path}: no header row of column names (time, speed, level)")
         data = {k: np.atleast_1d(np.asarray(arr[k], float)) for k in arr.dtype.names}
@@ -279,6 +290,21 @@ def _pgn_of_ids(ids):
 
     pgn = (np.asarray(ids, dtype=np.int64) >> 8) & 0x3FFFF
     return np.where(((pgn >> 8) & 0xFF) < 240, pgn & 0x3FF00, pgn)
+
+
+def _csv_delimiter(path: Path) -> str:
+    """The separator of a series table: ',' (python-can, numpy), or ';' / tab as other
+    tools export, told by the header line."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            header = f.readline()
+    except OSError:
+        return ","
+    if "," not in header:
+        for d in (";", "\t"):
+            if d in header:
+                return d
+    return ","
 
 
 def _longest_stretch(path, log, t_level, t_speed, notes):
