@@ -6,6 +6,7 @@ or observations outside the space, or was silently clipped or ignored; the manua
 (``RideHeightEnv``'s docstring) says invalid arguments raise an error naming them.
 """
 
+import os
 import subprocess
 import sys
 
@@ -174,6 +175,32 @@ def test_vector_module_imported_first_still_renders_headless():
     )
     assert out.returncode == 0, out.stderr[-800:]
     assert "(320, 480, 3) egl" in out.stdout
+
+
+def test_env_renders_headless_when_mujoco_was_imported_first():
+    # mujoco.Renderer takes its GL backend from the moment mujoco is first imported: a
+    # process that imported mujoco before the env (a test run, a notebook, a user's
+    # script) had none headless; the env's renderer now makes its own context
+    from truckroad_sim.sim.render import gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL")
+    code = (
+        "import mujoco\n"
+        "from truckroad_sim.env import RideHeightEnv\n"
+        "e = RideHeightEnv(render_mode='rgb_array', route_length=300.0)\n"
+        "e.reset(seed=0)\n"
+        "f = e.render()\n"
+        "print(f.shape, int(f.max()))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env.pop("WAYLAND_DISPLAY", None)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-800:]
+    shape, top = out.stdout.split(")")
+    assert shape == "(320, 480, 3" and int(top) > 0  # a drawn frame, not a black one
 
 
 def test_make_vec_async_with_kwargs_equals_the_batch_env():
