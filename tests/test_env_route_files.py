@@ -149,10 +149,10 @@ def test_env_routes_save_writes_a_template_that_loads(tmp_path):
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"segment_length": (0.0, 0.0)}, r"segment_length \(0.0, 0.0\): need 0 < min <= max"),
-        ({"class_probs": {"A": 0.0}}, r"give at least one class a probability > 0"),
-        ({"class_probs": {"Z": 1.0}}, r"class_probs: unknown classes \['Z'\]"),
-        ({"class_speeds": {"A": (60.0, 80.0)}}, r"class_speeds has no .* for B, C, D, E"),
+        ({"segment_length": (0.0, 0.0)}, r"segment_length \(0.0, 0.0\) m: give \(shortest"),
+        ({"class_probs": {"A": 0.0}}, r"give at least one class a positive probability"),
+        ({"class_probs": {"Z": 1.0}}, r"class_probs: unknown class 'Z'"),
+        ({"class_speeds": {"A": (60.0, 80.0)}}, r"class_speeds: no speed range .*'B', 'C'"),
         ({"length": -1.0}, r"route length -1.0 m"),
     ],
 )

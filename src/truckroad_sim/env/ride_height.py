@@ -33,13 +33,12 @@ from truckroad_sim.env.core import (
     truck_model,
 )
 from truckroad_sim.env.routes import (
-    CLASSES,
     DEFAULT_CLASS_PROBS,
     DEFAULT_CLASS_SPEEDS,
     DOCK_RANGE,
-    SPEED_RANGE,
     Route,
     RouteSpec,
+    check_draw_options,
     frozen_route,
     realise,
     route_set,
@@ -366,53 +365,13 @@ def _check_rest(cfg: EnvConfig) -> None:
                     "only (v1 draws class and speed segments independently); drop it, or "
                     "give v1 routes with reset(options={'route': RouteSpec})"
                 )
-    seg = cfg.segment_length
-    if not (
-        len(seg) == 2 and all(_real(x) and np.isfinite(x) for x in seg) and 0 < seg[0] <= seg[1]
-    ):
-        raise ValueError(
-            f"RideHeight segment_length {seg!r} m: give (shortest, longest) with "
-            "0 < shortest <= longest, e.g. (300.0, 1200.0)"
-        )
-    if not (_real(cfg.speed_wobble) and 0.0 <= cfg.speed_wobble <= 0.3):
-        raise ValueError(
-            f"RideHeight speed_wobble {cfg.speed_wobble!r}: a relative speed variation in [0, 0.3]"
-        )
-    for c, p in cfg.class_probs.items():
-        if c not in CLASSES:
-            raise ValueError(
-                f"RideHeight class_probs: unknown class {c!r}; use {', '.join(CLASSES)}"
-            )
-        if not (_real(p) and np.isfinite(p) and p >= 0):
-            raise ValueError(f"RideHeight class_probs[{c!r}] = {p!r}: give a finite number >= 0")
-    probs = cfg.class_probs or DEFAULT_CLASS_PROBS  # empty: the defaults (sample_route)
-    if not any(p > 0 for p in probs.values()):
-        raise ValueError(
-            f"RideHeight class_probs {cfg.class_probs!r}: give at least one class a "
-            "positive probability"
-        )
-    speeds = cfg.class_speeds or DEFAULT_CLASS_SPEEDS
-    v_lo, v_hi = (3.6 * v for v in SPEED_RANGE)
-    for c, sp in speeds.items():
-        if c not in CLASSES:
-            raise ValueError(
-                f"RideHeight class_speeds: unknown class {c!r}; use {', '.join(CLASSES)}"
-            )
-        if not (
-            len(sp) == 2
-            and all(_real(x) and np.isfinite(x) for x in sp)
-            and max(v_lo, 1e-3) <= sp[0] <= sp[1] <= v_hi
-        ):
-            raise ValueError(
-                f"RideHeight class_speeds[{c!r}] = {sp!r} km/h: give (low, high) with "
-                f"0 < low <= high <= {v_hi:g} km/h"
-            )
-    missing = [c for c, p in probs.items() if p > 0 and c not in speeds]
-    if missing:
-        raise ValueError(
-            f"RideHeight class_speeds: no speed range for class(es) {missing} that "
-            "class_probs draws; give (low, high) km/h for each"
-        )
+    check_draw_options(
+        cfg.class_probs or DEFAULT_CLASS_PROBS,
+        cfg.class_speeds or DEFAULT_CLASS_SPEEDS,  # empty: the defaults (sample_route)
+        cfg.segment_length,
+        cfg.speed_wobble,
+        who="RideHeight",
+    )
     for name, unit in (
         ("drag_area", " m^2"),
         ("air_density", " kg/m^3"),

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -35,6 +36,7 @@ __all__ = [
     "PAYLOADS",
     "Route",
     "RouteSpec",
+    "check_draw_options",
     "frozen_route",
     "load_routes",
     "realise",
@@ -368,31 +370,78 @@ class Route:
         return int(self.class_index[min(max(i0, 0), n - 1) : min(max(i1, 0), n - 1) + 1].max())
 
 
+def _real(value: Any) -> bool:
+    """A real number (numpy scalars too), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def check_draw_options(
+    class_probs: Mapping[str, float] | None = None,
+    class_speeds: Mapping[str, Sequence[float]] | None = None,
+    segment_length: Sequence[float] | None = None,
+    wobble: float | None = None,
+    who: str = "sample_route",
+) -> None:
+    """Clear errors for the options of :func:`sample_route` / :func:`sample_route_v1`
+    (the env checks its route options with this too, at construction).
+
+    ``class_probs`` per class [-] (empty or None: the defaults), ``class_speeds`` (low,
+    high) [km/h] per class, ``segment_length`` (shortest, longest) [m], ``wobble`` [-];
+    None skips an option. ``who`` prefixes the message (e.g. ``"RideHeight"``).
+    """
+    if segment_length is not None:
+        seg = segment_length
+        if not (
+            len(seg) == 2 and all(_real(x) and np.isfinite(x) for x in seg) and 0 < seg[0] <= seg[1]
+        ):
+            raise ValueError(
+                f"{who} segment_length {seg!r} m: give (shortest, longest) with "
+                "0 < shortest <= longest, e.g. (300.0, 1200.0)"
+            )
+    if wobble is not None and not (_real(wobble) and 0.0 <= wobble <= 0.3):
+        raise ValueError(f"{who} speed_wobble {wobble!r}: a relative speed variation in [0, 0.3]")
+    if class_probs is None:
+        return
+    for c, p in class_probs.items():
+        if c not in CLASSES:
+            raise ValueError(f"{who} class_probs: unknown class {c!r}; use {', '.join(CLASSES)}")
+        if not (_real(p) and np.isfinite(p) and p >= 0):
+            raise ValueError(f"{who} class_probs[{c!r}] = {p!r}: give a finite number >= 0")
+    if not any(p > 0 for p in class_probs.values()):
+        raise ValueError(
+            f"{who} class_probs {dict(class_probs)!r}: give at least one class a positive "
+            "probability"
+        )
+    if class_speeds is None:
+        return
+    v_hi = 3.6 * SPEED_RANGE[1]
+    for c, sp in class_speeds.items():
+        if c not in CLASSES:
+            raise ValueError(f"{who} class_speeds: unknown class {c!r}; use {', '.join(CLASSES)}")
+        if not (
+            len(sp) == 2
+            and all(_real(x) and np.isfinite(x) for x in sp)
+            and max(3.6 * SPEED_RANGE[0], 1e-3) <= sp[0] <= sp[1] <= v_hi
+        ):
+            raise ValueError(
+                f"{who} class_speeds[{c!r}] = {sp!r} km/h: give (low, high) with "
+                f"0 < low <= high <= {v_hi:g} km/h"
+            )
+    missing = [c for c, p in class_probs.items() if p > 0 and c not in class_speeds]
+    if missing:
+        raise ValueError(
+            f"{who} class_speeds: no speed range for class(es) {missing} that class_probs "
+            "draws; give (low, high) km/h for each"
+        )
+
+
 def _class_draw(probs: Mapping[str, float], length: float) -> tuple[list[str], np.ndarray]:
     """Classes with a positive probability and their normalised probabilities."""
     if not (math.isfinite(length) and length > 0):
         raise ValueError(f"route length {length!r} m: give a positive number of metres")
-    unknown = sorted(set(probs) - set(CLASSES))
-    if unknown:
-        raise ValueError(f"class_probs: unknown classes {unknown}; use {', '.join(CLASSES)}")
-    bad = {c: v for c, v in probs.items() if not (math.isfinite(v) and v >= 0)}
-    if bad:
-        raise ValueError(f"class_probs {bad}: probabilities must be finite and >= 0")
     names = [c for c in CLASSES if probs.get(c, 0.0) > 0]
-    if not names:
-        raise ValueError(f"class_probs {dict(probs)}: give at least one class a probability > 0")
     p = np.array([probs[c] for c in names], dtype=float)
     return names, p / p.sum()
-
-
-def _segment_range(segment_length: Sequence[float]) -> tuple[float, float]:
-    """``(lo, hi)`` segment lengths [m], checked: a zero length would never end a route."""
-    if len(segment_length) != 2:
-        raise ValueError(f"segment_length {segment_length!r}: give (min, max) metres")
-    lo, hi = float(segment_length[0]), float(segment_length[1])
-    if not (math.isfinite(hi) and 0 < lo <= hi):
-        raise ValueError(f"segment_length {tuple(segment_length)!r}: need 0 < min <= max metres")
-    return lo, hi
 
 
 def sample_route(
@@ -433,14 +482,9 @@ def sample_route(
     """
     probs = dict(class_probs or DEFAULT_CLASS_PROBS)
     speeds = dict(class_speeds or DEFAULT_CLASS_SPEEDS)
+    check_draw_options(probs, speeds, segment_length, wobble)
     names, p = _class_draw(probs, length)
-    missing = [c for c in names if c not in speeds]
-    if missing:
-        raise ValueError(
-            f"class_speeds has no (min, max) km/h range for {', '.join(missing)}, which "
-            "class_probs can draw"
-        )
-    lo, hi = _segment_range(segment_length)
+    lo, hi = float(segment_length[0]), float(segment_length[1])
     segs: list[tuple[float, str, float]] = []
     total = 0.0
     while total < length - 1e-9:
@@ -495,7 +539,9 @@ def sample_route_v1(
     -------
     RouteSpec
     """
-    names, p = _class_draw(dict(class_probs or V1_CLASS_PROBS), length)
+    probs = dict(class_probs or V1_CLASS_PROBS)
+    check_draw_options(probs, wobble=wobble, who="sample_route_v1")
+    names, p = _class_draw(probs, length)
     segs: list[tuple[float, str, float]] = []
     total = 0.0
     lo, hi = V1_CLASS_LENGTH
