@@ -20,9 +20,10 @@ import re
 import warnings as _warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 # One naming and one cleanup of temporaries for every writer of the project: a log's
 # temporary is io's (``.<name>.<pid>.<random>.tmp<suffix>``).
@@ -71,10 +72,13 @@ def j1939_id(priority: int, pgn: int, source: int, destination: int | None = Non
     return (priority << 26) | (pgn << 8) | source
 
 
-def pgn_of(can_id: int) -> int:
-    """Parameter group number of a 29-bit identifier (destination removed for PDU1)."""
-    pgn = (can_id >> 8) & 0x3FFFF
-    return pgn & 0x3FF00 if ((pgn >> 8) & 0xFF) < 240 else pgn
+def pgn_of(can_id: ArrayLike) -> Any:
+    """Parameter group number of a 29-bit identifier (destination removed for PDU1): an
+    int for an int, an int64 array for an array of identifiers."""
+    ids = np.asarray(can_id, dtype=np.int64)
+    pgn = (ids >> 8) & 0x3FFFF
+    out = np.where(((pgn >> 8) & 0xFF) < 240, pgn & 0x3FF00, pgn)
+    return int(out) if out.ndim == 0 else out
 
 
 @dataclass(frozen=True, eq=False)

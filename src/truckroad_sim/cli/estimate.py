@@ -264,7 +264,7 @@ def _missing(path: Path, key: str, frames, log) -> str:
             f"{message} came from {seen}: pick one with --source {message}={best}"
         )
     channels = [k for k in log.excluded if k.startswith("channel ")]
-    if channels and np.any(_pgn_of_ids(frames.can_id) == pgn):
+    if channels and np.any(pgn_of(frames.can_id) == pgn):
         return (
             f"{path}: no {message} (PGN {pgn}) on channel {log.meta.get('channel')}, the "
             f"channel with the most DBC frames; the log also has {', '.join(channels)}: "
@@ -282,14 +282,6 @@ def _missing(path: Path, key: str, frames, log) -> str:
         f"{path}: no {message} (PGN {pgn}) frames; the log holds {what}. The estimate needs "
         f"{_LEVEL} and {_SPEED} (see 'truckroad can decode {path}')"
     )
-
-
-def _pgn_of_ids(ids):
-    """PGNs of an array of 29-bit identifiers (destination removed for PDU1)."""
-    import numpy as np
-
-    pgn = (np.asarray(ids, dtype=np.int64) >> 8) & 0x3FFFF
-    return np.where(((pgn >> 8) & 0xFF) < 240, pgn & 0x3FF00, pgn)
 
 
 def _csv_delimiter(path: Path) -> str:
