@@ -108,7 +108,7 @@ def test_switches_reach_the_drive(tmp_path) -> None:
             "[drive]\nspeed_profile = [[0.0, 20.0], [10.0, 90.0]]\nduration = 10.0\n",
             r"key 'drive': speed 90.0 m/s is above 60",
         ),
-        ('[drive]\nlevel = "NL7"\n', r"key 'drive': level 'NL7': use normal, NL2, NL3"),
+        ('[drive]\nlevel = "NL7"\n', r"key 'drive': unknown level 'NL7': use normal, NL2, NL3"),
         (
             '[[road.events]]\nkind = "pothole"\nposition = 50.0\nlength = 1.0\ndepth = 40.0\n',
             r"key 'road.events\[0\]': pothole depth 40.0 m is above 0.5 m: give metres",

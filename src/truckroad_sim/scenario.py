@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Literal
 
 from truckroad_sim.config import ConfigError, from_dict, load_toml
+from truckroad_sim.constants import MAX_SPEED
 from truckroad_sim.resources import scenario_path
 from truckroad_sim.road.spec import RoadSpec
 
@@ -457,10 +458,10 @@ class DriveScenario:
                 f"speed {max(speeds)!r} m/s is above {MAX_SPEED:g} m/s: give m/s (80 km/h = "
                 "22.2 m/s)"
             )
-        if not _LEVEL.match(self.level):
-            raise ValueError(
-                f"level {self.level!r}: use normal, NL2, NL3 or '<n> mm' (e.g. '-20 mm')"
-            )
+        from truckroad_sim.vehicle.ecu import resolve_level
+        from truckroad_sim.vehicle.params import Ecu
+
+        resolve_level(self.level, Ecu())  # the ECU's own parser: a level it cannot read
         if self.speed_profile:
             t = [p[0] for p in self.speed_profile]
             v = [p[1] for p in self.speed_profile]
@@ -494,12 +495,6 @@ class DriveScenario:
         if self.integrator is None:
             return DEFAULT_TIMESTEP
         return INTEGRATOR_STEPS[self.integrator]
-
-
-#: Highest drive speed accepted [m/s] (216 km/h): a larger number is almost certainly km/h.
-MAX_SPEED = 60.0
-#: Level commands of a scenario (``vehicle.ecu.resolve_level`` reads them).
-_LEVEL = re.compile(r"^\s*(normal|nl[123]|[-+]?\d+(\.\d*)?\s*mm)\s*$", re.IGNORECASE)
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from truckroad_sim.arrays import readonly
+from truckroad_sim.constants import MAX_SPEED
 
 __all__ = ["LevelSignal", "UnitsWarning"]
 
@@ -27,8 +28,6 @@ LEVEL_NAMES: tuple[str, ...] = ("level_rl", "level", "deflection", "y")
 TIME_NAMES: tuple[str, ...] = ("time", "t")
 
 
-#: Above this speed [m/s] (216 km/h) a :class:`UnitsWarning` asks whether it is km/h.
-MAX_SPEED = 60.0
 #: Above this peak-to-peak level [m] a :class:`UnitsWarning` asks whether it is mm: the
 #: rear axle's travel between bump and rebound stops is about 0.2 m.
 MAX_LEVEL_SPAN = 1.0

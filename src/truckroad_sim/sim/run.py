@@ -20,6 +20,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from truckroad_sim.constants import MAX_SPEED
 from truckroad_sim.limits import DRIVE_COLUMNS, check_memory, drive_bytes
 from truckroad_sim.provenance import provenance
 from truckroad_sim.sim.drive import Drive
@@ -100,11 +101,6 @@ def _kinematics(
     xh = start + np.concatenate([[0.0], np.cumsum(0.5 * (vh[1:] + vh[:-1]) * (dt / 2))])
     x_row = xh[0:-1:2]
     return _Kinematics(xh[1::2] if midpoint else x_row, x_row, vh[0:-1:2])
-
-
-#: Highest speed accepted [m/s] (216 km/h, far above any truck's limiter): a larger
-#: number is almost certainly km/h given as m/s.
-MAX_SPEED = 60.0
 
 
 def _check_speeds(v: np.ndarray, what: str) -> np.ndarray:
