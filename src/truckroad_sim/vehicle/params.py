@@ -97,6 +97,13 @@ def _finite(obj: Any, unit: str, hint: str, *names: str) -> None:
             _fail(obj, name, v, unit, "must be a finite number", hint)
 
 
+def _in_range(obj: Any, name: str, lo: float, hi: float, unit: str, hint: str) -> None:
+    """Field ``name`` must be a finite number in [lo, hi]."""
+    v = getattr(obj, name)
+    if not (_is_real(v) and lo <= v <= hi):
+        _fail(obj, name, v, unit, f"must be in [{lo:g}, {hi:g}]", hint)
+
+
 def _positive_tuple(obj: Any, name: str, n: int, unit: str, hint: str) -> None:
     """Field ``name`` must be a tuple of ``n`` positive finite numbers."""
     v = getattr(obj, name)
@@ -248,16 +255,10 @@ class Damper:
         _non_negative(self, "Ns/m", "0 removes the damping", "rebound", "compression")
         if self.knee_velocity is not None:
             _positive(self, "m/s", "None for a linear damper", "knee_velocity")
-        v = self.knee_slope_ratio
-        if not (_is_real(v) and 0.0 <= v <= 1.0):
-            _fail(
-                self,
-                "knee_slope_ratio",
-                v,
-                "",
-                "must be in [0, 1]",
-                "the slope above the blow-off knee as a fraction of the slope below (0.25-0.5)",
-            )
+        _in_range(
+            self, "knee_slope_ratio", 0.0, 1.0, "",
+            "the slope above the blow-off knee as a fraction of the slope below (0.25-0.5)",
+        )  # fmt: skip
         if self.compression > self.rebound:
             # Unusual but not impossible (a reversed asymmetry study): warn, do not refuse.
             warnings.warn(
@@ -359,16 +360,10 @@ class Bellows:
         _positive(self, "m^3", "air volume at design height (bellows and piston)", "volume")
         _positive(self, "Pa", "atmospheric pressure, 101325 Pa at sea level", "p_atm")
         _positive(self, "", "bellows travel per wheel travel (1.0-1.7)", "lever_ratio")
-        n = self.polytropic_exponent
-        if not (_is_real(n) and 1.0 <= n <= 1.67):
-            _fail(
-                self,
-                "polytropic_exponent",
-                n,
-                "",
-                "must be in [1, 1.67]",
-                "1.0 isothermal to 1.4 adiabatic for air (1.3-1.4 dynamic)",
-            )
+        _in_range(
+            self, "polytropic_exponent", 1.0, 1.67, "",
+            "1.0 isothermal to 1.4 adiabatic for air (1.3-1.4 dynamic)",
+        )  # fmt: skip
         k = self.n_pieces
         if not (isinstance(k, numbers.Integral) and not isinstance(k, bool) and k >= 1):
             _fail(self, "n_pieces", k, "", "must be an integer >= 1", "12 fits to < 0.1 %")
