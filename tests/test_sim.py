@@ -236,3 +236,5 @@ def test_an_ecu_period_off_the_physics_grid_is_reported(unladen) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)  # the default 2 ms step divides it
         simulate(noise_road(200.0), 20.0, unladen, duration=0.5)
+        # with the ECU off its timing does not matter: no warning
+        simulate(noise_road(200.0), 20.0, "unladen", duration=0.5, timestep=0.004, ecu=False)

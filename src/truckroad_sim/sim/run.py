@@ -9,7 +9,6 @@ the ECU decisions and the Drive's record buffers.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import warnings
@@ -339,8 +338,7 @@ class DriveRun:
 
         # ECU samples and their targets are known in advance (time and speed only). With
         # the ECU off its timing does not matter: no warning about a period off the grid.
-        quiet = warnings.catch_warnings() if not ecu else contextlib.nullcontext()
-        with quiet:
+        with warnings.catch_warnings():
             if not ecu:
                 warnings.simplefilter("ignore", UserWarning)
             self.ctl = ctl = LevelController(
