@@ -7,6 +7,7 @@ or observations outside the space, or was silently clipped or ignored; the manua
 """
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -226,3 +227,42 @@ def test_route_length_with_the_frozen_training_set_is_an_error():
     with pytest.raises(ValueError, match=r"route_length 500.0 with route_set='train'"):
         RideHeightEnv(version="v1", route_set="train", route_length=500.0)
     RideHeightEnv(version="v1", route_set="train")  # without it: fine
+
+
+def test_async_vector_env_renders_after_the_parent_rendered():
+    # llvmpipe's worker threads do not survive fork: a forked AsyncVectorEnv worker
+    # rendering after its parent had rendered hung for ever (gl_context now asks
+    # llvmpipe to rasterise in the calling thread unless the user set LP_NUM_THREADS)
+    from truckroad_sim.sim.render import gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL")
+    code = (
+        "import gymnasium as gym\n"
+        "import truckroad_sim.env\n"
+        "kw = dict(render_mode='rgb_array', route_length=300.0)\n"
+        "e = gym.make('TruckRoad/RideHeight-v1', **kw)\n"
+        "e.reset(seed=0)\n"
+        "e.render()\n"
+        "v = gym.make_vec('TruckRoad/RideHeight-v1', 2, vectorization_mode='async', **kw)\n"
+        "v.reset(seed=0)\n"
+        "frames = v.render()\n"
+        "print([f.shape for f in frames], min(int(f.max()) for f in frames))\n"
+        "v.close()\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("LP_NUM_THREADS", "DISPLAY")}
+    env.pop("WAYLAND_DISPLAY", None)
+    # its own process group, so that a hang takes the forked workers down with it
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env, start_new_session=True,
+    )  # fmt: skip
+    try:
+        stdout, stderr = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the async vector env's render() hung after the parent had rendered")
+    assert proc.returncode == 0, stderr[-800:]
+    shapes, top = stdout.rsplit("]", 1)
+    assert shapes == "[(320, 480, 3), (320, 480, 3)" and int(top) > 0

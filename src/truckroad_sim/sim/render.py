@@ -57,7 +57,19 @@ TILE = 2.0
 def gl_context(width: int, height: int) -> Any:
     """An offscreen OpenGL context of ``width`` x ``height`` [px], its backend chosen now
     from ``MUJOCO_GL`` (EGL when unset; ``osmesa``; else MuJoCo's default), not when
-    mujoco was first imported."""
+    mujoco was first imported.
+
+    Mesa's software rasteriser (llvmpipe, what EGL and OSMesa give on CPU-only
+    machines) starts worker threads with its first context, and threads do not survive
+    ``fork``: a forked child that renders after its parent did waits for them forever.
+    gymnasium's ``AsyncVectorEnv`` forks by default on Linux, so an env rendered in the
+    parent hung every worker's ``render()``. Unless the user set ``LP_NUM_THREADS``,
+    llvmpipe is asked to rasterise in the calling thread: at these frame sizes the cost
+    is within the timing noise (about 15 ms per 480 x 320 frame either way), and GPU
+    drivers ignore the variable. It is read when the first context is made, so it is set
+    here, before that.
+    """
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     backend = os.environ.get("MUJOCO_GL", "").strip().lower()
     if backend in ("", "egl"):
         from mujoco.egl import GLContext
