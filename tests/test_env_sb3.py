@@ -234,3 +234,33 @@ def test_labelled_teacher_data_follows_each_routes_label(tmp_path):
     # the dock action exactly where the dock is within the label (float32 observations)
     assert dock.any() and (dist[dock] <= 300.0 + 1e-2).all() and (dist[~dock] > 300.0 - 1e-2).all()
     assert np.isfinite(ret).all() and ret.shape == y.shape == (x.shape[0],)
+
+
+def test_sb3_vec_env_renders_through_get_images_and_env_method():
+    # SB3's VecEnv.render() and VecVideoRecorder call get_images(); it was not
+    # implemented, and env_method("render") raised
+    from truckroad_sim.env.sb3 import RideHeightSB3VecEnv
+    from truckroad_sim.sim.render import gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL")
+    venv = RideHeightSB3VecEnv(2, seed=0, render_mode="rgb_array", route_length=300.0)
+    try:
+        venv.reset()
+        venv.step(np.array([2, 0]))
+        frames = venv.get_images()
+        same = venv.venv.render()  # the vector env's own frames of the same state
+        assert len(frames) == 2 and all(f.shape == (320, 480, 3) for f in frames)
+        assert all(np.array_equal(f, g) for f, g in zip(frames, same, strict=True))
+        assert frames[0].max() > 0
+        (one,) = venv.env_method("render", indices=[1])
+        assert np.array_equal(one, frames[1])
+        tiled = venv.render(mode="rgb_array")  # SB3 tiles the frames: 2 -> a 2 x 1 grid
+        assert tiled.shape == (640, 480, 3)
+        with pytest.raises(NotImplementedError, match=r"env_method\('reset'\).*render"):
+            venv.env_method("reset")
+    finally:
+        venv.close()
+    plain = RideHeightSB3VecEnv(2, seed=0, route_length=300.0)
+    assert plain.get_images() == [None, None]
+    plain.close()

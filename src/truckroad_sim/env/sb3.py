@@ -134,8 +134,26 @@ class RideHeightSB3VecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         setattr(self.venv, attr_name, value)
 
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One RGB frame (height, width, 3) per truck with ``render_mode="rgb_array"``, so
+        ``render()`` and SB3's ``VecVideoRecorder`` tile them; ``None`` per truck without."""
+        frames = self.venv.render()
+        return list(frames) if frames is not None else [None] * self.num_envs
+
+    #: Methods of the single env that :meth:`env_method` answers per truck: the trucks
+    #: share one batch, so there are no sub-env objects to call anything else on.
+    ENV_METHODS = ("render",)
+
     def env_method(self, method_name: str, *args: Any, indices: Any = None, **kw: Any) -> list:
-        raise NotImplementedError("the trucks share one batch: call methods on .venv")
+        """Per-truck results of ``method_name`` (only :attr:`ENV_METHODS`)."""
+        if method_name == "render" and not args and not kw:
+            frames = self.get_images()
+            return [frames[i] for i in self._indices(indices)]
+        raise NotImplementedError(
+            f"env_method({method_name!r}): the trucks share one mujoco.batch, so there is no "
+            f"sub-env object per truck; supported: {', '.join(self.ENV_METHODS)} (without "
+            "arguments). Call the vector env's own methods on .venv"
+        )
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
