@@ -188,7 +188,7 @@ def test_estimate_prints_can_log_warnings_on_one_line(tmp_path, capsys) -> None:
     main(["estimate", str(cut)])
     err = capsys.readouterr().err
     lines = [ln for ln in err.splitlines() if "truncated BLF" in ln]
-    assert len(lines) == 1 and lines[0].startswith(f"warning: {cut}: truncated BLF")
+    assert len(lines) == 1 and lines[0].startswith(f"truckroad: warning: {cut}: truncated BLF")
     assert "CanLogWarning" not in err and "warnings.warn" not in err
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from truckroad_sim.cli import warn
+
 __all__ = ["register", "source_address"]
 
 
@@ -120,7 +122,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
-    import sys
     import warnings
 
     import numpy as np
@@ -153,7 +154,7 @@ def _export(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore", CanLogWarning)  # printed below, once
         frames = encode(bus, rng)
     for w in frames.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        warn(str(w))
     for out in args.output:
         _, truth = export_log(
             frames,
@@ -204,7 +205,7 @@ def _decode(args: argparse.Namespace) -> int:
     )
     print(log.summary(warnings=False))
     for w in log.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        warn(str(w))
     if args.npz:
         buf = io.BytesIO()
         arrays = {}

@@ -19,10 +19,11 @@ With ``--video`` and no ``--duration`` only the rendered time is simulated.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from truckroad_sim.cli import warn
 
 __all__ = ["MAX_GIF_FPS", "register", "run_drive_stage"]
 
@@ -339,9 +340,8 @@ def run_drive_stage(
         f"({time.perf_counter() - t0:.2f} s)"
     )
     if not health.ok:
-        print(
-            f"truckroad: warning: {scenario.name}: the drive is physically implausible "
-            "(see IMPLAUSIBLE above); its outputs are written but should not be trusted",
-            file=sys.stderr,
+        warn(
+            f"{scenario.name}: the drive is physically implausible (see IMPLAUSIBLE above); "
+            "its outputs are written but should not be trusted"
         )
     return summary, road, drive

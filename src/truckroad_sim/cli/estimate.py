@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from truckroad_sim.cli import warn
 from truckroad_sim.cli.can import source_address
 
 __all__ = ["load_signal", "register"]
@@ -191,7 +192,6 @@ def _signal_from_can_log(path, axle_load, ecu_cutoff, resolution, sources=None):
     filled in by index; a stretch of more than :data:`MAX_GAP_S` without level or speed
     cuts the log, and the longest stretch without one is estimated, with a warning.
     """
-    import sys
 
     import numpy as np
 
@@ -234,7 +234,7 @@ def _signal_from_can_log(path, axle_load, ecu_cutoff, resolution, sources=None):
         _, w = log.series("VW.AxleWeight")
         axle_load = float(np.mean(w)) if w.size else None
     for note in notes:
-        print(f"warning: {path}: {note}", file=sys.stderr)
+        warn(f"{path}: {note}")
     return LevelSignal(
         y,
         fs,
@@ -363,9 +363,9 @@ def _on_schedule(path, t, y, notes):
 
 
 def _quietly(path: Path, read):
-    """``read()``, with each CanLogWarning printed as one line "warning: <file>: <message>"
+    """``read()``, with each CanLogWarning printed as one line "truckroad: warning: <file>:
+    <message>"
     instead of Python's two-line warning with the source line of the library."""
-    import sys
     import warnings
 
     from truckroad_sim.can import CanLogWarning
@@ -379,7 +379,7 @@ def _quietly(path: Path, read):
             continue
         msg = " ".join(str(w.message).split())
         msg = msg.removeprefix(f"{path}: ").removeprefix(f"{path.name}: ")
-        print(f"warning: {path}: {msg}", file=sys.stderr)
+        warn(f"{path}: {msg}")
     return out
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TextIO
 
 from truckroad_sim import __version__
+from truckroad_sim.cli import warn
 from truckroad_sim.config import ConfigError
 
 __all__ = ["build_parser", "main"]
@@ -91,8 +92,7 @@ def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:
         line: str | None = None,
     ) -> None:
         if category.__module__.startswith("truckroad_sim") or filename.startswith(_PACKAGE_DIR):
-            text = "; ".join(x.strip() for x in str(message).splitlines() if x.strip())
-            print(f"truckroad: warning: {text}", file=file or sys.stderr)
+            warn(str(message))
         else:
             fallback(message, category, filename, lineno, file, line)
 
