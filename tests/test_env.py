@@ -914,3 +914,26 @@ def test_split_step_re_runs_a_truck_whose_pulse_starts_before_the_split():
     assert (int(vc.p_start[1]), int(vc.p_stop[1])) == (int(sc.p_start[0]), int(sc.p_stop[0]))
     assert k0 < vc.p_start[1] < k0 + 175  # the case in question: a pulse before the split
     assert k0 + 175 <= vc.p_start[0]  # truck 0's pulse, where the split was
+
+
+def test_a_routes_run_does_not_depend_on_the_routes_beside_it():
+    # run_policy reset sub-env i with seed + i, so the preview noise of a route (and a
+    # preview agent's return on it) changed with its place in the list: evaluating two
+    # test routes did not reproduce their runs in the 40-route test set
+    from truckroad_sim.env.evaluate import episode_seeds
+
+    kw = {"version": "v1", "preview_range": 30.0, "preview_points": 20, "max_episode_steps": 40}
+    probe = RideHeightEnv(**kw)
+    a, b = (probe.feature_names.index(f"preview_{k}") for k in (18, 19))
+
+    def noisy(obs, info, first):  # acts on the noise of two preview points
+        return np.where(obs[:, b] > obs[:, a], 0, 2)
+
+    pair = run_policy(noisy, ["v1-test-001", "v1-test-002"], seed=3, nthread=1, **kw)
+    alone = run_policy(noisy, ["v1-test-002"], seed=3, nthread=1, **kw)
+    assert pair[1].reward == alone[0].reward
+    assert pair[1].totals == alone[0].totals
+    other = run_policy(noisy, ["v1-test-002"], seed=4, nthread=1, **kw)
+    assert other[0].reward != alone[0].reward  # the noise does reach the policy
+    s = episode_seeds(3, ["v1-test-001", "v1-test-002", "v1-test-001"])
+    assert s[0] == s[2] != s[1]

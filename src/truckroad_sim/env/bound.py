@@ -69,7 +69,7 @@ from typing import Any
 import numpy as np
 
 from truckroad_sim.env.core import DOCK_REACH
-from truckroad_sim.env.evaluate import RunResult, run_policy
+from truckroad_sim.env.evaluate import RunResult, episode_seeds, run_policy
 from truckroad_sim.env.routes import RouteSpec, frozen_route
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
@@ -263,9 +263,10 @@ def fan_out_switches(
 
     Route ``i`` is driven with ``cruise[i]`` (one action per agent step) and, for each
     step ``s`` of ``switches[i]``, from a copy of the env taken before step ``s``, with
-    ``action`` from ``s`` to the end. All routes run in one vector env (sub-env ``i``
-    reset with ``seed + i``, as :func:`~truckroad_sim.env.evaluate.run_policy`, or with
-    ``seed[i]`` for a sequence: a route listed twice keeps its own seed); a truck
+    ``action`` from ``s`` to the end. All routes run in one vector env (each route's
+    episode reset with :func:`~truckroad_sim.env.evaluate.episode_seeds` of ``seed``, as
+    :func:`~truckroad_sim.env.evaluate.run_policy` does, or with ``seed[i]`` for a
+    sequence); a truck
     waiting for the others' switch steps is paused (not stepped), which leaves its state
     untouched, and the rewards are summed in the order ``run_policy`` sums them, so each
     return equals a ``run_policy`` drive of the switched schedule to the bit.
@@ -274,7 +275,7 @@ def fan_out_switches(
     """
     n = len(specs)
     env = RideHeightVectorEnv(n, nthread=nthread, autoreset=False, **env_kwargs)
-    seeds = [seed + i for i in range(n)] if isinstance(seed, int) else [int(x) for x in seed]
+    seeds = episode_seeds(seed, specs) if isinstance(seed, int) else [int(x) for x in seed]
     env.reset(seed=seeds, options={"routes": list(specs)})
     plans = [sorted({int(s) for s in sw}) for sw in switches]
     ranks = max((len(p) for p in plans), default=0)
@@ -478,7 +479,7 @@ def clairvoyant_bound(
         for i in range(n):
             cruise.append(np.full(cruise[i].size, normal, dtype=np.int64))
         twice = [specs[i % n] for i in range(2 * n)]
-        seeds2 = [seed + i % n for i in range(2 * n)]
+        seeds2 = episode_seeds(seed, twice)
         searched = [
             (j % n) in with_dock and (j < n or not np.array_equal(cruise[j], cruise[j - n]))
             for j in range(2 * n)

@@ -15,6 +15,7 @@ policy and learned agents may vary.
 from __future__ import annotations
 
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -39,6 +40,7 @@ __all__ = [
     "bootstrap_mean",
     "compare",
     "dock_returns",
+    "episode_seeds",
     "evaluate",
     "format_table",
     "pareto_plot",
@@ -112,6 +114,23 @@ def _spec(route: str | RouteSpec) -> RouteSpec:
     return route if isinstance(route, RouteSpec) else frozen_route(route)
 
 
+def episode_seeds(seed: int, routes: Sequence[str | RouteSpec]) -> list[int]:
+    """Reset seed of each route's episode in an evaluation with ``seed``.
+
+    Drawn from ``seed`` and the route's name (``numpy.random.SeedSequence`` of the two,
+    the name by its CRC-32), not from the route's place in the list: a route's run (the
+    noise and dropouts of its road preview) is then the same whichever routes are
+    driven beside it, so a subset of a test set reproduces the full set's runs, and a
+    route listed twice gets the same episode twice.
+    """
+    out = []
+    for r in routes:
+        name = _spec(r).name
+        ss = np.random.SeedSequence([int(seed), zlib.crc32(name.encode("utf-8"))])
+        out.append(int(ss.generate_state(1)[0]))
+    return out
+
+
 def run_policy(
     policy: Policy | Callable[..., np.ndarray],
     routes: Sequence[str | RouteSpec],
@@ -132,7 +151,8 @@ def run_policy(
     routes : sequence of str or RouteSpec
         Frozen route names or specs, one sub-env each.
     seed : int
-        Seed of the vector env's reset (sub-env ``i`` gets ``seed + i``).
+        Seed of the evaluation: each route's episode is reset with
+        :func:`episode_seeds` of it (its own seed whichever routes run beside it).
     nthread : int
         MuJoCo threads (0: all CPUs).
     progress : callable, optional
@@ -144,7 +164,7 @@ def run_policy(
     """
     env = RideHeightVectorEnv(len(routes), nthread=nthread, autoreset=False, **env_kwargs)
     specs = [_spec(r) for r in routes]
-    obs, info = env.reset(seed=seed, options={"routes": specs})
+    obs, info = env.reset(seed=episode_seeds(seed, specs), options={"routes": specs})
     n = len(routes)
     total_steps = int(env.core.n_decisions.sum())
     if env.config.max_episode_steps is not None:
