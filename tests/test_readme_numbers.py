@@ -277,6 +277,20 @@ def test_route_sets_and_docks(readme) -> None:
     assert all(round(d[0] / 1e3) == 2 for d in docks)  # the dock ends the 2 km route
     off = sum(abs(d[1]) > 0.0 for d in docks)
     assert f"at the {off} test docks not at normal height" in readme
+    # The wait of a driver who docks on arrival: dock_at_stop's time outside the height
+    # window at those docks (driving at normal level it never leaves the driving window).
+    v1 = json.loads((RIDE / "v1.json").read_text())
+    off_normal = {r for r, d in zip(route_names("v1-test"), docks, strict=True) if d[1] != 0.0}
+    wait = [
+        r["totals"]["window_time"]
+        for r in v1["runs"]
+        if r["policy"] == "dock_at_stop" and r["route"] in off_normal
+    ]
+    assert len(wait) == off
+    lo, hi, med = _find(
+        readme, r"waits for the level controller \((\d+)-(\d+) s, median (\d+) s", "README"
+    )
+    assert _range_ok(lo, hi, wait, 0.0) and _same(med, float(np.median(wait)), 0.0)
 
 
 def _curve(name: str) -> list[dict[str, float]]:
