@@ -937,3 +937,10 @@ def test_a_routes_run_does_not_depend_on_the_routes_beside_it():
     assert other[0].reward != alone[0].reward  # the noise does reach the policy
     s = episode_seeds(3, ["v1-test-001", "v1-test-002", "v1-test-001"])
     assert s[0] == s[2] != s[1]
+    # the random baseline draws per episode too (its draws were shared by all routes)
+    probe = RideHeightVectorEnv(1, nthread=1, **kw)
+    runs = {}
+    for routes in (["v1-test-001", "v1-test-002"], ["v1-test-002"]):
+        rand = make_baseline("random", probe, seed=3)
+        runs[len(routes)] = run_policy(rand, routes, seed=3, nthread=1, **kw)[-1].reward
+    assert runs[1] == runs[2]

@@ -367,7 +367,11 @@ class Oracle(Policy):
 
 
 class RandomLevel(Policy):
-    """A random preset held for a random 5-30 s (exploration reference)."""
+    """A random preset held for a random 5-30 s (exploration reference).
+
+    Each episode draws from its own generator, seeded at its first step from ``seed``
+    and the route's name when the info carries it (``env.routes.episode_seed``), so a
+    route's random run does not depend on the routes driven beside it."""
 
     name = "random"
 
@@ -376,21 +380,31 @@ class RandomLevel(Policy):
     ) -> None:
         super().__init__(level_values, feature_names)
         self.period = period  # [s] per call: the env's decision period
-        self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)  # episodes whose info has no route name
+        self.rngs: list[np.random.Generator] = []
         self.current = np.zeros(0, dtype=np.int64)
         self.left = np.zeros(0)
 
     def __call__(self, obs, info, first):
+        from truckroad_sim.env.routes import episode_seed
+
         n = obs.shape[0]
         if self.current.size != n:
             self.current = np.full(n, self.normal, dtype=np.int64)
             self.left = np.zeros(n)
+            self.rngs = [self.rng] * n
+        first = np.asarray(first, dtype=bool)
         self.left[first] = 0.0
-        new = self.left <= 0.0
-        k = int(new.sum())
-        if k:
-            self.current[new] = self.rng.integers(0, self.levels.size, k)
-            self.left[new] = self.rng.uniform(5.0, 30.0, k)
+        names = info.get("route") if isinstance(info, Mapping) else None
+        if names is not None and self.seed is not None:
+            names = np.broadcast_to(np.asarray(names, dtype=object), (n,))
+            for i in np.flatnonzero(first):
+                self.rngs[i] = np.random.default_rng(episode_seed(self.seed, names[i]))
+        for i in np.flatnonzero(self.left <= 0.0):
+            g = self.rngs[i]
+            self.current[i] = g.integers(0, self.levels.size)
+            self.left[i] = g.uniform(5.0, 30.0)
         self.left -= self.period
         return self.current.copy()
 

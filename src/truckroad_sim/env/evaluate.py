@@ -15,7 +15,6 @@ policy and learned agents may vary.
 from __future__ import annotations
 
 import time
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -30,7 +29,13 @@ from truckroad_sim.env.baselines import (
     Policy,
     make_baseline,
 )
-from truckroad_sim.env.routes import FROZEN_ROUTES, RouteSpec, frozen_route, route_set
+from truckroad_sim.env.routes import (
+    FROZEN_ROUTES,
+    RouteSpec,
+    episode_seed,
+    frozen_route,
+    route_set,
+)
 from truckroad_sim.env.vector import RideHeightVectorEnv
 
 __all__ = [
@@ -117,18 +122,13 @@ def _spec(route: str | RouteSpec) -> RouteSpec:
 def episode_seeds(seed: int, routes: Sequence[str | RouteSpec]) -> list[int]:
     """Reset seed of each route's episode in an evaluation with ``seed``.
 
-    Drawn from ``seed`` and the route's name (``numpy.random.SeedSequence`` of the two,
-    the name by its CRC-32), not from the route's place in the list: a route's run (the
-    noise and dropouts of its road preview) is then the same whichever routes are
-    driven beside it, so a subset of a test set reproduces the full set's runs, and a
-    route listed twice gets the same episode twice.
+    :func:`~truckroad_sim.env.routes.episode_seed` of ``seed`` and the route's name, not
+    ``seed`` plus the route's place in the list: a route's run (the noise and dropouts
+    of its road preview) is then the same whichever routes are driven beside it, so a
+    subset of a test set reproduces the full set's runs, and a route listed twice gets
+    the same episode twice.
     """
-    out = []
-    for r in routes:
-        name = _spec(r).name
-        ss = np.random.SeedSequence([int(seed), zlib.crc32(name.encode("utf-8"))])
-        out.append(int(ss.generate_state(1)[0]))
-    return out
+    return [episode_seed(seed, _spec(r).name) for r in routes]
 
 
 def run_policy(

@@ -16,6 +16,7 @@ import json
 import math
 import numbers
 import tomllib
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -37,6 +38,7 @@ __all__ = [
     "Route",
     "RouteSpec",
     "check_draw_options",
+    "episode_seed",
     "frozen_route",
     "load_routes",
     "realise",
@@ -373,6 +375,16 @@ class Route:
 def _real(value: Any) -> bool:
     """A real number (numpy scalars too), not a bool."""
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def episode_seed(seed: int, name: str) -> int:
+    """Seed of the episode on route ``name`` in an evaluation with ``seed``.
+
+    ``numpy.random.SeedSequence`` of the seed and the CRC-32 of the name: the same for
+    a route whatever else is driven beside it or in which order, different between
+    routes and between seeds, and stable across Python versions and processes."""
+    ss = np.random.SeedSequence([int(seed), zlib.crc32(str(name).encode("utf-8"))])
+    return int(ss.generate_state(1)[0])
 
 
 def check_draw_options(
