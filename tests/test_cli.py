@@ -69,7 +69,7 @@ def test_road_stage_on_the_bundled_scenario(tmp_path, capsys):
     assert "[4/4]" in capsys.readouterr().out
 
 
-def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
+def test_run_takes_one_scenario_through_the_whole_chain(tmp_path, repo_root):
     # road -> MuJoCo truck -> ECU -> BLF log -> decoded -> Method 1 along the route
     assert main(["run", "country_route", "-o", str(tmp_path)]) == 0
     out = tmp_path / "country_route"
@@ -85,8 +85,9 @@ def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "run_summary.json").read_text())
     assert summary["drive_health"]["ok"], summary["drive_health"]["flags"]
-    # No larger than needed: 272,557 records; float64 made 93 MB for the drive and as
-    # much again for the sidecar, float32 but t/speed/x gives 45 MB each.
+    # No larger than needed: float64 made 93 MB for the drive and as much again for the
+    # sidecar at the former 1 ms step; float32 but t/speed/x gives 23 MB each at the
+    # RK4 2 ms default.
     assert (out / "drive.npz").stat().st_size < 50e6
     assert (out / "drive.blf.truth.npz").stat().st_size < 50e6
     every = summary["windows"]
@@ -138,6 +139,22 @@ def test_run_takes_one_scenario_through_the_whole_chain(tmp_path):
     d = [w["m2_index_m"] for w in every if w["true_class"] == "D"]
     a = [w["m2_index_m"] for w in every if w["true_class"] == "A"]
     assert min(d) > 3 * max(a)
+    # The README's rows of `run` and `drive` describe this run.
+    readme = " ".join((repo_root / "README.md").read_text().split())
+    head = acc["text"].split(" (")[0]  # "8 of 8 valid independent windows right"
+    assert f'("{head}"' in readme, acc["text"]
+    lift = [w for w in indep if not w["valid"] and "lift-off" in w["reason"]]
+    roll = [w for w in indep if not w["valid"] and "rolls off" in w["reason"]]
+    assert len(lift) + len(roll) + len(valid) == len(indep)
+    assert {w["true_class"] for w in lift} == {"D"} and {w["true_class"] for w in roll} == {"A"}
+    text = (
+        f"of the {len(indep)}, the {len(lift)} on class D are refused by the lift-off guard "
+        f"and {len(roll)} on class A by the roll-off guard, a false alarm "
+        f"{abs(roll[0]['error_db']):.2f} dB off"
+    )
+    assert text in readme, text
+    size = (out / "drive.npz").stat().st_size / 1e6
+    assert f"{size:.0f} MB for the 6 km route" in readme, size
 
 
 def test_road_generate_classify_plot(tmp_path, capsys):
