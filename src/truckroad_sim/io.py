@@ -39,6 +39,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "check_output_file",
     "clean_stale_temporaries",
     "ensure_output_dir",
     "file_sha256",
@@ -126,13 +127,62 @@ def clean_stale_temporaries(path: str | Path) -> list[Path]:
     return removed
 
 
+def check_output_file(path: str | Path, option: str = "") -> Path:
+    """Check that ``path`` can be written as a file, creating its folder if need be.
+
+    Call it before any long computation (a bad ``--json`` must fail in a second, not
+    after the simulation); the atomic writers of this module call it too, so the error
+    names the file asked for, not the temporary beside it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to be written.
+    option : str
+        The command-line option that gave it (``"--json"``), named in the message.
+
+    Raises
+    ------
+    OutputPathError
+        If ``path`` is a folder, one of its parents is a file, or its folder cannot be
+        created or written to; the message names ``path`` and what is wrong.
+    """
+    p = Path(path)
+    w = f"{option} {p}" if option else str(p)
+    if p.is_dir():
+        raise OutputPathError(f"{w}: is a folder, not a file name; give a file path")
+    for anc in p.parents:
+        if anc.exists() or anc.is_symlink():
+            if not anc.is_dir():
+                raise OutputPathError(
+                    f"{w}: cannot write it, {anc} is a file, not a folder; choose another path"
+                )
+            break
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(
+            f"{w}: cannot create its folder {p.parent}: {exc.strerror or exc}; choose another path"
+        ) from None
+    if not os.access(p.parent, os.W_OK | os.X_OK):
+        raise OutputPathError(
+            f"{w}: cannot write it, its folder {p.parent} is not writable; choose another path"
+        )
+    return p
+
+
 def _mkstemp(p: Path) -> tuple[int, str]:
-    p.parent.mkdir(parents=True, exist_ok=True)
+    check_output_file(p)
     clean_stale_temporaries(p)
-    # The target's suffix stays last, for writers that dispatch on it.
-    return tempfile.mkstemp(
-        prefix=f".{p.name}.{os.getpid()}.", suffix=f".tmp{p.suffix}", dir=p.parent
-    )
+    try:
+        # The target's suffix stays last, for writers that dispatch on it.
+        return tempfile.mkstemp(
+            prefix=f".{p.name}.{os.getpid()}.", suffix=f".tmp{p.suffix}", dir=p.parent
+        )
+    except OSError as exc:  # e.g. a read-only file system, which os.access does not see
+        raise OutputPathError(
+            f"{p}: cannot write in {p.parent}: {exc.strerror or exc}; choose another path"
+        ) from None
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -111,7 +111,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         run_policy,
         summarise,
     )
+    from truckroad_sim.io import check_output_file
 
+    for option in ("json", "plot"):
+        if getattr(args, option) is not None:  # before the evaluation, which can take hours
+            check_output_file(getattr(args, option), "--" + option)
     kw: dict = {"version": args.version, "drag_per_10mm": args.drag_per_10mm}
     if args.preview:
         if args.version != "v1":

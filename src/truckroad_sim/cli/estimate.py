@@ -420,8 +420,11 @@ def _truth(path: Path):
 
 def _estimate(args: argparse.Namespace) -> int:
     from truckroad_sim.estimator import Method1Config, estimate, estimate_along
-    from truckroad_sim.io import FileFormatError, atomic_write_json
+    from truckroad_sim.io import FileFormatError, atomic_write_json, check_output_file
 
+    for option in ("json", "plot", "sensitivity_plot"):
+        if getattr(args, option) is not None:  # before any work
+            check_output_file(getattr(args, option), "--" + option.replace("_", "-"))
     try:
         sig = load_signal(
             args.file,

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from truckroad_sim.figures import save_figure
-from truckroad_sim.io import atomic_write_json
+from truckroad_sim.io import atomic_write_json, check_output_file
 
 __all__ = ["default_plot_path", "register"]
 
@@ -176,6 +176,9 @@ def _load_part(args: argparse.Namespace):
 def _classify(args: argparse.Namespace) -> int:
     from truckroad_sim.provenance import provenance
 
+    for option in ("json", "plot"):
+        if getattr(args, option) is not None:  # before any work
+            check_output_file(getattr(args, option), "--" + option)
     road = _load_part(args)
     res = _classified(
         args,

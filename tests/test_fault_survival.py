@@ -1,0 +1,119 @@
+"""Fault survival of the commands: bad output paths, interruptions, resumes.
+
+The project rule: a crash never loses finished work (outputs written atomically, long
+runs resumable), and a bad output path is a one-line error naming the path, with exit
+status 2, found before the long computation rather than after it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from truckroad_sim.cli.main import main
+
+
+@pytest.fixture
+def road_file(tmp_path: Path) -> Path:
+    path = tmp_path / "c.npz"
+    assert main(["road", "generate", "--class", "C", "--length", "200", "-o", str(path)]) == 0
+    return path
+
+
+def _bad_outputs(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    """Output paths that cannot be written, with the words the error must contain."""
+    (tmp_path / "folder.json").mkdir()
+    (tmp_path / "plain").write_text("a file")
+    return {
+        "existing folder": (tmp_path / "folder.json", "is a folder"),
+        "parent is a file": (tmp_path / "plain" / "x.json", "plain is a file"),
+    }
+
+
+@pytest.mark.parametrize("case", ["existing folder", "parent is a file"])
+@pytest.mark.parametrize("option", ["--json", "--plot"])
+def test_road_classify_output_errors_name_the_path_and_exit_2(
+    road_file, tmp_path, capsys, case, option
+):
+    capsys.readouterr()
+    path, words = _bad_outputs(tmp_path)[case]
+    assert main(["road", "classify", str(road_file), option, str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and f"{option} {path}: " in err and words in err, err
+    assert ".tmp" not in err  # the temporary beside the target is not the user's path
+    assert "record 200.0 m" not in out  # refused before the road was classified
+
+
+def test_road_generate_onto_a_folder_names_the_folder(tmp_path, capsys):
+    path = tmp_path / "folder.npz"
+    path.mkdir()
+    argv = ["road", "generate", "--class", "C", "--length", "200", "-o", str(path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: is a folder" in err and ".tmp" not in err, err
+    assert list(tmp_path.iterdir()) == [path]  # no temporary left beside it
+
+
+@pytest.mark.parametrize("case", ["existing folder", "parent is a file"])
+@pytest.mark.parametrize("writer", ["bytes", "path", "beside"])
+def test_the_atomic_writers_name_the_target_not_their_temporary(tmp_path, case, writer):
+    from truckroad_sim.io import OutputPathError, atomic_path, atomic_write_bytes, temp_beside
+
+    path, words = _bad_outputs(tmp_path)[case]
+
+    def write() -> None:
+        if writer == "bytes":
+            atomic_write_bytes(path, b"{}")
+        elif writer == "path":
+            with atomic_path(path) as tmp:
+                tmp.write_text("{}")
+        else:
+            temp_beside(path)
+
+    with pytest.raises(OutputPathError) as info:
+        write()
+    assert str(info.value).startswith(f"{path}: ") and words in str(info.value)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_folder_is_named_as_not_writable(road_file, tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        assert main(["road", "classify", str(road_file), "--json", str(ro / "x.json")]) == 2
+    finally:
+        ro.chmod(0o755)
+    err = capsys.readouterr().err
+    assert f"--json {ro / 'x.json'}: " in err and "not writable" in err and ".tmp" not in err
+
+
+def test_env_evaluate_checks_its_outputs_before_evaluating(tmp_path, capsys, monkeypatch):
+    import truckroad_sim.env.evaluate as evaluate_module
+
+    def evaluate(*args, **kwargs):
+        raise AssertionError("evaluated before the output paths were checked")
+
+    monkeypatch.setattr(evaluate_module, "evaluate", evaluate)
+    for path, words in _bad_outputs(tmp_path).values():
+        for option in ("--json", "--plot"):
+            argv = ["env", "evaluate", "--version", "v1", "--count", "1", option, str(path)]
+            assert main([*argv, "--quiet"]) == 2, option
+            err = capsys.readouterr().err
+            assert f"{option} {path}: " in err and words in err, err
+
+
+def test_estimate_checks_its_outputs_before_reading_the_input(tmp_path, capsys, monkeypatch):
+    import truckroad_sim.cli.estimate as estimate_cli
+
+    def load_signal(*args, **kwargs):
+        raise AssertionError("read the input before the output paths were checked")
+
+    monkeypatch.setattr(estimate_cli, "load_signal", load_signal)
+    for path, words in _bad_outputs(tmp_path).values():
+        for option in ("--json", "--plot", "--sensitivity-plot"):
+            assert main(["estimate", str(tmp_path / "any.npz"), option, str(path)]) == 2
+            err = capsys.readouterr().err
+            assert f"{option} {path}: " in err and words in err, err
