@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from truckroad_sim.cli.main import main
@@ -117,3 +118,85 @@ def test_estimate_checks_its_outputs_before_reading_the_input(tmp_path, capsys, 
             assert main(["estimate", str(tmp_path / "any.npz"), option, str(path)]) == 2
             err = capsys.readouterr().err
             assert f"{option} {path}: " in err and words in err, err
+
+
+# --- interruptions ---
+
+TINY = """
+name = "tiny"
+scenario = "iso_c_1km"
+seeds = 4
+seed = 11
+[grid]
+"road.segments.0.length" = [100.0]
+"road.segments.0.iso_class" = ["C"]
+"drive.speed" = [25.0]
+"sensors.level_chain" = ["analog"]
+"estimator.skip" = [5.0]
+"""
+#: Columns that measure the run, not its result.
+TIMINGS = ("t_road", "t_sim", "t_estimate", "t_total")
+
+
+def _finished(out: Path) -> list[Path]:
+    return sorted(p for p in (out / "parts").glob("*.parquet") if not p.name.startswith("."))
+
+
+def test_sigterm_stops_a_sweep_like_ctrl_c_and_resume_gives_the_same_table(tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from truckroad_sim.validation.results import load_results
+
+    study = tmp_path / "tiny.toml"
+    study.write_text(TINY)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "truckroad_sim", "sweep", str(study), "-o", str(out)]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    # One worker: the cases run in the process that gets the signal.
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a kill there reaches no test runner
+        env=env,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "parts").is_dir() or not _finished(out):
+            assert proc.poll() is None and time.monotonic() < deadline, "no case finished"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 143, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("truckroad: terminated; the finished cases are kept in "), err
+    assert str(out / "parts") in last and "--resume" in last
+    kept = {p.name: p.stat().st_mtime_ns for p in _finished(out)}
+    assert 1 <= len(kept) < 4
+    assert not [p for p in out.rglob(".*") if p.is_file()]  # no temporaries left behind
+    capsys.readouterr()
+    assert main(["sweep", str(study), "-o", str(out), "--workers", "1", "--resume"]) == 0
+    assert f"skipped {len(kept)} finished" in capsys.readouterr().out
+    for name, mtime in kept.items():  # finished cases were not recomputed
+        assert (out / "parts" / name).stat().st_mtime_ns == mtime
+    whole = tmp_path / "whole"
+    assert main(["sweep", str(study), "-o", str(whole), "--workers", "1"]) == 0
+    a, b = load_results(out), load_results(whole)
+    ia, ib = np.argsort(a["case_id"]), np.argsort(b["case_id"])
+    assert list(a["case_id"][ia]) == list(b["case_id"][ib])
+    for column in a.columns:
+        if column not in TIMINGS:  # bit for bit: the project claims reproducible cases
+            va, vb = a[column][ia], b[column][ib]
+            if va.dtype.kind == "f":
+                assert va.tobytes() == vb.tobytes(), column
+            else:
+                assert list(va) == list(vb), column
+

@@ -210,7 +210,7 @@ def test_a_case_that_always_kills_its_worker_becomes_a_failed_row(tmp_path):
     "sig",
     [
         signal.SIGKILL,
-        # the same kernel mechanism (PR_SET_PDEATHSIG) and the parent's Ctrl-C clean-up
+        # the parent's Ctrl-C clean-up (SIGTERM takes the same path), and PR_SET_PDEATHSIG
         pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
         pytest.param(signal.SIGINT, marks=pytest.mark.slow),
     ],
@@ -235,6 +235,8 @@ def test_a_killed_parent_leaves_no_orphans_and_resume_completes(tmp_path, sig):
             proc.wait()
     if sig == signal.SIGINT:
         assert proc.returncode == 130 and "interrupted" in stderr
+    elif sig == signal.SIGTERM:  # unwinds as Ctrl-C does
+        assert proc.returncode == 143 and "terminated" in stderr
     else:
         assert proc.returncode == -sig
     finished = {p.name: p.stat().st_mtime_ns for p in _parts(out)}

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -54,21 +56,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     0 ok; 1 the run finished but its result is flagged (e.g. a physically implausible
     drive) or an unexpected error (one line, ``--debug`` shows the traceback); 2 bad
     input (the message names the file, key or option and what is wrong); 130
-    interrupted.
+    interrupted (SIGINT, Ctrl-C); 143 terminated (SIGTERM, as ``kill``, ``timeout`` or a
+    batch system's time limit send it).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
     shown = warnings.showwarning
     if not args.debug:
         warnings.showwarning = _one_line_warnings(shown)
+    # SIGTERM takes the Ctrl-C path: the clean-up that removes temporaries and stops
+    # workers runs, and the message says what is kept (Python's default dies silently).
+    term = None
+    if threading.current_thread() is threading.main_thread():
+        term = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        how, code = ("terminated", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
+        # A command may add a note saying what it keeps and how to continue.
+        kept = "; ".join(getattr(exc, "__notes__", ()))
         print(
-            "truckroad: interrupted; finished outputs are complete (written atomically)",
+            f"truckroad: {how}; {kept or 'finished outputs are complete (written atomically)'}",
             file=sys.stderr,
         )
-        return 130
+        return code
     except Exception as exc:
         if args.debug:
             raise
@@ -77,6 +88,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     finally:
         warnings.showwarning = shown
+        if term is not None:
+            signal.signal(signal.SIGTERM, term)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that it unwinds as Ctrl-C does."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated(f"signal {signum}")
 
 
 def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:

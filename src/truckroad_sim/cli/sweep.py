@@ -201,6 +201,12 @@ def _sweep(args: argparse.Namespace) -> int:
     except (FileExistsError, NoWorkersError) as exc:
         print(f"truckroad: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:
+        exc.add_note(
+            f"the finished cases are kept in {out / 'parts'}; continue with the same "
+            "command and --resume"
+        )
+        raise
     aside = f", set aside {run.set_aside} stale rows" if run.set_aside else ""
     aside += _implausible(out)
     print(
