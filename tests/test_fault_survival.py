@@ -200,3 +200,23 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_and_resume_gives_the_same_table(tmp_p
             else:
                 assert list(va) == list(vb), column
 
+
+def test_reproduce_into_a_folder_resumes_and_says_what_is_kept(tmp_path, capsys, monkeypatch):
+    import truckroad_sim.validation.runner as runner
+
+    seen = {}
+
+    def run_sweep(sweep, out, **kwargs):
+        seen.update(kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_sweep", run_sweep)
+    results = Path(__file__).resolve().parents[1] / "results"
+    argv = ["reproduce", "model_errors", "--results", str(results), "-o", str(tmp_path / "r")]
+    assert main(argv) == 130
+    assert seen["resume"] is True  # repeating the command continues the interrupted run
+    err = capsys.readouterr().err
+    assert err == (
+        f"truckroad: interrupted; the finished cases are kept in {tmp_path / 'r' / 'parts'}; "
+        "the same command continues\n"
+    )

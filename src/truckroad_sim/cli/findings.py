@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "-o",
         "--output",
         type=Path,
-        help="where to run the study (default: a temporary folder, removed afterwards)",
+        help="where to run the study (default: a temporary folder, removed afterwards); a run "
+        "interrupted there continues where it stopped when the command is repeated",
     )
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     p.add_argument(
@@ -125,7 +126,18 @@ def _reproduce(args: argparse.Namespace) -> int:
         run_dir = args.run or args.output or Path(tmp) / sweep.name
         if args.run is None:
             print(f"reproduce {sweep.name}: {sweep.n_cases} cases -> {run_dir}")
-            run = run_sweep(sweep, run_dir, workers=args.workers)
+            try:
+                # Into -o, an interrupted run continues: resume is keyed on content, so
+                # rows of another version of the study are refused, never mixed in.
+                run = run_sweep(sweep, run_dir, workers=args.workers, resume=bool(args.output))
+            except KeyboardInterrupt as exc:
+                exc.add_note(
+                    f"the finished cases are kept in {run_dir / 'parts'}; the same command "
+                    "continues"
+                    if args.output
+                    else "the temporary run is removed; give -o FOLDER to keep finished cases"
+                )
+                raise
             print(f"ran {run.ran} cases ({run.failed} failed) in {run.wall:.1f} s")
         table, manifest = load_results(run_dir), read_manifest(run_dir)
         if manifest.get("sweep") != sweep.name:
