@@ -220,3 +220,30 @@ def test_reproduce_into_a_folder_resumes_and_says_what_is_kept(tmp_path, capsys,
         f"truckroad: interrupted; the finished cases are kept in {tmp_path / 'r' / 'parts'}; "
         "the same command continues\n"
     )
+
+
+@pytest.mark.parametrize("text", ['{"routes": ["v1-val', "[1, 2]", '{"scores": 3}'])
+def test_env_tune_names_an_unreadable_resume_file(tmp_path, capsys, text):
+    path = tmp_path / "tune.json"
+    path.write_text(text)
+    assert main(["env", "tune", "--count", "1", "--rules", "speed_rule", "--json", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: not a" in err and "--json" in err, err
+    assert path.read_text() == text  # left for the user to look at
+
+
+def test_env_tune_keeps_the_fixed_normal_score_before_the_grid(tmp_path, monkeypatch):
+    import json
+
+    import truckroad_sim.env.tune as tune_module
+
+    def run_policy(pol, routes, seed, *, name, **kwargs):
+        if name != "fixed_normal":
+            raise KeyboardInterrupt  # interrupted on the first grid point
+        return [type("Run", (), {"reward": -1.5})()]
+
+    monkeypatch.setattr(tune_module, "run_policy", run_policy)
+    path = tmp_path / "tune.json"
+    with pytest.raises(KeyboardInterrupt):
+        tune_module.tune(("speed_rule",), routes=("v1-validation-000",), resume=path)
+    assert json.loads(path.read_text())["scores"] == {"fixed_normal": {"{}": -1.5}}

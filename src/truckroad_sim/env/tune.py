@@ -162,7 +162,18 @@ def tune(
     env_kwargs = {"version": "v1", **env_kwargs}
     done: dict[str, Any] = {}
     if resume is not None and Path(resume).exists():
-        done = json.loads(Path(resume).read_text())
+        try:
+            done = json.loads(Path(resume).read_text())
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ValueError(
+                f"{resume}: not a readable tune file ({exc}); it is written by "
+                "'truckroad env tune --json'; delete it or give another --json"
+            ) from None
+        if not isinstance(done, dict) or not isinstance(done.get("scores", {}), dict):
+            raise ValueError(
+                f"{resume}: not a tune file (a JSON object with 'routes', 'seed' and "
+                "'scores'); delete it or give another --json"
+            )
         if tuple(done.get("routes", ())) != routes or done.get("seed") != seed:
             raise ValueError(
                 f"{resume}: scored on other routes or another seed "
@@ -182,6 +193,8 @@ def tune(
     probe = RideHeightVectorEnv(1, nthread=1, **env_kwargs)
     if "fixed_normal" not in scores:
         scores["fixed_normal"] = {"{}": drive("fixed_normal", {}, "tune fixed_normal")}
+        if resume is not None:  # as long to drive as a grid point: keep it
+            atomic_write_text(resume, json.dumps(out, indent=1))
     unknown = [n for n in names if n not in GRIDS]
     if unknown:
         raise KeyError(f"no grid for {unknown}; grids: {', '.join(GRIDS)}")
