@@ -20,6 +20,14 @@ from truckroad_sim.env.vector import RideHeightVectorEnv
 
 SHORT = {"route_length": 300.0}
 
+
+def _headless(*unset: str) -> dict[str, str]:
+    """This process's environment for a child without a display and without ``unset``
+    (so the child chooses its GL backend or llvmpipe threads as a user's would)."""
+    drop = {*unset, "DISPLAY", "WAYLAND_DISPLAY"}
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
 BAD_OPTIONS = [
     # (kwargs, the option and value the message must name)
     ({"segment_length": (0.0, 0.0)}, r"segment_length \(0.0, 0.0\)"),  # hung the draw
@@ -168,9 +176,7 @@ def test_vector_module_imported_first_still_renders_headless():
         "v.reset(seed=0)\n"
         "print(v.render()[0].shape, os.environ.get('MUJOCO_GL'))\n"
     )
-    env = {k: v for k, v in __import__("os").environ.items() if k not in ("MUJOCO_GL",)}
-    env.pop("DISPLAY", None)
-    env.pop("WAYLAND_DISPLAY", None)
+    env = _headless("MUJOCO_GL")
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
     )
@@ -194,8 +200,7 @@ def test_env_renders_headless_when_mujoco_was_imported_first():
         "f = e.render()\n"
         "print(f.shape, int(f.max()))\n"
     )
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
-    env.pop("WAYLAND_DISPLAY", None)
+    env = _headless("MUJOCO_GL")
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
     )
@@ -250,8 +255,7 @@ def test_async_vector_env_renders_after_the_parent_rendered():
         "print([f.shape for f in frames], min(int(f.max()) for f in frames))\n"
         "v.close()\n"
     )
-    env = {k: v for k, v in os.environ.items() if k not in ("LP_NUM_THREADS", "DISPLAY")}
-    env.pop("WAYLAND_DISPLAY", None)
+    env = _headless("LP_NUM_THREADS")
     # its own process group, so that a hang takes the forked workers down with it
     proc = subprocess.Popen(
         [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
