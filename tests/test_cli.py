@@ -269,3 +269,13 @@ def test_series_tables_with_semicolons_or_tabs_read_like_commas(tmp_path, capsys
     bad.write_text((tmp_path / "s.csv").read_text().replace(".", ","))
     assert main(["estimate", str(bad)]) == 2
     assert "decimal commas are not read" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("seeds", "words"), [("abc", "whole numbers"), ("0,-1", ">= 0")])
+def test_env_evaluate_bad_seeds_name_the_option(seeds, words, capsys):
+    # an unparsable --seeds was an "unexpected ValueError" (exit 1) without the option
+    with pytest.raises(SystemExit) as info:
+        main(["env", "evaluate", "--seeds", seeds])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --seeds: {seeds!r}" in err and words in err, err

@@ -21,6 +21,19 @@ _V1_POLICIES = (
 )
 
 
+def _seeds(text: str) -> tuple[int, ...]:
+    """``--seeds``: comma-separated whole numbers >= 0 (argparse names the option)."""
+    try:
+        seeds = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give comma-separated whole numbers, e.g. 0,1,2"
+        ) from None
+    if any(s < 0 for s in seeds):
+        raise argparse.ArgumentTypeError(f"{text!r}: seeds are >= 0 (numpy's seeds)")
+    return seeds
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``env`` command group."""
     p = sub.add_parser(
@@ -59,7 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "default: the version's test set)",
     )
     ev.add_argument("--count", type=int, default=None, help="use only the first N routes")
-    ev.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
+    ev.add_argument(
+        "--seeds", type=_seeds, default=(0,), help="comma-separated seeds, >= 0 (default 0)"
+    )
     ev.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all CPUs)")
     ev.add_argument(
         "--tuned", action="store_true", help="use the tuned thresholds of env.tune.TUNED"
@@ -124,7 +139,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     default_set = "test" if args.version == "v0" else "v1-test"
     which = args.routes or default_set
     routes = _route_arg(which, args.count)
-    seeds = tuple(int(s) for s in args.seeds.split(","))
+    seeds = args.seeds
     spec = args.policies
     if spec is None:
         spec = _V0_POLICIES if args.version == "v0" else _V1_POLICIES
