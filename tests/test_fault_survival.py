@@ -247,3 +247,29 @@ def test_env_tune_keeps_the_fixed_normal_score_before_the_grid(tmp_path, monkeyp
     with pytest.raises(KeyboardInterrupt):
         tune_module.tune(("speed_rule",), routes=("v1-validation-000",), resume=path)
     assert json.loads(path.read_text())["scores"] == {"fixed_normal": {"{}": -1.5}}
+
+
+def test_a_full_disk_names_the_file_and_keeps_the_earlier_one(tmp_path, monkeypatch, capsys):
+    # ENOSPC comes from the write of the temporary and names no file: the error said
+    # "No space left on device" without saying what was being written
+    import errno
+
+    from truckroad_sim import io as tio
+
+    target = tmp_path / "road.npz"
+    target.write_bytes(b"the earlier result")
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tio.os, "fsync", full)
+    with pytest.raises(OSError, match="No space left on device") as info:
+        tio.atomic_write_bytes(target, b"new")
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(target)
+    assert target.read_bytes() == b"the earlier result"
+    assert sorted(tmp_path.iterdir()) == [target]  # the temporary is gone
+    argv = ["road", "generate", "--class", "C", "--length", "100", "-o", str(target)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"truckroad: error: {target}: No space left on device"), err
+    assert target.read_bytes() == b"the earlier result"

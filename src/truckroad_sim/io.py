@@ -201,10 +201,22 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, p)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise _named(exc, p) from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return p
+
+
+def _named(exc: OSError, p: Path) -> OSError:
+    """``exc`` naming the file being written: a full disk or a failing device raises
+    while writing the temporary, and the OS's error names no file (or the temporary).
+    The previous file at ``p``, if any, is untouched."""
+    if exc.filename == str(p) or exc.errno is None:
+        return exc
+    return type(exc)(exc.errno, f"{exc.strerror} (writing it; any earlier file kept)", str(p))
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -259,6 +271,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, p)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise _named(exc, p) from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
