@@ -71,6 +71,12 @@ BAD = {
         r"Ecu\.lower_limit = 0\.05 m: must be below upper_limit",
     ),
     "ECU period": (lambda: _sub(U.ecu, period=0.0), r"Ecu\.period = 0\.0 s"),
+    # clipped by the ECU to its upper limit (0.09 m), silently
+    "NL3 above the limit": (
+        lambda: _sub(U.ecu, nl3=0.12),
+        r"Ecu\.nl3 = 0\.12 m: must be in \[-0\.07, 0\.09\]; a level preset",
+    ),
+    "NL2 below the limit": (lambda: _sub(U.ecu, nl2=-0.08), r"Ecu\.nl2 = -0\.08 m"),
     "valve rate": (lambda: _sub(U.valve, raise_rate=0.0), r"Valve\.raise_rate"),
     "payload": (lambda: _sub(C.trailer, payload=-1000.0), r"Trailer\.payload = -1000"),
     "trailer axles": (lambda: _sub(C.trailer, axle_offsets=()), r"Trailer\.axle_offsets"),

@@ -494,6 +494,18 @@ class Ecu:
                 f"must be below upper_limit = {self.upper_limit!r} m",
                 "the limits bound the commanded level (lower is usually negative)",
             )
+        for name in ("nl2", "nl3"):
+            # the ECU would clip the preset to the limits: a level asked for and never
+            # reached, without a word
+            _in_range(
+                self,
+                name,
+                self.lower_limit,
+                self.upper_limit,
+                "m",
+                "a level preset must lie within lower_limit..upper_limit (the ECU clips "
+                "to them); move the preset or widen the limits",
+            )
         _non_negative(
             self,
             "m/s",
