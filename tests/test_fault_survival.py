@@ -154,7 +154,9 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_and_resume_gives_the_same_table(tmp_p
     study.write_text(TINY)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "truckroad_sim", "sweep", str(study), "-o", str(out)]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    # the child imports the package this test imported (the installed one under CI, the
+    # source tree in a dev checkout): the resume below compares the code versions
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     # One worker: the cases run in the process that gets the signal.
     proc = subprocess.Popen(
         [*cmd, "--workers", "1"],
