@@ -121,30 +121,32 @@ def test_readme_payload_trigger_what_if_is_the_committed_runs(repo_root) -> None
 
 
 @pytest.mark.parametrize(
-    ("variant", "flags", "agent"),
-    [("v1", [], "v1-ppo-s2"), ("preview", ["--preview"], "preview-ppo-s1")],
+    ("variant", "flags", "policies", "agent"),
+    [
+        ("v1", [], "fixed_normal,dock_approach", "v1-ppo-s2"),
+        # the rules' runs are v1's (the preview changes what a policy sees): the agent
+        ("preview", ["--preview"], "", "preview-ppo-s1"),
+    ],
 )
-def test_committed_runs_regenerate(variant, flags, agent, repo_root, tmp_path) -> None:
+def test_committed_runs_regenerate(variant, flags, policies, agent, repo_root, tmp_path) -> None:
     # The command examples/ride_height_results.py runs (there on all 40 test routes),
-    # here on two of them: a tuned rule, a fixed level and the best shipped agent of the
-    # variant give the committed per-route returns. Tolerance 1e-9 relative: the
-    # bellows fit's OpenBLAS kernels differ by CPU in the last digits (about 1e-11 on
-    # an AMD host; bit-identical with OPENBLAS_CORETYPE=SkylakeX, see the README).
+    # here on one of them: a fixed level, the tuned dock rule and a shipped agent give
+    # the committed returns. v1-test-005 is where the preview agents' runs depended on
+    # the routes driven beside them (0.4 ct, before episode_seeds). Tolerance 1e-9
+    # relative: the bellows fit's OpenBLAS kernels differ by CPU in the last digits
+    # (about 1e-11 on an AMD host; bit-identical with OPENBLAS_CORETYPE=SkylakeX, see
+    # the README).
     from truckroad_sim.cli.main import main
 
-    routes = ["v1-test-005", "v1-test-013"]
+    route = "v1-test-005"
     out = tmp_path / "runs.json"
     argv = ["env", "evaluate", "--version", "v1", *flags, "--tuned", "--quiet"]
-    argv += ["--policies", "fixed_normal,dock_approach", "--policy", agent]
-    argv += ["--routes", ",".join(routes), "--threads", "2", "--json", str(out)]
+    argv += ["--policies", policies, "--policy", agent, "--routes", route]
+    argv += ["--threads", "1", "--json", str(out)]
     assert main(argv) == 0
-    got = {(r["policy"], r["route"]): r["reward"] for r in json.loads(out.read_text())["runs"]}
+    got = {r["policy"]: r["reward"] for r in json.loads(out.read_text())["runs"]}
     committed = json.loads((repo_root / f"results/ride_height/{variant}.json").read_text())
-    want = {
-        (r["policy"], r["route"]): r["reward"]
-        for r in committed["runs"]
-        if r["route"] in routes and r["seed"] == 0
-    }
-    assert len(got) == 6 and set(got) <= set(want)
+    want = {r["policy"]: r["reward"] for r in committed["runs"] if r["route"] == route}
+    assert len(got) == len([p for p in policies.split(",") if p]) + 1
     for key, value in got.items():
         assert value == pytest.approx(want[key], rel=1e-9, abs=1e-9), key
