@@ -36,6 +36,8 @@ from truckroad_sim.env.evaluate import TEST_ROUTES, evaluate, format_table, pare
 from truckroad_sim.env.registration import ENV_ID, register_envs
 
 QUICK = os.environ.get("TRUCKROAD_QUICK") == "1"
+# quick mode (the test suite): episodes cut after 60 s of driving (600 v0 steps)
+STEPS = 600 if QUICK else None
 register_envs()  # `import truckroad_sim` does this once the package hook is wired
 
 # %% [markdown]
@@ -66,8 +68,9 @@ for name in ("speed_rule", "speed_rule_inhibited"):
     obs, info = env.reset(seed=0, options={"route": "rough"})
     first = np.ones(1, dtype=bool)
     rec = {"x": [], "level": [], "cmd": [], "idx": [], "hits": 0, "saved": 0.0}
-    done = False
-    while not done:
+    done, k = False, 0
+    while not done and (STEPS is None or k < STEPS):
+        k += 1
         a = int(pol(obs[None], batch_info(info), first)[0])
         first[:] = False
         obs, r, term, trunc, info = env.step(a)
@@ -124,7 +127,7 @@ seeds = (0,) if QUICK else (0, 1, 2)
 # v0 has no dock: the dock baselines need v1's dock horizon
 skip = ("fixed_highest", "level_roughness_rule", *DOCK_BASELINES)
 v0_baselines = tuple(b for b in BASELINES if b not in skip)
-results = evaluate(v0_baselines, routes, seeds, nthread=2)
+results = evaluate(v0_baselines, routes, seeds, nthread=2, max_episode_steps=STEPS)
 rows = summarise(results)
 print(format_table(rows))
 fig = pareto_plot(rows)
