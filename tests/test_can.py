@@ -804,8 +804,10 @@ def test_can_cli_checks_output_paths_before_reading_anything(tmp_path, capsys):
     junk.write_bytes(b"not a drive")  # would fail to load: the path check must come first
     assert main(["can", "export", str(junk), "-o", str(afile / "x.blf")]) == 2
     assert f"{afile} is a file, not a folder" in capsys.readouterr().err
-    assert main(["can", "export", str(junk), "-o", str(tmp_path / "x.blf"), "--seed", "-3"]) == 2
-    assert "--seed -3: give a whole number >= 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:  # refused by argparse, naming the option
+        main(["can", "export", str(junk), "-o", str(tmp_path / "x.blf"), "--seed", "-3"])
+    assert info.value.code == 2
+    assert "argument --seed: '-3': give a whole number >= 0" in capsys.readouterr().err
     log = tmp_path / "junk.blf"
     log.write_bytes(b"not a log")
     assert main(["can", "decode", str(log), "--npz", str(afile / "x.npz")]) == 2

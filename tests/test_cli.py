@@ -271,11 +271,23 @@ def test_series_tables_with_semicolons_or_tabs_read_like_commas(tmp_path, capsys
     assert "decimal commas are not read" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("seeds", "words"), [("abc", "whole numbers"), ("0,-1", ">= 0")])
-def test_env_evaluate_bad_seeds_name_the_option(seeds, words, capsys):
-    # an unparsable --seeds was an "unexpected ValueError" (exit 1) without the option
+@pytest.mark.parametrize(
+    "argv",
+    [
+        # (on a regression these would run: no policies and one route keep that short)
+        ["env", "evaluate", "--policies", "", "--count", "1", "--seeds", "abc"],
+        ["env", "evaluate", "--policies", "", "--count", "1", "--seeds", "0,-1"],
+        ["road", "generate", "--class", "C", "--length", "50", "--seed", "-3"],
+        ["drive", "country_route", "--seed", "x"],
+        ["run", "country_route", "--seed", "-1"],
+    ],
+)
+def test_bad_seeds_name_the_option(argv, capsys, tmp_path):
+    # --seeds abc was an unexpected ValueError (exit 1) and -1 ran the evaluation; the
+    # --seed of road/drive/run reached numpy, whose error named no option
     with pytest.raises(SystemExit) as info:
-        main(["env", "evaluate", "--seeds", seeds])
+        main([*argv, "-o", str(tmp_path / "out")] if argv[0] != "env" else argv)
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert f"argument --seeds: {seeds!r}" in err and words in err, err
+    option = argv[-2]
+    assert f"argument {option}: {argv[-1]!r}: give " in err and ">= 0" in err, err

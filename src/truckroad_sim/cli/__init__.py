@@ -2,7 +2,20 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
+
+
+def seed_arg(text: str) -> int:
+    """argparse type of a ``--seed``: a whole number >= 0, as numpy takes seeds, so a bad
+    one is refused naming its option (numpy's own error names neither)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number >= 0")
+    return value
 
 
 def warn(text: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from truckroad_sim.cli import warn
+from truckroad_sim.cli import seed_arg, warn
 
 __all__ = ["register", "source_address"]
 
@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="spec",
         help="pressure signal-chain preset: analog, spec, thesis_observed (spec)",
     )
-    e.add_argument("--seed", type=int, default=0, help="seed of noise, phases, jitter (0)")
+    e.add_argument("--seed", type=seed_arg, default=0, help="seed of noise, phases, jitter (0)")
     e.add_argument(
         "--jitter",
         type=float,
@@ -135,8 +135,6 @@ def _export(args: argparse.Namespace) -> int:
 
     if not args.drive.is_file():
         raise FileNotFoundError(f"{args.drive}: no such Drive file")
-    if args.seed < 0:
-        raise ValueError(f"--seed {args.seed}: give a whole number >= 0")
     for out in args.output:  # before any work
         if out.suffix.lower() not in LOG_SUFFIXES:
             raise ValueError(

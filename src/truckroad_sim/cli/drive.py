@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from truckroad_sim.cli import warn
+from truckroad_sim.cli import seed_arg, warn
 
 __all__ = ["MAX_GIF_FPS", "register", "run_drive_stage"]
 
@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="simulated time [s] (default: the scenario's, else the whole road; with --video "
         "the video's duration)",
     )
-    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--seed", type=seed_arg, help="override the scenario's seed")
     p.add_argument(
         "--record-every",
         type=int,

@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from truckroad_sim.cli import seed_arg
+
 __all__ = ["register"]
 
 _V0_POLICIES = "fixed_normal,fixed_lowest,speed_rule,speed_rule_inhibited,oracle,random"
@@ -22,16 +24,13 @@ _V1_POLICIES = (
 
 
 def _seeds(text: str) -> tuple[int, ...]:
-    """``--seeds``: comma-separated whole numbers >= 0 (argparse names the option)."""
+    """``--seeds``: comma-separated seeds (:func:`~truckroad_sim.cli.seed_arg` each)."""
     try:
-        seeds = tuple(int(x) for x in text.split(","))
-    except ValueError:
+        return tuple(seed_arg(x) for x in text.split(","))
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: give comma-separated whole numbers, e.g. 0,1,2"
+            f"{text!r}: give comma-separated whole numbers >= 0, e.g. 0,1,2"
         ) from None
-    if any(s < 0 for s in seeds):
-        raise argparse.ArgumentTypeError(f"{text!r}: seeds are >= 0 (numpy's seeds)")
-    return seeds
 
 
 def register(sub: argparse._SubParsersAction) -> None:

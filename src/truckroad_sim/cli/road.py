@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from truckroad_sim.cli import seed_arg
 from truckroad_sim.figures import save_figure
 from truckroad_sim.io import atomic_write_json, check_output_file
 
@@ -39,7 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="random",
         help="generation method with --class (random)",
     )
-    g.add_argument("--seed", type=int, help="seed (default: the scenario's, or 0 with --class)")
+    g.add_argument(
+        "--seed", type=seed_arg, help="seed (default: the scenario's, or 0 with --class)"
+    )
     g.add_argument(
         "-o",
         "--output",

@@ -24,6 +24,7 @@ import math
 import time
 from pathlib import Path
 
+from truckroad_sim.cli import seed_arg
 from truckroad_sim.io import atomic_write_json
 
 __all__ = [
@@ -50,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=Path("out"),
         help="output folder (default ./out); results go to OUTPUT/<scenario name>/",
     )
-    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--seed", type=seed_arg, help="override the scenario's seed")
     p.add_argument("--road-only", action="store_true", help="only generate and classify the road")
     p.set_defaults(func=_run)
     ls = sub.add_parser(
