@@ -21,11 +21,29 @@ from truckroad_sim.env.vector import RideHeightVectorEnv
 SHORT = {"route_length": 300.0}
 
 
-def _headless(*unset: str) -> dict[str, str]:
-    """This process's environment for a child without a display and without ``unset``
-    (so the child chooses its GL backend or llvmpipe threads as a user's would)."""
+def _headless_child(code: str, *unset: str, timeout: float = 120.0) -> str:
+    """stdout of ``python -c code`` run without a display and without the variables
+    ``unset`` (so the child picks its GL backend or llvmpipe threads as a user's script
+    would); skips without OpenGL, fails on a non-zero exit or a hang. The child runs in
+    its own process group, so a hang takes any workers it forked down with it."""
+    from truckroad_sim.sim.render import gl_available
+
+    if not gl_available():
+        pytest.skip("no OpenGL")
     drop = {*unset, "DISPLAY", "WAYLAND_DISPLAY"}
-    return {k: v for k, v in os.environ.items() if k not in drop}
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env, start_new_session=True,
+    )  # fmt: skip
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"the child hung for {timeout:g} s:\n{code}")
+    assert proc.returncode == 0, stderr[-800:]
+    return stdout
 
 
 BAD_OPTIONS = [
@@ -165,10 +183,6 @@ def test_rgb_array_larger_than_the_mjcf_offscreen_buffer():
 def test_vector_module_imported_first_still_renders_headless():
     # MUJOCO_GL=egl was set by ride_height only: importing env.vector (or env.sb3) first
     # imported mujoco through core with no GL backend ("no OpenGL context")
-    from truckroad_sim.sim.render import gl_available
-
-    if not gl_available():
-        pytest.skip("no OpenGL")
     code = (
         "import os\n"
         "from truckroad_sim.env.vector import RideHeightVectorEnv\n"
@@ -176,22 +190,13 @@ def test_vector_module_imported_first_still_renders_headless():
         "v.reset(seed=0)\n"
         "print(v.render()[0].shape, os.environ.get('MUJOCO_GL'))\n"
     )
-    env = _headless("MUJOCO_GL")
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
-    )
-    assert out.returncode == 0, out.stderr[-800:]
-    assert "(320, 480, 3) egl" in out.stdout
+    assert "(320, 480, 3) egl" in _headless_child(code, "MUJOCO_GL")
 
 
 def test_env_renders_headless_when_mujoco_was_imported_first():
     # mujoco.Renderer takes its GL backend from the moment mujoco is first imported: a
     # process that imported mujoco before the env (a test run, a notebook, a user's
     # script) had none headless; the env's renderer now makes its own context
-    from truckroad_sim.sim.render import gl_available
-
-    if not gl_available():
-        pytest.skip("no OpenGL")
     code = (
         "import mujoco\n"
         "from truckroad_sim.env import RideHeightEnv\n"
@@ -200,12 +205,7 @@ def test_env_renders_headless_when_mujoco_was_imported_first():
         "f = e.render()\n"
         "print(f.shape, int(f.max()))\n"
     )
-    env = _headless("MUJOCO_GL")
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
-    )
-    assert out.returncode == 0, out.stderr[-800:]
-    shape, top = out.stdout.split(")")
+    shape, top = _headless_child(code, "MUJOCO_GL").split(")")
     assert shape == "(320, 480, 3" and int(top) > 0  # a drawn frame, not a black one
 
 
@@ -238,10 +238,6 @@ def test_async_vector_env_renders_after_the_parent_rendered():
     # llvmpipe's worker threads do not survive fork: a forked AsyncVectorEnv worker
     # rendering after its parent had rendered hung for ever (gl_context now asks
     # llvmpipe to rasterise in the calling thread unless the user set LP_NUM_THREADS)
-    from truckroad_sim.sim.render import gl_available
-
-    if not gl_available():
-        pytest.skip("no OpenGL")
     code = (
         "import gymnasium as gym\n"
         "import truckroad_sim.env\n"
@@ -255,18 +251,6 @@ def test_async_vector_env_renders_after_the_parent_rendered():
         "print([f.shape for f in frames], min(int(f.max()) for f in frames))\n"
         "v.close()\n"
     )
-    env = _headless("LP_NUM_THREADS")
-    # its own process group, so that a hang takes the forked workers down with it
-    proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, env=env, start_new_session=True,
-    )  # fmt: skip
-    try:
-        stdout, stderr = proc.communicate(timeout=90)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail("the async vector env's render() hung after the parent had rendered")
-    assert proc.returncode == 0, stderr[-800:]
+    stdout = _headless_child(code, "LP_NUM_THREADS", timeout=90.0)
     shapes, top = stdout.rsplit("]", 1)
     assert shapes == "[(320, 480, 3), (320, 480, 3)" and int(top) > 0
