@@ -219,3 +219,28 @@ def test_pulse_forecast_shapes_chunks_only(monkeypatch) -> None:
     pad = round(0.1 / fc[-1].meta["sim"]["timestep"])
     assert fc_change - n <= pad + 5  # the pad, and a sample period of slack
     assert plain_change - n > 1000  # doubling: 1.25 + 2.5 s, then 3.75-8.75 s cut at 4.15
+
+
+def test_chunk_plan_restarts_where_the_truck_starts_or_stops(monkeypatch) -> None:
+    """The pulse forecast extrapolates the level measured while driving; at a stop or a
+    start the damper jacking goes or comes, which it cannot see. So a chunk ends just
+    after each start or stop and the doubling restarts: on this stop-and-go drive the
+    rollouts re-run fewer steps (1075 against 2725 when written), and the Drive is the
+    same."""
+    from truckroad_sim.sim import run as run_mod
+
+    go = (np.array([0.0, 15.0, 20.0, 30.0, 35.0, 60.0]), np.array([20, 20, 0, 0, 20, 20.0]))
+    case = Case(noise_road(800.0, seed=1, rms=0.006), go, "unladen", name="stop-go", duration=45.0)
+    restart, restart_rolled = _rolled_steps(monkeypatch, [case])
+    init = run_mod.DriveRun.__init__
+
+    def no_restart(self, *a, **k):  # type: ignore[no-untyped-def]
+        init(self, *a, **k)
+        assert self.mode_steps.size == 2  # the stop at 20 s and the start at 30 s
+        self.mode_steps = self.mode_steps[:0]
+
+    monkeypatch.setattr(run_mod.DriveRun, "__init__", no_restart)
+    plain, plain_rolled = _rolled_steps(monkeypatch, [case])
+    assert restart[0].equals(plain[0])
+    assert len(restart[0].meta["valve_pulses"]) >= 3  # pulses while driving and standing
+    assert restart_rolled < plain_rolled

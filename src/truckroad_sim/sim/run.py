@@ -172,6 +172,10 @@ _FIRST_SPAN = 1.25
 #: _FORECAST_PAD [s] after that pulse's start, but not before _MIN_SPAN [s]. A decision is
 #: forecast where the error exceeds (1 - _FORECAST_MARGIN) of the dead band, so a level
 #: that drifts slowly towards the band's edge is caught a little early rather than late.
+#: The level it extrapolates is the one measured while driving (or standing): where the
+#: truck stops or starts, the damper jacking goes or comes, so a chunk ends _FORECAST_PAD
+#: after each stop or start and the doubling restarts after it (on the 60 mixed drives of
+#: ``benchmarks/bench_chunk_plan.py`` 26 k steps re-run instead of 42 k).
 #: The forecast only shapes the chunks: results do not depend on it.
 _FORECAST_PAD = 0.1
 _FORECAST_MARGIN = 0.2
@@ -349,6 +353,10 @@ class DriveRun:
         self.tgt_s = level_targets(level, p.ecu, self.samples * dt, v_s)
         self.moving_s = v_s > p.ecu.standstill_speed
         self.hold_s = None if self.hold is None else self.hold[self.samples]
+        # Steps where the truck starts or stops: the raw level the forecast extrapolates
+        # changes there (no damper jacking at standstill), so the chunk plan restarts.
+        flips = self.moving_s[1:] != self.moving_s[:-1]
+        self.mode_steps = self.samples[1:][flips]
 
         # The semitrailer's own level valve: a second controller with the same ECU logic on
         # the trailer's level sensor (same samples, commands and braking hold).
@@ -623,11 +631,22 @@ class DriveRun:
 
     def _plan_span(self, span: int) -> int:
         """``span``, or shorter where a pulse is forecast inside the chunk after the current
-        one (:data:`_FORECAST_MARGIN`); chunk plan only, never a result."""
+        one (:data:`_FORECAST_MARGIN`) or the truck stops or starts in it (then the ramp
+        restarts after that chunk); chunk plan only, never a result."""
         self.expect_cut = False
         if not self.forecast or self.stop >= self.n or self.s_ptr >= self.samples.size:
             return span
         end = self.stop + span
+        ms = self.mode_steps
+        i = int(np.searchsorted(ms, self.k, side="right"))
+        if i < ms.size and ms[i] < self.stop:
+            # the current chunk starts or stops the truck: what its level does after that
+            # is not known before its scan, so the ramp restarts
+            return min(span, self.first_span)
+        if i < ms.size and ms[i] < end:
+            end = int(ms[i]) + self.pad
+            span = max(end - self.stop, self.min_span)
+            end = self.stop + span
         starts = [self._forecast(self.ctl, 0, end)]
         if self.tctl is not None:
             starts.append(self._forecast(self.tctl, 1, end))
