@@ -65,6 +65,34 @@ def test_same_inputs_bit_identical_and_chunking_invariant(unladen) -> None:
     assert a.t[1] == pytest.approx(dt)
 
 
+def test_reused_scratch_buffers_change_nothing(unladen) -> None:
+    """simulate() keeps its per-chunk state (and decimated sensordata) buffers for the
+    thread's next call. A drive repeated after another one, and a drive that runs a whole
+    other drive from its progress callback (which must get buffers of its own), are
+    bit-identical to the same drives run alone; both decimate and re-run from a valve
+    pulse's recorded state (NL2), which reads those buffers."""
+    import importlib
+
+    sim_mod = importlib.import_module("truckroad_sim.sim.simulate")  # the module
+    road = noise_road(500.0, seed=8)
+    kw = {"duration": 6.0, "level": [(0.0, "normal"), (1.0, "NL2")], "chunk_duration": 2.0}
+    a = simulate(road, 25.0, unladen, record_every=3, **kw)
+    kept = list(sim_mod._SCRATCH.free)
+    assert len(kept) == 4  # two state and two sensordata chunk buffers
+    other = simulate(noise_road(500.0, seed=9), 20.0, unladen, record_every=3, **kw)
+    assert [x is y for x, y in zip(sim_mod._SCRATCH.free, kept, strict=True)] == [True] * 4
+    nested: list[Drive] = []
+
+    def progress(done: int, total: int) -> None:
+        if not nested:
+            nested.append(simulate(noise_road(500.0, seed=9), 20.0, unladen, record_every=3, **kw))
+
+    again = simulate(road, 25.0, unladen, record_every=3, progress=progress, **kw)
+    assert a.meta["valve_pulses"], "the test needs a pulse"
+    assert a.equals(again)
+    assert other.equals(nested[0])
+
+
 def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
     d = simulate(
         noise_road(200.0), 20.0, unladen, duration=2.0, seed=11, scenario={"name": "noise"}

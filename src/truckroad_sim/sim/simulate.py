@@ -21,6 +21,7 @@ per-step pieces shared with the environment :mod:`.truck`.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -37,6 +38,30 @@ from truckroad_sim.vehicle.model import TruckModel
 from truckroad_sim.vehicle.params import VehicleParams
 
 __all__ = ["simulate"]
+
+# Per caller thread: the per-chunk buffers of its last simulate() call, free for the next.
+_SCRATCH = threading.local()
+
+
+def _take(shapes: list[tuple[int, ...]]) -> list[np.ndarray]:
+    """Float64 arrays of ``shapes``: this thread's free ones where the shapes match, else new.
+
+    Why: these buffers only ever hold what the rollout writes before it is read (per-step
+    states and decimated sensordata of a chunk), and a new 11 MB array pays its page
+    faults again, in the physics thread, on every call (on the project's VM about 1.5-2 %
+    of a 160 s drive's physics time, paired rounds). A nested call (from a ``progress``
+    callback) finds none free and allocates its own.
+    """
+    free: list[np.ndarray] = getattr(_SCRATCH, "free", [])
+    _SCRATCH.free = []  # taken: a nested call allocates its own
+    if [a.shape for a in free] == shapes:
+        return free
+    return [np.empty(shape) for shape in shapes]
+
+
+def _give_back(arrays: list[np.ndarray]) -> None:
+    """Keep ``arrays`` as this thread's free buffers, in place of any older ones."""
+    _SCRATCH.free = arrays
 
 
 def simulate(
@@ -148,20 +173,25 @@ def simulate(
     # np.zeros, not zeros_like: calloc'd pages are zeroed lazily, by the first write of
     # this thread's `inputs` (overlapped), instead of 5 MB written before the first chunk.
     ctrls = (run.ctrl, np.zeros(run.ctrl.shape))
-    # Chunk buffers only when the Drive is decimated (else the rollout writes in place).
-    sdatas = None if run.direct else [np.empty((1, run.chunk, m.nsensordata)) for _ in ctrls]
+    # Per-step states of a chunk, two buffers; chunk sensordata buffers only when the
+    # Drive is decimated (else the rollout writes in place). Rollout outputs only, so they
+    # are reused from this thread's previous call.
+    nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    shapes = [(1, run.chunk, nstate)] * 2
+    if not run.direct:
+        shapes += [(1, run.chunk, m.nsensordata)] * 2
+    scratch = _take(shapes)
+    sdatas = None if run.direct else scratch[2:]
     data = mujoco.MjData(m)
     # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
-    fp = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    nstate = mujoco.mj_stateSize(m, fp)
     # Per buffer: the chunk's start state and its per-step full-physics states. Where the
     # ECU starts a new valve pulse inside a chunk, the next chunk starts from the state
-    # recorded there instead of re-running the chunk (writing 41 numbers per step costs
+    # recorded there instead of re-running the chunk (writing the state per step costs
     # far less than re-simulating up to a chunk).
     starts = [run.state0[None, :].copy(), np.empty((1, nstate))]
-    states = [np.empty((1, run.chunk, nstate)) for _ in ctrls]
+    states = scratch[:2]
 
     def roll(
         b: int, nstep: int, sd: np.ndarray, after: tuple[int, int] | None
@@ -241,4 +271,5 @@ def simulate(
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # a queued speculation never starts
         roller.close()
+        _give_back(scratch)
     return run.finish()
