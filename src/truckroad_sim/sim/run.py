@@ -237,6 +237,7 @@ class DriveRun:
         scenario: Any,
         direct: bool = False,
         ramp: bool = False,
+        short_tail: bool = False,
     ) -> None:
         m, p, dv = tm.model, tm.params, tm.derived
         self.tm, self.road, self.case, self.level = tm, road, case, level
@@ -446,8 +447,9 @@ class DriveRun:
             ("acc_axle", 2),
         ):
             self.out[name] = np.empty((nr, width))
-        for name in ("level_command", "level_filtered", "valve"):
+        for name in ("level_command", "level_filtered", "valve", "t", "speed", "x"):
             self.out[name] = np.empty(nr)
+        self.out["lift_off"] = np.empty((nr, 4), dtype=bool)
         self.out["level"] = self.sens_all[:, self.c_level] if self.direct else np.empty(nr)
         self.act_lo, self.act_hi = m.actuator_actrange[tm.valve_ctrl[0]]
 
@@ -462,6 +464,10 @@ class DriveRun:
         # mean raw level of the last chunk's samples, per controller (None: no chunk yet)
         self.x_mean: list[float | None] = [None, None]
         self.span_after = self.first_span  # next_span(), planned when a chunk is adopted
+        # The last chunk's scan and record cannot overlap any physics: with short_tail
+        # (simulate()) the plan keeps it to _FIRST_SPAN (0.3 ms of bookkeeping, where a
+        # 20 s chunk's cost 4-5 ms after the physics had ended).
+        self.tail = min(self.chunk, round(_FIRST_SPAN / dt)) if short_tail else 0
         self.expect_cut = False  # a pulse is forecast to start inside the current chunk
         self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
@@ -619,6 +625,9 @@ class DriveRun:
         # Planned now, from what the scans up to this chunk's start know, so that the span
         # a driver asks for while this chunk rolls is the one its scan sets afterwards.
         self.span_after = self._plan_span(min(self.chunk, 2 * self.span))
+        rest = self.n - self.stop
+        if self.tail and self.span_after >= rest > 2 * self.tail:
+            self.span_after = rest - self.tail  # the last chunk after it: short_tail
 
     def next_span(self) -> int:
         """Length of the chunk after the current one if this one runs to its end.
@@ -881,6 +890,19 @@ class DriveRun:
             out["spring_force"][r, :2] = sdr[:, self.c_leaf]
             out["spring_force"][r, 2:] = b.lever_ratio * fb
             out["valve"][r] = vrate[rows]
+            # The Drive's time, speed, position and lift-off rows, here (overlapped with
+            # the physics in simulate()) rather than all at once in finish().
+            rr = rec[r]
+            np.multiply(rr, self.dt, out=out["t"][r])
+            np.take(self.kin.v_row, rr, out=out["speed"][r])
+            np.take(self.kin.x_row, rr, out=out["x"][r])
+            np.equal(out["tyre_force"][r], 0.0, out=out["lift_off"][r])
+            if self.samples.size:
+                # command per record: the target of the latest sample at or before it (the
+                # first sample's before it); samples are every `period` steps from
+                # samples[0] (LevelController.samples_in), so the index is a division
+                idx = np.maximum((rr - self.samples[0]) // self.ctl.period, 0)
+                np.take(self.tgt_s, idx, out=out["level_command"][r])
         # Charge at the start of each step: the integrator's update act += dt * ctrl,
         # clamped to actrange. Sequential cumsum from the carried value repeats MuJoCo's
         # additions in order, so the result does not depend on the chunking.
@@ -968,16 +990,10 @@ class DriveRun:
         """The Drive, once :attr:`done`."""
         if not self.done:
             raise RuntimeError(f"{self.case}: drive not finished")
-        tm, out, rec, dt = self.tm, self.out, self.rec, self.dt
+        tm, out, dt = self.tm, self.out, self.dt
         m, p, dv = tm.model, tm.params, tm.derived
-        samples, tgt_s = self.samples, self.tgt_s
-        # Command per record: the target of the latest sample at or before it (the first
-        # sample's before it). The samples are every `period` steps from samples[0]
-        # (LevelController.samples_in), so the index is a division, not a search.
-        if samples.size:
-            idx = np.maximum((rec - samples[0]) // self.ctl.period, 0)
-            np.take(tgt_s, idx, out=out["level_command"])
-        else:
+        # t, speed, x, lift_off and (with ECU samples) level_command: filled by record()
+        if not self.samples.size:
             out["level_command"][:] = level_targets(
                 self.level, p.ecu, np.zeros(1), self.kin.v_row[:1]
             )[0]
@@ -1011,14 +1027,7 @@ class DriveRun:
                 "provenance": provenance(),
             }
         )
-        return Drive(
-            t=rec * dt,
-            speed=self.kin.v_row[rec],  # fancy indexing: already copies
-            x=self.kin.x_row[rec],
-            lift_off=out["tyre_force"] == 0.0,
-            meta=meta,
-            **out,
-        )
+        return Drive(meta=meta, **out)
 
 
 def record_columns(p: VehicleParams) -> int:

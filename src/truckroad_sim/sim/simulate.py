@@ -164,6 +164,7 @@ def simulate(
         scenario=scenario,
         direct=True,
         ramp=True,
+        short_tail=True,
     )
     m = tm.model
     # Two of each per-chunk buffer: while the physics rolls one chunk on a worker thread
