@@ -173,7 +173,9 @@ def simulate(
     # are those of a sequential loop, only overlapped: results are bit-identical.
     # np.zeros, not zeros_like: calloc'd pages are zeroed lazily, by the first write of
     # this thread's `inputs` (overlapped), instead of 5 MB written before the first chunk.
-    ctrls = (run.ctrl, np.zeros(run.ctrl.shape))
+    # The second buffer is made once the first chunk rolls (its allocation, ~1 ms, off
+    # the serial start).
+    ctrls: list[Any] = [run.ctrl, None]
     # Per-step states of a chunk, two buffers; chunk sensordata buffers only when the
     # Drive is decimated (else the rollout writes in place). Rollout outputs only, so they
     # are reused from this thread's previous call.
@@ -231,6 +233,7 @@ def simulate(
         inputs: list[Any] = [run.inputs(run.k, run.span, ctrls[0]), None]
         run.commit(inputs[0])
         rolling = launch(b, inputs[0])
+        ctrls[1] = np.zeros(run.ctrl.shape)
         pending = None
         while True:
             # Overlapped with the rollout: the previous chunk's records, and the inputs of
