@@ -244,3 +244,31 @@ def test_chunk_plan_restarts_where_the_truck_starts_or_stops(monkeypatch) -> Non
     assert restart[0].equals(plain[0])
     assert len(restart[0].meta["valve_pulses"]) >= 3  # pulses while driving and standing
     assert restart_rolled < plain_rolled
+
+
+def test_simulate_keeps_its_last_chunk_short(monkeypatch) -> None:
+    """The last chunk's scan and record cannot overlap any physics, so simulate() plans
+    it at most 1.25 s long (simulate_batch, whose other drives keep the cores busy, does
+    not); the Drive is the same, and its per-chunk rows of t, x, speed, lift-off and level
+    command are those of the drive as a whole."""
+    import mujoco.rollout
+
+    calls: list[int] = []
+    rollout = mujoco.rollout.Rollout.rollout
+
+    def spy(self, *a, **k):  # type: ignore[no-untyped-def]
+        calls.append(int(k["nstep"]))
+        return rollout(self, *a, **k)
+
+    case = Case(noise_road(900.0, seed=5), 25.0, "unladen", name="tail", duration=30.0)
+    with monkeypatch.context() as mp:
+        mp.setattr(mujoco.rollout.Rollout, "rollout", spy)
+        d = simulate(**case.kwargs())
+    dt = d.meta["sim"]["timestep"]
+    assert calls[-1] <= round(1.25 / dt) < calls[-2]
+    assert d.equals(simulate_batch([case], nthread=1)[0])
+    np.testing.assert_array_equal(d.t, np.arange(d.t.size) * dt)
+    np.testing.assert_allclose(d.x, d.meta["sim"]["start"] + 25.0 * d.t, rtol=0, atol=1e-9)
+    assert np.all(d.speed == 25.0)
+    np.testing.assert_array_equal(d.lift_off, d.tyre_force == 0.0)
+    assert np.all(d.level_command == 0.0)  # "normal" throughout
