@@ -238,6 +238,7 @@ class DriveRun:
         direct: bool = False,
         ramp: bool = False,
         short_tail: bool = False,
+        data: mujoco.MjData | None = None,
     ) -> None:
         m, p, dv = tm.model, tm.params, tm.derived
         self.tm, self.road, self.case, self.level = tm, road, case, level
@@ -384,11 +385,12 @@ class DriveRun:
                     tb.p_atm,
                 )
             heights0 = np.concatenate([heights0, self._trailer_heights(x0)[0]])
-        self.state0 = static_state_on_road(tm, heights0, charge_scale)
+        # `data`: a workspace for the statics (a driver's own, reset here), or new ones
+        self.state0 = static_state_on_road(tm, heights0, charge_scale, data=data)
         # The filter starts at the initial level (as after the ECU's start-up).
-        ctl.y = level_of_state(tm, self.state0)
+        ctl.y = level_of_state(tm, self.state0, data=data)
         if self.tctl is not None:
-            self.tctl.y = level_of_state(tm, self.state0, "level_semitrailer")
+            self.tctl.y = level_of_state(tm, self.state0, "level_semitrailer", data=data)
 
         # Output buffers (decimated). Row i of the rollout's sensordata describes the
         # state at the start of step i (t = i dt).
