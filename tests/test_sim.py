@@ -66,8 +66,8 @@ def test_same_inputs_bit_identical_and_chunking_invariant(unladen) -> None:
 
 
 def test_reused_scratch_buffers_change_nothing(unladen) -> None:
-    """simulate() keeps its MjData and per-chunk state (and decimated sensordata) buffers
-    for the thread's next call. A drive repeated after another one, and a drive that runs a whole
+    """simulate() keeps its per-chunk state (and decimated sensordata) buffers for the
+    thread's next call. A drive repeated after another one, and a drive that runs a whole
     other drive from its progress callback (which must get buffers of its own), are
     bit-identical to the same drives run alone; both decimate and re-run from a valve
     pulse's recorded state (NL2), which reads those buffers."""
@@ -77,11 +77,10 @@ def test_reused_scratch_buffers_change_nothing(unladen) -> None:
     road = noise_road(500.0, seed=8)
     kw = {"duration": 6.0, "level": [(0.0, "normal"), (1.0, "NL2")], "chunk_duration": 2.0}
     a = simulate(road, 25.0, unladen, record_every=3, **kw)
-    model, data, kept = sim_mod._SCRATCH.free
-    assert model is unladen.model and len(kept) == 4  # two state, two sensordata buffers
+    kept = list(sim_mod._SCRATCH.free)
+    assert len(kept) == 4  # two state and two sensordata chunk buffers
     other = simulate(noise_road(500.0, seed=9), 20.0, unladen, record_every=3, **kw)
-    assert sim_mod._SCRATCH.free[1] is data  # the MjData is reused too
-    assert [x is y for x, y in zip(sim_mod._SCRATCH.free[2], kept, strict=True)] == [True] * 4
+    assert [x is y for x, y in zip(sim_mod._SCRATCH.free, kept, strict=True)] == [True] * 4
     nested: list[Drive] = []
 
     def progress(done: int, total: int) -> None:

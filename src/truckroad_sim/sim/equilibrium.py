@@ -16,11 +16,7 @@ __all__ = ["level_of_state", "static_state_on_road"]
 
 
 def static_state_on_road(
-    tm: TruckModel,
-    heights: np.ndarray,
-    charge_scale: float = 1.0,
-    iterations: int = 30,
-    data: mujoco.MjData | None = None,
+    tm: TruckModel, heights: np.ndarray, charge_scale: float = 1.0, iterations: int = 30
 ) -> np.ndarray:
     """Full-physics state of the static equilibrium on road heights ``heights`` [m].
 
@@ -39,9 +35,6 @@ def static_state_on_road(
         Bellows charge relative to the static charge of this load.
     iterations : int
         Newton iterations per attempt.
-    data : mujoco.MjData, optional
-        Workspace to use (reset from the keyframe first, so its contents do not matter);
-        default a new one (about 0.6 ms for the tractor).
 
     Returns
     -------
@@ -50,7 +43,7 @@ def static_state_on_road(
     """
     m = tm.model
     cols = tm.road_ctrl if len(heights) == tm.road_ctrl.size else tm.tyre_ctrl
-    d = mujoco.MjData(m) if data is None else data
+    d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
     d.ctrl[cols] = heights
     d.act[:] *= charge_scale
@@ -76,19 +69,9 @@ def static_state_on_road(
     return out
 
 
-def level_of_state(
-    tm: TruckModel,
-    state: np.ndarray,
-    sensor: str = "level_rear_left",
-    data: mujoco.MjData | None = None,
-) -> float:
-    """Level sensor reading [m] (default the rear-left one) of a full-physics ``state``;
-    ``data``: a workspace to use (reset first), default a new one."""
-    if data is None:
-        d = mujoco.MjData(tm.model)
-    else:
-        d = data
-        mujoco.mj_resetData(tm.model, d)
+def level_of_state(tm: TruckModel, state: np.ndarray, sensor: str = "level_rear_left") -> float:
+    """Level sensor reading [m] (default the rear-left one) of a full-physics ``state``."""
+    d = mujoco.MjData(tm.model)
     mujoco.mj_setState(tm.model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(tm.model, d)
     return float(d.sensordata[tm.sensor[sensor]][0])

@@ -238,7 +238,6 @@ class DriveRun:
         direct: bool = False,
         ramp: bool = False,
         short_tail: bool = False,
-        data: mujoco.MjData | None = None,
     ) -> None:
         m, p, dv = tm.model, tm.params, tm.derived
         self.tm, self.road, self.case, self.level = tm, road, case, level
@@ -385,12 +384,11 @@ class DriveRun:
                     tb.p_atm,
                 )
             heights0 = np.concatenate([heights0, self._trailer_heights(x0)[0]])
-        # `data`: a workspace for the statics (a driver's own, reset here), or new ones
-        self.state0 = static_state_on_road(tm, heights0, charge_scale, data=data)
+        self.state0 = static_state_on_road(tm, heights0, charge_scale)
         # The filter starts at the initial level (as after the ECU's start-up).
-        ctl.y = level_of_state(tm, self.state0, data=data)
+        ctl.y = level_of_state(tm, self.state0)
         if self.tctl is not None:
-            self.tctl.y = level_of_state(tm, self.state0, "level_semitrailer", data=data)
+            self.tctl.y = level_of_state(tm, self.state0, "level_semitrailer")
 
         # Output buffers (decimated). Row i of the rollout's sensordata describes the
         # state at the start of step i (t = i dt).

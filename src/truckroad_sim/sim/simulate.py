@@ -43,34 +43,25 @@ __all__ = ["simulate"]
 _SCRATCH = threading.local()
 
 
-def _take(m: mujoco.MjModel) -> tuple[mujoco.MjData, list[np.ndarray]]:
-    """This thread's free MjData of ``m`` (else a new one) and free chunk buffers (see
-    :func:`_arrays`).
+def _take(shapes: list[tuple[int, ...]]) -> list[np.ndarray]:
+    """Float64 arrays of ``shapes``: this thread's free ones where the shapes match, else new.
 
-    Why: the buffers only ever hold what the rollout writes before it is read (per-step
+    Why: these buffers only ever hold what the rollout writes before it is read (per-step
     states and decimated sensordata of a chunk), and a new 11 MB array pays its page
     faults again, in the physics thread, on every call (on the project's VM about 1.5-2 %
-    of a 160 s drive's physics time, paired rounds); a new MjData costs 0.6 ms, and its
-    users reset it (``mj_resetData``: 2 us). A nested call (from a ``progress`` callback)
-    finds none free and makes its own.
+    of a 160 s drive's physics time, paired rounds). A nested call (from a ``progress``
+    callback) finds none free and allocates its own.
     """
-    free = getattr(_SCRATCH, "free", None)
-    _SCRATCH.free = None  # taken: a nested call makes its own
-    if free is not None and free[0] is m:
-        return free[1], free[2]
-    return mujoco.MjData(m), []
-
-
-def _arrays(free: list[np.ndarray], shapes: list[tuple[int, ...]]) -> list[np.ndarray]:
-    """``free`` if it has exactly ``shapes``, else new float64 arrays of them."""
+    free: list[np.ndarray] = getattr(_SCRATCH, "free", [])
+    _SCRATCH.free = []  # taken: a nested call allocates its own
     if [a.shape for a in free] == shapes:
         return free
     return [np.empty(shape) for shape in shapes]
 
 
-def _give_back(m: mujoco.MjModel, data: mujoco.MjData, arrays: list[np.ndarray]) -> None:
-    """Keep ``data`` and ``arrays`` as this thread's free ones, in place of older ones."""
-    _SCRATCH.free = (m, data, arrays)
+def _give_back(arrays: list[np.ndarray]) -> None:
+    """Keep ``arrays`` as this thread's free buffers, in place of any older ones."""
+    _SCRATCH.free = arrays
 
 
 def simulate(
@@ -157,10 +148,6 @@ def simulate(
         If the drive would leave the road profile.
     """
     tm = truck_model(vehicle, integrator, timestep)
-    m = tm.model
-    # The MjData (the statics' and the rollout's) and the chunk buffers of this thread's
-    # previous call, if free (_take).
-    data, free = _take(m)
     run = DriveRun(
         road,
         speed,
@@ -178,9 +165,8 @@ def simulate(
         direct=True,
         ramp=True,
         short_tail=True,
-        data=data,
     )
-    mujoco.mj_resetData(m, data)  # as new: the statics used it
+    m = tm.model
     # Two of each per-chunk buffer: while the physics rolls one chunk on a worker thread
     # (the rollout releases the GIL), this thread records the previous chunk and writes
     # the next chunk's road inputs into the other buffer. The physics and the arithmetic
@@ -191,13 +177,15 @@ def simulate(
     # the serial start).
     ctrls: list[Any] = [run.ctrl, None]
     # Per-step states of a chunk, two buffers; chunk sensordata buffers only when the
-    # Drive is decimated (else the rollout writes in place). Rollout outputs only.
+    # Drive is decimated (else the rollout writes in place). Rollout outputs only, so they
+    # are reused from this thread's previous call.
     nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     shapes = [(1, run.chunk, nstate)] * 2
     if not run.direct:
         shapes += [(1, run.chunk, m.nsensordata)] * 2
-    scratch = _arrays(free, shapes)
+    scratch = _take(shapes)
     sdatas = None if run.direct else scratch[2:]
+    data = mujoco.MjData(m)
     # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
@@ -287,5 +275,5 @@ def simulate(
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # a queued speculation never starts
         roller.close()
-        _give_back(m, data, scratch)
+        _give_back(scratch)
     return run.finish()
