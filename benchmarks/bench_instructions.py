@@ -127,7 +127,15 @@ def main() -> None:
         return
     if shutil.which("valgrind") is None:
         raise SystemExit("bench_instructions: valgrind not found; install it (Debian: valgrind)")
-    n = round(args.seconds / 0.002)
+    # the steps the children take: the model's own integrator and step, not assumed
+    import mujoco
+
+    from truckroad_sim.vehicle import build_model
+
+    m = build_model("unladen").model
+    dt = float(m.opt.timestep)
+    n = round(args.seconds / dt)
+    integrator = mujoco.mjtIntegrator(m.opt.integrator).name.removeprefix("mjINT_")
     with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(args.jobs) as pool:
         ir = dict(
             zip(METHODS, pool.map(lambda k: count(k, args.seconds, tmp), METHODS), strict=True)
@@ -135,7 +143,8 @@ def main() -> None:
     base = ir.pop("none")
     work = {k: v - base for k, v in ir.items()}
     print(
-        f"truck_4x2 unladen, {args.seconds:g} s at {V} m/s = {n} steps of 2 ms (RK4); "
+        f"truck_4x2 unladen, {args.seconds:g} s at {V} m/s = {n} steps of {dt * 1e3:g} ms "
+        f"({integrator}); "
         f"set-up {base:,} instructions, subtracted"
     )
     print(f"{'method':10s} {'instructions':>15s} {'per step':>10s} {'bare / method':>14s}")

@@ -466,7 +466,7 @@ class DriveRun:
         self.span_after = self.first_span  # next_span(), planned when a chunk is adopted
         # The last chunk's scan and record cannot overlap any physics: with short_tail
         # (simulate()) the plan keeps it to _FIRST_SPAN (0.3 ms of bookkeeping, where a
-        # 20 s chunk's cost 4-5 ms after the physics had ended).
+        # 20 s chunk's cost about 4 ms, from their per-row costs, after the physics ended).
         self.tail = min(self.chunk, round(_FIRST_SPAN / dt)) if short_tail else 0
         self.expect_cut = False  # a pulse is forecast to start inside the current chunk
         self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
