@@ -58,14 +58,18 @@ def mixed_cases(limit: int | None = None) -> list[Case]:
 
 @contextmanager
 def counting() -> Any:
-    """Count rollout calls and their steps while the block runs."""
+    """Count rollout calls and the steps they rolled while the block runs (a rollout that
+    ``simulate()`` stops early rolls fewer than its ``nstep``: counted from the time its
+    MjData reached, one rollout per call as in ``sim``)."""
     seen = {"calls": 0, "steps": 0}
     rollout = mujoco.rollout.Rollout.rollout
 
-    def counted(self, *a, **k):  # type: ignore[no-untyped-def]
+    def counted(self, model, data, state0, *a, **k):  # type: ignore[no-untyped-def]
         seen["calls"] += 1
-        seen["steps"] += int(k["nstep"])
-        return rollout(self, *a, **k)
+        out = rollout(self, model, data, state0, *a, **k)
+        steps = round((data[0].time - state0[0, 0]) / model[0].opt.timestep)
+        seen["steps"] += min(int(k["nstep"]), steps)
+        return out
 
     mujoco.rollout.Rollout.rollout = counted  # type: ignore[method-assign]
     try:

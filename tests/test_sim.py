@@ -93,6 +93,81 @@ def test_reused_scratch_buffers_change_nothing(unladen) -> None:
     assert other.equals(nested[0])
 
 
+def test_rollouts_stopped_anywhere_change_nothing(unladen, monkeypatch) -> None:
+    """simulate() stops a rolling chunk early where its watch of the written rows sees a
+    valve pulse coming (MuJoCo's rollout returns at a set warning counter). A watch that
+    says "stop" at random polls, so that rollouts stop at arbitrary steps (and the
+    speculated chunks behind them are skipped), gives the Drive of a watch that never
+    stops one: full rate (sensordata written in place) and decimated, through pulses."""
+    from truckroad_sim.sim import run as run_mod
+
+    road = noise_road(500.0, seed=8)
+    kw = {"duration": 8.0, "level": [(0.0, "normal"), (1.0, "NL2")]}
+    stops: list[int] = []
+    truncate = run_mod.DriveRun.truncate
+
+    def spy(self, steps: int) -> None:
+        stops.append(self.stop - self.k - steps)
+        truncate(self, steps)
+
+    monkeypatch.setattr(run_mod.DriveRun, "truncate", spy)
+    for every in (1, 3):
+        monkeypatch.setattr(run_mod.DriveRun, "watch", lambda self, sd, rows: False)
+        calm = simulate(road, 25.0, unladen, record_every=every, **kw)
+        assert calm.meta["valve_pulses"], "the test needs pulses"
+        coin = np.random.default_rng(every).random
+        monkeypatch.setattr(run_mod.DriveRun, "watch", lambda self, sd, rows, c=coin: c() < 0.3)
+        stops.clear()
+        for _ in range(3):
+            assert simulate(road, 25.0, unladen, record_every=every, **kw).equals(calm)
+        # stopped short (a poll every 0.5 ms of a chunk of >= 0.25 s, ~2 ms of physics)
+        assert sum(s > 0 for s in stops) >= 3
+
+
+def test_watch_sees_a_pulse_exactly_when_its_sample_is_written(unladen, monkeypatch) -> None:
+    """DriveRun.watch is the ECU's own scan of the rows written so far: it says a pulse
+    is coming exactly when the sample that decides a pulse starting inside the chunk is
+    among them, never earlier (the controllers are put back before the chunk's scan).
+    Checked on every poll of drives that start from rest (the first pulse comes while
+    the damper jacking still lowers the truck) and lower to NL2."""
+    from truckroad_sim.sim import run as run_mod
+
+    watched: list[tuple[int, int, int, bool]] = []
+    watch, scan = run_mod.DriveRun.watch, run_mod.DriveRun.scan
+
+    def spy_watch(self, sd, rows):  # type: ignore[no-untyped-def]
+        due = watch(self, sd, rows)
+        watched.append((self.k, self.stop, rows, due))
+        return due
+
+    def spy_scan(self, sd, warned=None):  # type: ignore[no-untyped-def]
+        # the pulses before the chunk (a watch may have added some; the scan drops them)
+        k = self.k
+        n0 = len(self.ctl.pulses) if self.watch_marks is None else self.watch_marks[0][2]
+        out = scan(self, sd, warned)
+        new = self.ctl.pulses[n0:]
+        scanned[k] = (new[0].decided_at, new[0].start) if new else None
+        return out
+
+    scanned: dict[int, tuple[int, int] | None] = {}
+    monkeypatch.setattr(run_mod.DriveRun, "watch", spy_watch)
+    monkeypatch.setattr(run_mod.DriveRun, "scan", spy_scan)
+    for road, speed, kw in (
+        (noise_road(500.0, seed=8), 25.0, {"duration": 12.0}),
+        (noise_road(500.0, seed=9), 20.0, {"duration": 8.0, "level": "NL2"}),
+    ):
+        watched.clear()
+        scanned.clear()
+        assert simulate(road, speed, unladen, **kw).meta["valve_pulses"]
+        assert watched, "no poll saw a rolling chunk (host too slow?)"
+        for k, stop, rows, due in watched:
+            # rows [k, k + rows) of the chunk [k, stop) were written; a sample at step s
+            # reads row s - k; the first pulse the chunk's scan found: (decided at, start)
+            first = scanned[k]
+            expect = first is not None and first[0] - k < rows and first[1] < stop
+            assert due == expect, (k, stop, rows, first)
+
+
 def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
     d = simulate(
         noise_road(200.0), 20.0, unladen, duration=2.0, seed=11, scenario={"name": "noise"}

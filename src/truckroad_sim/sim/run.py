@@ -181,6 +181,10 @@ _FORECAST_PAD = 0.1
 _FORECAST_MARGIN = 0.2
 _MIN_SPAN = 0.25
 
+#: The watch of a rolling chunk (:meth:`DriveRun.watch`) assumes the raw level stays
+#: within this [m] beyond the largest deviation from the target it has seen in the chunk.
+_WATCH_MARGIN = 0.004
+
 #: Drive fields copied straight from sensordata: (field, sensor names).
 _SENSOR_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("extension", tuple(f"extension_{c}" for c in CORNERS)),
@@ -469,6 +473,19 @@ class DriveRun:
         # 20 s chunk's cost about 4 ms, from their per-row costs, after the physics ended).
         self.tail = min(self.chunk, round(_FIRST_SPAN / dt)) if short_tail else 0
         self.expect_cut = False  # a pulse is forecast to start inside the current chunk
+        # watch(): the controllers' marks at the rolling chunk's start, and the next sample
+        # the watch scans (None: not watching)
+        self.watch_marks: list[tuple[float, int, int]] | None = None
+        self.watch_ptr = 0
+        self.watch_dev = 0.0  # largest |raw level - target| [m] the watch saw in the chunk
+        self.watch_row = 0  # watch() again once this row of the chunk is written
+        # samples where the target, the mode or the hold changes (the watch's bound holds
+        # between them)
+        same = (np.diff(self.tgt_s) == 0) & (np.diff(self.moving_s.astype(np.int8)) == 0)
+        if self.hold_s is not None:
+            same &= np.diff(self.hold_s.astype(np.int8)) == 0
+        self.watch_breaks = np.flatnonzero(~same) + 1
+        self.truncated = False  # the current chunk's rollout stopped early (truncate)
         self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
         self.ctrl = np.zeros((self.chunk, m.nu))
@@ -696,6 +713,86 @@ class DriveRun:
             return end
         return int(steps[hit[0]]) + max(1, c.dead)
 
+    def watch(self, sd: np.ndarray, rows: int) -> bool:
+        """Whether the ECU decides, at a sample in the first ``rows`` rows of the rolling
+        chunk's sensordata ``sd``, a valve pulse that starts inside the chunk.
+
+        For a driver that can stop a rollout early (``simulate()``): the steps after the
+        pulse's start would be re-run. The ECU's own scan, advanced over the rows not yet
+        watched (the controllers' filters are causal, so the scan in pieces is the scan of
+        the whole); :meth:`scan` puts the controllers back to the chunk's start first. A
+        chunk plan only: :meth:`scan` decides, and the results do not depend on it.
+        """
+        if not self.ecu or self.s_ptr >= self.samples.size:
+            return False
+        ctls, cols = [self.ctl], [self.c_level]
+        if self.tctl is not None:
+            ctls.append(self.tctl)
+            cols.append(self.c_tlevel)
+        if self.watch_marks is None:
+            self.watch_marks = [c.mark() for c in ctls]
+            self.watch_ptr, self.watch_dev = self.s_ptr, 0.0
+        a, k, stop = self.watch_ptr, self.k, self.stop
+        # a sample at step s reads row s - k
+        b = int(np.searchsorted(self.samples, k + rows, side="left"))
+        if b <= a:
+            return False
+        steps = self.samples[a:b]
+        hold = None if self.hold_s is None else self.hold_s[a:b]
+        tgt = self.tgt_s[a:b]
+        due = False
+        nxt = stop
+        for c, col in zip(ctls, cols, strict=True):
+            x = sd[steps - k, col]
+            valid, _, _ = c.scan(steps, x, self.moving_s[a:b], tgt, stop, hold=hold)
+            due |= valid < stop
+            self.watch_dev = max(self.watch_dev, float(np.abs(x - tgt).max()))
+            nxt = min(nxt, self._watch_next(c, b - 1))
+        self.watch_ptr = b
+        self.watch_row = nxt - k
+        return due
+
+    def _watch_next(self, c: LevelController, j: int) -> int:
+        """Earliest sample step after sample ``j`` at which ``c`` could decide a pulse,
+        if the raw level stays within :data:`_WATCH_MARGIN` of the largest deviation from
+        the target the watch has seen in this chunk: the filter needs that long to leave
+        the dead band. A heuristic that spaces the watch's scans (a pulse it misses is
+        found by the chunk's scan as before), bounded by the next change of the target,
+        the mode or the hold, and no earlier than the controller's hold-off."""
+        ecu = c.ecu
+        moving = bool(self.moving_s[j])
+        tau = ecu.tau_drive if moving else ecu.tau_standstill
+        db = ecu.deadband_drive if moving else ecu.deadband_standstill
+        e0 = abs(c.y - float(self.tgt_s[j]))
+        n = 1
+        if e0 < db:
+            x_max = max(self.watch_dev, db) + _WATCH_MARGIN
+            n = max(1, int(math.log((x_max - e0) / (x_max - db)) * tau / (c.period * c.dt)))
+        step = int(self.samples[j]) + n * c.period
+        i = int(np.searchsorted(self.watch_breaks, j, side="right"))
+        if i < self.watch_breaks.size:
+            step = min(step, int(self.samples[self.watch_breaks[i]]))
+        return max(step, c.busy_until)
+
+    def _unwatch(self) -> None:
+        """Put the controllers back to the chunk's start, as before any :meth:`watch`."""
+        if self.watch_marks is not None:
+            ctls = [self.ctl] if self.tctl is None else [self.ctl, self.tctl]
+            for c, mk in zip(ctls, self.watch_marks, strict=True):
+                c.restore(mk)
+            self.watch_marks = None
+
+    def truncate(self, steps: int) -> None:
+        """The current chunk's rollout stopped after ``steps`` of its steps (a driver
+        stopped it where :meth:`watch` saw a pulse coming): :meth:`scan` takes only those."""
+        if not 0 < steps <= self.stop - self.k:
+            raise RuntimeError(
+                f"{self.case}: a rollout of steps {self.k}..{self.stop} stopped after {steps}"
+            )
+        if steps < self.stop - self.k:
+            self.stop = self.k + steps
+            self.truncated = True
+
     def diverged(self, what: str, t0: float, t1: float | None = None) -> SimulationDivergedError:
         """The error naming this case, its vehicle and integrator."""
         m = self.tm.model
@@ -734,7 +831,10 @@ class DriveRun:
         ------
         SimulationDivergedError
         """
+        self._unwatch()
         k, stop, dt = self.k, self.stop, self.dt
+        if sd.shape[0] != stop - k:
+            raise RuntimeError(f"{self.case}: {sd.shape[0]} sensordata rows for {stop - k} steps")
         if warned is not None:
             raise self.diverged(
                 f"MuJoCo reported an unstable simulation ({warned})", k * dt, stop * dt
@@ -802,7 +902,9 @@ class DriveRun:
         )
         self.s_ptr += n_used
         self.k = valid
-        self.span = self.first_span if valid < stop else self.next_span()
+        # a stopped rollout is a cut: its pulse starts at or just after the stop
+        self.span = self.first_span if valid < stop or self.truncated else self.next_span()
+        self.truncated = False
         return pending
 
     def _plan_air(self, sd: np.ndarray, k: int, valid: int, n_new: tuple[int, int]) -> None:

@@ -22,6 +22,7 @@ per-step pieces shared with the environment :mod:`.truck`.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -38,6 +39,15 @@ from truckroad_sim.vehicle.model import TruckModel
 from truckroad_sim.vehicle.params import VehicleParams
 
 __all__ = ["simulate"]
+
+#: The MuJoCo warning counter a rollout is stopped with, and the value it is set to (a
+#: real warning adds 1 to its counter, so it is never taken for a stop).
+_STOP_WARNING = int(mujoco.mjtWarning.mjWARN_CNSTRFULL)
+_STOP = 0x5EED_0000
+#: Shortest and longest pause [s] between simulate()'s looks at a rolling chunk's rows
+#: (its watch for valve pulses). The valve's dead time, 0.15 s of simulated time, is
+#: about 1 ms of wall time at 150 k steps/s.
+_WATCH_POLL = (0.0005, 0.02)
 
 # Per caller thread: the per-chunk buffers of its last simulate() call, free for the next.
 _SCRATCH = threading.local()
@@ -189,6 +199,9 @@ def simulate(
     # The wrappers alias data's memory; building them anew per chunk costs ~0.3 ms.
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
+    dt = m.opt.timestep
+    watch = run.forecast  # the ECU on: its pulses may cut chunks
+    views: list[Any] = [None, None]
     # Per buffer: the chunk's start state and its per-step full-physics states. Where the
     # ECU starts a new valve pulse inside a chunk, the next chunk starts from the state
     # recorded there instead of re-running the chunk (writing the state per step costs
@@ -196,36 +209,100 @@ def simulate(
     starts = [run.state0[None, :].copy(), np.empty((1, nstate))]
     states = scratch[:2]
 
+    # Stopping a rollout early. MuJoCo's rollout checks the warning counters before each
+    # step and, if one is set, fills the remaining outputs with the current state and
+    # returns. Where this thread, watching the rows the worker has written, sees the ECU
+    # decide a valve pulse (DriveRun.watch), it sets a counter to _STOP: the steps after
+    # the pulse's start would be re-run anyway. So is a discarded speculation. `lock`
+    # makes a stop reach only the rollout it is meant for (`job`: the buffer rolling
+    # now); `skip[b]`: a discarded chunk not started yet returns at once.
+    lock = threading.Lock()
+    job: list[int | None] = [None]
+    skip = [False, False]
+    ended = [threading.Event(), threading.Event()]
+    t_start = [0.0, 0.0]
+    t_wall = [0.0, 0.0]
+    flag = warnings[_STOP_WARNING]
+
     def roll(
         b: int, nstep: int, sd: np.ndarray, after: tuple[int, int] | None
-    ) -> tuple[np.ndarray, str | None]:
+    ) -> tuple[np.ndarray, str | None, int]:
         # On the worker thread. `after` = (buffer, steps) of the chunk queued before this
         # speculated one: it starts where that chunk ended. skip_checks: the buffers are
         # made here with the right shapes and dtypes; the single-threaded rollout steps
-        # `data` in place.
-        if after is not None:
-            # State row i is the state after step i, i.e. at the start of step i + 1.
-            starts[b][0] = states[after[0]][0, after[1] - 1]
-        for w in warnings:
-            w.number = 0
-        roller.rollout(
-            [m],
-            [data],
-            starts[b],
-            ctrls[b][None, :nstep],
-            nstep=nstep,
-            sensordata=sd,
-            skip_checks=True,
-            state=states[b][:, :nstep],
-        )
-        return sd[0], warning_names(np.array([w.number for w in warnings]))
+        # `data` in place. Returns the sensordata, MuJoCo's warnings, the steps rolled.
+        try:
+            with lock:
+                if skip[b]:
+                    return sd[0], None, 0
+                if after is not None:
+                    # State row i is the state after step i, i.e. at the start of step i + 1.
+                    starts[b][0] = states[after[0]][0, after[1] - 1]
+                for w in warnings:
+                    w.number = 0
+                t_start[b] = data.time = starts[b][0, 0]  # the watch's clock, from the start
+                t_wall[b] = time.perf_counter()
+                job[0] = b
+            roller.rollout(
+                [m],
+                [data],
+                starts[b],
+                ctrls[b][None, :nstep],
+                nstep=nstep,
+                sensordata=sd,
+                skip_checks=True,
+                state=states[b][:, :nstep],
+            )
+            with lock:
+                job[0] = None  # no stop reaches `data` from here on
+            counts = np.array([w.number for w in warnings])
+            if counts[_STOP_WARNING] == _STOP:
+                counts[_STOP_WARNING] = 0  # ours, not MuJoCo's
+            done = min(nstep, round((data.time - t_start[b]) / dt))
+            return sd[0], warning_names(counts), done
+        finally:
+            with lock:
+                job[0] = None
+            ended[b].set()
 
     def launch(b: int, inp: Any, after: tuple[int, int] | None = None) -> Future[Any]:
         ns = inp.stop - inp.k
         sd = run.sensordata_target(ns, inp.k)
         if sd is None:
             sd = sdatas[b][:, :ns]
+        skip[b] = False
+        ended[b].clear()
+        views[b] = sd[0]
         return pool.submit(roll, b, ns, sd, after)
+
+    def halt(b: int) -> None:
+        # Stop buffer b's rollout if it is rolling; skip it if it has not started.
+        with lock:
+            skip[b] = True
+            if job[0] == b:
+                flag.number = _STOP
+
+    def wait(b: int) -> tuple[np.ndarray, str | None, int]:
+        # The rolling chunk's result; meanwhile, the ECU's scan of the rows written so
+        # far, and a stop where it sees a pulse coming. The scans are spaced by the rows
+        # the filter needs at least to leave the dead band (DriveRun.watch), the sleeps
+        # by the worker's pace in this chunk, within _WATCH_POLL.
+        if watch:
+            need, pause = 1, _WATCH_POLL[0]
+            while not ended[b].wait(pause):
+                with lock:
+                    if job[0] != b:
+                        continue
+                    done = round((data.time - t_start[b]) / dt)
+                    pace = (time.perf_counter() - t_wall[b]) / max(done, 1)
+                rows = done - 1  # rows surely written
+                if rows >= need:
+                    if run.watch(views[b], rows):
+                        halt(b)
+                        break
+                    need = run.watch_row + 1
+                pause = min(max((need - rows) * pace, _WATCH_POLL[0]), _WATCH_POLL[1])
+        return rolling.result()
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truckroad-rollout")
     try:
@@ -254,7 +331,10 @@ def simulate(
                 # likely roll a chunk to discard, and the caller wait for it to end.
                 spec = run.speculate(inputs[nxt])
                 speculated = launch(nxt, inputs[nxt], after=(b, run.stop - run.k))
-            sd, warned = rolling.result()
+            sd, warned, done = wait(b)
+            if done < run.stop - run.k and warned is None:
+                run.truncate(done)
+                sd = sd[:done]
             pending = run.scan(sd, warned)
             if progress is not None:
                 progress(run.k, run.n)
@@ -264,7 +344,8 @@ def simulate(
                 rolling = speculated
             else:
                 if spec is not None and not speculated.cancel():
-                    speculated.exception()  # discarded, but it steps `data`: let it end
+                    halt(nxt)  # discarded, but it steps `data`: let it end, soon
+                    speculated.exception()
                 starts[nxt][0] = states[b][0, pending.valid - pending.k - 1]
                 if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
                     inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
@@ -273,6 +354,8 @@ def simulate(
             b = nxt
         run.record(pending)
     finally:
+        halt(0)  # after an error: a speculated chunk still rolling ends now
+        halt(1)
         pool.shutdown(wait=True, cancel_futures=True)  # a queued speculation never starts
         roller.close()
         _give_back(scratch)
