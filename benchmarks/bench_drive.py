@@ -7,6 +7,8 @@ decimated to 100 Hz records) against, in the same process and on the same model:
 - ``mujoco.rollout`` with the per-step road ctrl array alone (no ECU, no output copy);
 - a Python loop of ``mj_step`` writing the road ctrl each step (the baseline to beat), and
   the same loop copying the sensordata of each step (what a user's loop would keep);
+- with ``--paired``, also ``simulate()`` without its watch for valve pulses (a rollout
+  runs to its planned end and the steps after a pulse's start are re-run);
 - ``scipy.integrate.solve_ivp`` (RK45) of the same model linearised (7-DOF linear ride
   model, continuous time), on a 5 s section;
 - ``simulate_batch`` of ``--batch`` drives (different roads, speeds and loads) with the
@@ -29,6 +31,7 @@ machine with a free core), the others by either.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import statistics
 import time
@@ -43,6 +46,8 @@ from scipy.integrate import solve_ivp
 from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
 from truckroad_sim.vehicle.params import PRESETS
+
+sim_mod = importlib.import_module("truckroad_sim.sim.simulate")  # the module, not the function
 
 
 def _clock() -> np.ndarray:
@@ -134,6 +139,14 @@ def main() -> None:
         t0 = _clock()
         simulate(road, v, tm, duration=duration, record_every=10)
         return _since(t0)
+
+    def t_simulate_unwatched() -> np.ndarray:
+        # the same, without the watch that stops a rollout at a valve pulse (sim.simulate)
+        sim_mod._WATCH = False
+        try:
+            return t_simulate()
+        finally:
+            sim_mod._WATCH = True
 
     def t_bare() -> np.ndarray:
         d = mujoco.MjData(m)
@@ -258,6 +271,7 @@ def main() -> None:
             "rollout, road ctrl only": t_rollout,
             "Python mj_step loop": t_loop,
             "Python loop + sensordata copy": t_loop_rec,
+            "simulate(), no watch": t_simulate_unwatched,
         }
         simulate(make_road(200.0), v, tm, duration=1.0)  # warm-up
         print(

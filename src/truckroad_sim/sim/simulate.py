@@ -48,6 +48,7 @@ _STOP = 0x5EED_0000
 #: (its watch for valve pulses). The valve's dead time, 0.15 s of simulated time, is
 #: about 1 ms of wall time at 150 k steps/s.
 _WATCH_POLL = (0.0005, 0.02)
+_WATCH = True  # off: benchmarks' baseline
 
 # Per caller thread: the per-chunk buffers of its last simulate() call, free for the next.
 _SCRATCH = threading.local()
@@ -200,7 +201,7 @@ def simulate(
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     dt = m.opt.timestep
-    watch = run.forecast  # the ECU on: its pulses may cut chunks
+    watch = run.forecast and _WATCH  # the ECU on: its pulses may cut chunks
     views: list[Any] = [None, None]
     # Per buffer: the chunk's start state and its per-step full-physics states. Where the
     # ECU starts a new valve pulse inside a chunk, the next chunk starts from the state
@@ -253,12 +254,16 @@ def simulate(
                 skip_checks=True,
                 state=states[b][:, :nstep],
             )
+            done = min(nstep, round((data.time - t_start[b]) / dt))
             with lock:
                 job[0] = None  # no stop reaches `data` from here on
+                if done < nstep:
+                    # stopped: the chunk queued behind this one starts where this one was
+                    # planned to end, so it is discarded; it need not roll
+                    skip[1 - b] = True
             counts = np.array([w.number for w in warnings])
             if counts[_STOP_WARNING] == _STOP:
                 counts[_STOP_WARNING] = 0  # ours, not MuJoCo's
-            done = min(nstep, round((data.time - t_start[b]) / dt))
             return sd[0], warning_names(counts), done
         finally:
             with lock:
