@@ -50,6 +50,7 @@ _STOP = 0x5EED_0000
 _WATCH_POLL = (0.0005, 0.02)
 _WATCH = True  # off: benchmarks' baseline
 
+
 # Per caller thread: the per-chunk buffers of its last simulate() call, free for the next.
 _SCRATCH = threading.local()
 
@@ -201,7 +202,7 @@ def simulate(
     warnings = list(data.warning)
     roller = mujoco.rollout.Rollout(nthread=0)
     dt = m.opt.timestep
-    watch = run.forecast and _WATCH  # the ECU on: its pulses may cut chunks
+    watch = run.ecu and _WATCH  # the ECU on: its pulses may cut chunks
     views: list[Any] = [None, None]
     # Per buffer: the chunk's start state and its per-step full-physics states. Where the
     # ECU starts a new valve pulse inside a chunk, the next chunk starts from the state
