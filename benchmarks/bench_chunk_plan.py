@@ -2,9 +2,12 @@
 
 A rollout call (chunk) that contains the start of a new ECU valve pulse is valid only up
 to it: the rest is re-run from there, and in ``simulate()`` the chunk it queued behind
-(speculatively, with the old valve plan) is discarded too. Short chunks waste fewer steps
-but each costs 0.5-1.4 ms of bookkeeping, which ``simulate_batch`` pays in full (both
-threads roll physics) and ``simulate()`` mostly hides behind its worker thread.
+(speculatively, with the old valve plan) is discarded too. ``simulate()`` also watches the
+rolling chunk and stops it soon after the ECU decides a pulse, so it rolls far fewer
+steps than it asks for: the script counts the steps each call actually rolled. Short
+chunks waste fewer steps but each costs 0.5-1.4 ms of bookkeeping, which
+``simulate_batch`` pays in full (both threads roll physics) and ``simulate()`` mostly
+hides behind its worker thread.
 
 The drives are a mixed set: ISO 8608 classes A-D, the unladen and laden tractor and the
 40 t combination, constant 25 and 15 m/s, a stop (20 m/s, standstill 20-30 s), a level

@@ -19,6 +19,8 @@ and the ratio bare / method (> 1: the method does less work than bare ``mj_step`
 - ``bare``: ``mj_step(m, d, nstep)`` from the static state, constant ctrl (the ceiling);
 - ``rollout``: ``mujoco.rollout`` with the per-step road ctrl, 20 s calls, sensordata kept;
 - ``simulate``: ``simulate()`` with the ECU on, the full-rate Drive;
+- ``simulate_nowatch``: the same without its watch for valve pulses (the steps after a
+  pulse's start are re-run);
 - ``loop``: a Python loop of ``mj_step`` writing the road ctrl each step;
 - ``loop_rec``: the same loop copying each step's sensordata.
 
@@ -38,7 +40,7 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-METHODS = ("none", "bare", "rollout", "simulate", "loop", "loop_rec")
+METHODS = ("none", "bare", "rollout", "simulate", "simulate_nowatch", "loop", "loop_rec")
 V = 25.0
 
 
@@ -79,6 +81,11 @@ def child(method: str, seconds: float) -> None:
                 [m], [d], s0, ctrl[:, a:b], nstep=b - a, sensordata=sens[:, a:b], skip_checks=True
             )
     elif method == "simulate":
+        simulate(road, V, tm, duration=seconds)
+    elif method == "simulate_nowatch":
+        import importlib
+
+        importlib.import_module("truckroad_sim.sim.simulate")._WATCH = False
         simulate(road, V, tm, duration=seconds)
     elif method == "loop":
         for i in range(n):
@@ -147,9 +154,9 @@ def main() -> None:
         f"({integrator}); "
         f"set-up {base:,} instructions, subtracted"
     )
-    print(f"{'method':10s} {'instructions':>15s} {'per step':>10s} {'bare / method':>14s}")
+    print(f"{'method':16s} {'instructions':>15s} {'per step':>10s} {'bare / method':>14s}")
     for k, w in work.items():
-        print(f"{k:10s} {w:15,d} {w / n:10,.0f} {work['bare'] / w:14.4f}")
+        print(f"{k:16s} {w:15,d} {w / n:10,.0f} {work['bare'] / w:14.4f}")
     print(
         f"simulate() / plain loop (> 1: simulate does less work): "
         f"{work['loop'] / work['simulate']:.4f}; / loop keeping sensordata "

@@ -12,7 +12,10 @@ drives the same way on a thread pool. The rollout runs on a worker thread (it re
 the GIL): while it steps one chunk, this thread records the previous chunk and computes
 the next chunk's road inputs; the next chunk is queued speculatively behind the rolling one,
 so the worker goes straight on while this thread runs the ECU's scan of the chunk before it
-(kept unless the scan opens a valve pulse).
+(kept unless the scan opens a valve pulse). While it waits, this thread also watches the
+rows the worker has written (``DriveRun.watch``, the ECU's own scan in pieces) and stops
+the rollout soon after the ECU decides a pulse, instead of letting it roll steps that
+would be re-run from the pulse's start.
 
 This module is the driver only: the static start state is :mod:`.equilibrium`, the
 bookkeeping of a drive between chunks :class:`~truckroad_sim.sim.run.DriveRun`, and the
@@ -133,9 +136,11 @@ def simulate(
     chunk_duration : float
         Longest rollout call [s]; results do not depend on it. With the ECU on, calls
         start at 1.25 s (or ``chunk_duration`` if shorter) and double up to it, again after
-        each valve pulse (a pulse found inside a call discards the call's rest); a call
-        that would contain the next pulse the ECU's filtered level is forecast to start
-        ends 0.1 s after it (``sim.run``).
+        each valve pulse; a call that would contain the next pulse the ECU's filtered
+        level is forecast to start ends 0.1 s after it (``sim.run``). A call in which the
+        ECU decides a pulse is stopped soon after that decision (usually within the
+        valve's dead time, 0.15 s, so before the pulse starts); the results never
+        depend on where a call ends.
     record_every : int
         Keep every k-th physics step in the Drive.
     case : str
