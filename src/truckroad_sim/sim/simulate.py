@@ -222,7 +222,9 @@ def simulate(
     # decide a valve pulse (DriveRun.watch), it sets a counter to _STOP: the steps after
     # the pulse's start would be re-run anyway. So is a discarded speculation. `lock`
     # makes a stop reach only the rollout it is meant for (`job`: the buffer rolling
-    # now); `skip[b]`: a discarded chunk not started yet returns at once.
+    # now); `skip[b]`: a discarded chunk not started yet returns at once. The watch is
+    # advisory: were a MuJoCo version to stop checking the counters, rollouts would run to
+    # their planned ends as before, and where a rollout ends never changes a result.
     lock = threading.Lock()
     job: list[int | None] = [None]
     skip = [False, False]
