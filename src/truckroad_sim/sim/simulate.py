@@ -335,13 +335,16 @@ def simulate(
             if run.stop < run.n:
                 inputs[nxt] = run.inputs(run.stop, run.next_span(), ctrls[nxt])
                 run.touch(inputs[nxt])
-            if run.stop < run.n and not run.expect_cut:
+            if run.stop < run.n and (watch or not run.expect_cut):
                 # Speculation: the next chunk, with the valve plan as it stands before
                 # this chunk's scan, is queued behind it, so the worker rolls it straight
                 # on while this thread scans this one. The scan only rarely changes the
-                # plan (a new valve pulse); then the speculated chunk is discarded. Not
-                # where a pulse is forecast inside this chunk: the worker would most
-                # likely roll a chunk to discard, and the caller wait for it to end.
+                # plan (a new valve pulse); then the speculated chunk is discarded. Also
+                # where a pulse is forecast inside this chunk: if it comes, the watch stops
+                # this chunk and the worker skips the one behind; if not (the forecast
+                # was early), the worker goes on instead of waiting for this thread's scan
+                # (on a 160 s drive, 4-9 ms idle per such chunk). Without the watch, not
+                # there: the worker would most likely roll a chunk to discard.
                 spec = run.speculate(inputs[nxt])
                 speculated = launch(nxt, inputs[nxt], after=(b, run.stop - run.k))
             sd, warned, done = wait(b)
