@@ -220,7 +220,9 @@ class DriveRun:
     the step into :meth:`inputs` (road and drive forces, any time), :meth:`commit` or
     :meth:`speculate` (valve columns), :meth:`scan` (checks, ECU) and :meth:`record`, and
     rolls the next chunk with :meth:`speculate`'s plan while it scans the current one,
-    keeping it if :meth:`confirm` says the scan left the plan unchanged.
+    keeping it if :meth:`confirm` says the scan left the plan unchanged. While a chunk
+    rolls, it runs :meth:`watch` on the rows written so far and stops the rollout where
+    a pulse is coming; :meth:`truncate` then tells the run how many steps were rolled.
     """
 
     def __init__(
