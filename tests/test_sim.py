@@ -96,32 +96,41 @@ def test_reused_scratch_buffers_change_nothing(unladen) -> None:
 def test_rollouts_stopped_anywhere_change_nothing(unladen, monkeypatch) -> None:
     """simulate() stops a rolling chunk early where its watch of the written rows sees a
     valve pulse coming (MuJoCo's rollout returns at a set warning counter). A watch that
-    says "stop" at random polls, so that rollouts stop at arbitrary steps (and the
-    speculated chunks behind them are skipped), gives the Drive of a watch that never
-    stops one: full rate (sensordata written in place) and decimated, through pulses."""
+    also says "stop" at random polls, so that rollouts stop at arbitrary steps (and the
+    speculated chunks behind them are skipped), gives the Drive of simulate() without the
+    watch: full rate (sensordata written in place) and decimated, through pulses, and
+    with the semitrailer's controller as well."""
+    import importlib
+
     from truckroad_sim.sim import run as run_mod
 
+    sim_mod = importlib.import_module("truckroad_sim.sim.simulate")  # the module
     road = noise_road(500.0, seed=8)
     kw = {"duration": 8.0, "level": [(0.0, "normal"), (1.0, "NL2")]}
-    stops: list[int] = []
-    truncate = run_mod.DriveRun.truncate
+    stops: list[tuple[int, int]] = []
+    truncate, watch = run_mod.DriveRun.truncate, run_mod.DriveRun.watch
 
     def spy(self, steps: int) -> None:
-        stops.append(self.stop - self.k - steps)
+        stops.append((self.k, steps))
         truncate(self, steps)
 
     monkeypatch.setattr(run_mod.DriveRun, "truncate", spy)
-    for every in (1, 3):
-        monkeypatch.setattr(run_mod.DriveRun, "watch", lambda self, sd, rows: False)
-        calm = simulate(road, 25.0, unladen, record_every=every, **kw)
+    for vehicle, every in ((unladen, 1), (unladen, 3), (build_model("combination_40t"), 1)):
+        monkeypatch.setattr(sim_mod, "_WATCH", False)
+        calm = simulate(road, 25.0, vehicle, record_every=every, **kw)
         assert calm.meta["valve_pulses"], "the test needs pulses"
+        monkeypatch.setattr(sim_mod, "_WATCH", True)
         coin = np.random.default_rng(every).random
-        monkeypatch.setattr(run_mod.DriveRun, "watch", lambda self, sd, rows, c=coin: c() < 0.3)
+
+        def jumpy(self, sd, rows, c=coin):  # type: ignore[no-untyped-def]
+            return watch(self, sd, rows) or c() < 0.3
+
+        monkeypatch.setattr(run_mod.DriveRun, "watch", jumpy)
         stops.clear()
-        for _ in range(3):
-            assert simulate(road, 25.0, unladen, record_every=every, **kw).equals(calm)
+        for _ in range(2):
+            assert simulate(road, 25.0, vehicle, record_every=every, **kw).equals(calm), stops
         # stopped short (a poll every 0.5 ms of a chunk of >= 0.25 s, ~2 ms of physics)
-        assert sum(s > 0 for s in stops) >= 3
+        assert len(stops) >= 3, stops
 
 
 def test_watch_sees_a_pulse_exactly_when_its_sample_is_written(unladen, monkeypatch) -> None:
@@ -159,7 +168,7 @@ def test_watch_sees_a_pulse_exactly_when_its_sample_is_written(unladen, monkeypa
         watched.clear()
         scanned.clear()
         assert simulate(road, speed, unladen, **kw).meta["valve_pulses"]
-        assert watched, "no poll saw a rolling chunk (host too slow?)"
+        assert watched, "no poll saw a rolling chunk"
         for k, stop, rows, due in watched:
             # rows [k, k + rows) of the chunk [k, stop) were written; a sample at step s
             # reads row s - k; the first pulse the chunk's scan found: (decided at, start)

@@ -726,6 +726,7 @@ class DriveRun:
         chunk plan only: :meth:`scan` decides, and the results do not depend on it.
         """
         if not self.ecu or self.s_ptr >= self.samples.size:
+            self.watch_row = self.stop - self.k  # nothing to watch in this chunk
             return False
         ctls, cols = [self.ctl], [self.c_level]
         if self.tctl is not None:
@@ -738,6 +739,8 @@ class DriveRun:
         # a sample at step s reads row s - k
         b = int(np.searchsorted(self.samples, k + rows, side="left"))
         if b <= a:
+            # no new sample yet: again once the next one is written
+            self.watch_row = int(self.samples[a]) - k if a < self.samples.size else stop - k
             return False
         steps = self.samples[a:b]
         hold = None if self.hold_s is None else self.hold_s[a:b]

@@ -231,6 +231,7 @@ def simulate(
     ended = [threading.Event(), threading.Event()]
     t_start = [0.0, 0.0]
     t_wall = [0.0, 0.0]
+    jobs: list[Future[Any] | None] = [None, None]  # the last job launched per buffer
     flag = warnings[_STOP_WARNING]
 
     def roll(
@@ -286,14 +287,26 @@ def simulate(
         skip[b] = False
         ended[b].clear()
         views[b] = sd[0]
-        return pool.submit(roll, b, ns, sd, after)
+        jobs[b] = pool.submit(roll, b, ns, sd, after)
+        return jobs[b]
 
     def halt(b: int) -> None:
-        # Stop buffer b's rollout if it is rolling; skip it if it has not started.
+        # Stop buffer b's rollout if it is rolling; skip it if it has not started. Not
+        # over a real warning (it stops the rollout too, and must not read as ours).
         with lock:
             skip[b] = True
-            if job[0] == b:
+            if job[0] == b and flag.number == 0:
                 flag.number = _STOP
+
+    def settle(b: int) -> None:
+        # Stop buffer b's job, if any, and wait for it to end. rollout.cc clears the
+        # counters when it starts, so a stop set just before is lost: it is repeated.
+        fut = jobs[b]
+        if fut is None or fut.cancel():
+            return
+        halt(b)
+        while not ended[b].wait(_WATCH_POLL[0]):
+            halt(b)
 
     def wait(b: int) -> tuple[np.ndarray, str | None, int]:
         # The rolling chunk's result; meanwhile, the ECU's scan of the rows written so
@@ -359,9 +372,8 @@ def simulate(
             if spec is not None and run.confirm(spec):
                 rolling = speculated
             else:
-                if spec is not None and not speculated.cancel():
-                    halt(nxt)  # discarded, but it steps `data`: let it end, soon
-                    speculated.exception()
+                if spec is not None:
+                    settle(nxt)  # discarded, but it steps `data`: let it end, soon
                 starts[nxt][0] = states[b][0, pending.valid - pending.k - 1]
                 if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
                     inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
@@ -370,8 +382,8 @@ def simulate(
             b = nxt
         run.record(pending)
     finally:
-        halt(0)  # after an error: a speculated chunk still rolling ends now
-        halt(1)
+        settle(0)  # after an error: a chunk still rolling ends now
+        settle(1)
         pool.shutdown(wait=True, cancel_futures=True)  # a queued speculation never starts
         roller.close()
         _give_back(scratch)
