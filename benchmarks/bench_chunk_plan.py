@@ -89,7 +89,6 @@ def previous_plan() -> Any:
     plan = DriveRun._plan_span
 
     def settle(self: DriveRun, span: int) -> int:
-        self.expect_cut = False
         if self.forecast and self.stop < round(3.0 * self.tm.params.ecu.tau_drive / self.dt):
             return min(span, self.first_span)
         return span

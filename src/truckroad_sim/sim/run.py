@@ -474,7 +474,6 @@ class DriveRun:
         # (simulate()) the plan keeps it to _FIRST_SPAN (0.3 ms of bookkeeping, where a
         # 20 s chunk's cost about 4 ms, from their per-row costs, after the physics ended).
         self.tail = min(self.chunk, round(_FIRST_SPAN / dt)) if short_tail else 0
-        self.expect_cut = False  # a pulse is forecast to start inside the current chunk
         # watch(): the controllers' marks at the rolling chunk's start, and the next sample
         # the watch scans (None: not watching)
         self.watch_marks: list[tuple[float, int, int]] | None = None
@@ -661,7 +660,6 @@ class DriveRun:
         """``span``, or shorter where a pulse is forecast inside the chunk after the current
         one (:data:`_FORECAST_MARGIN`) or the truck stops or starts in it (then the ramp
         restarts after that chunk); chunk plan only, never a result."""
-        self.expect_cut = False
         if not self.forecast or self.stop >= self.n or self.s_ptr >= self.samples.size:
             return span
         end = self.stop + span
@@ -684,7 +682,6 @@ class DriveRun:
         if start + self.pad <= self.stop:
             # due inside the current chunk: if it comes there, that chunk is cut anyway;
             # if not, the forecast was early and the next chunk stays short
-            self.expect_cut = start < self.stop
             return min(span, self.first_span)
         return max(min(span, start + self.pad - self.stop), self.min_span)
 
@@ -728,12 +725,9 @@ class DriveRun:
         if not self.ecu or self.s_ptr >= self.samples.size:
             self.watch_row = self.stop - self.k  # nothing to watch in this chunk
             return False
-        ctls, cols = [self.ctl], [self.c_level]
-        if self.tctl is not None:
-            ctls.append(self.tctl)
-            cols.append(self.c_tlevel)
+        ctls = self._level_controllers()
         if self.watch_marks is None:
-            self.watch_marks = [c.mark() for c in ctls]
+            self.watch_marks = [c.mark() for c, _ in ctls]
             self.watch_ptr, self.watch_dev = self.s_ptr, 0.0
         a, k, stop = self.watch_ptr, self.k, self.stop
         # a sample at step s reads row s - k
@@ -747,7 +741,7 @@ class DriveRun:
         tgt = self.tgt_s[a:b]
         due = False
         nxt = stop
-        for c, col in zip(ctls, cols, strict=True):
+        for c, col in ctls:
             x = sd[steps - k, col]
             valid, _, _ = c.scan(steps, x, self.moving_s[a:b], tgt, stop, hold=hold)
             due |= valid < stop
@@ -779,11 +773,18 @@ class DriveRun:
             step = min(step, int(self.samples[self.watch_breaks[i]]))
         return max(step, c.busy_until)
 
+    def _level_controllers(self) -> list[tuple[LevelController, int]]:
+        """The tractor's (and the semitrailer's) level controller with its sensordata
+        column of the raw level."""
+        out = [(self.ctl, self.c_level)]
+        if self.tctl is not None:
+            out.append((self.tctl, self.c_tlevel))
+        return out
+
     def _unwatch(self) -> None:
         """Put the controllers back to the chunk's start, as before any :meth:`watch`."""
         if self.watch_marks is not None:
-            ctls = [self.ctl] if self.tctl is None else [self.ctl, self.tctl]
-            for c, mk in zip(ctls, self.watch_marks, strict=True):
+            for (c, _), mk in zip(self._level_controllers(), self.watch_marks, strict=True):
                 c.restore(mk)
             self.watch_marks = None
 

@@ -48,8 +48,8 @@ __all__ = ["simulate"]
 _STOP_WARNING = int(mujoco.mjtWarning.mjWARN_CNSTRFULL)
 _STOP = 0x5EED_0000
 #: Shortest and longest pause [s] between simulate()'s looks at a rolling chunk's rows
-#: (its watch for valve pulses). The valve's dead time, 0.15 s of simulated time, is
-#: about 1 ms of wall time at 150 k steps/s.
+#: (its watch for valve pulses). The valve's dead time, 0.15 s of simulated time (75 RK4
+#: steps of 2 ms), is 1.2-1.4 ms of wall time on the project machine (55-65 k steps/s).
 _WATCH_POLL = (0.0005, 0.02)
 _WATCH = True  # off: benchmarks' baseline
 
@@ -234,6 +234,10 @@ def simulate(
     jobs: list[Future[Any] | None] = [None, None]  # the last job launched per buffer
     flag = warnings[_STOP_WARNING]
 
+    def rolled(b: int) -> int:
+        # steps buffer b's rollout has taken, from the time it has reached in `data`
+        return round((data.time - t_start[b]) / dt)
+
     def roll(
         b: int, nstep: int, sd: np.ndarray, after: tuple[int, int] | None
     ) -> tuple[np.ndarray, str | None, int]:
@@ -263,7 +267,7 @@ def simulate(
                 skip_checks=True,
                 state=states[b][:, :nstep],
             )
-            done = min(nstep, round((data.time - t_start[b]) / dt))
+            done = min(nstep, rolled(b))
             with lock:
                 job[0] = None  # no stop reaches `data` from here on
                 if done < nstep:
@@ -319,7 +323,7 @@ def simulate(
                 with lock:
                     if job[0] != b:
                         continue
-                    done = round((data.time - t_start[b]) / dt)
+                    done = rolled(b)
                     pace = (time.perf_counter() - t_wall[b]) / max(done, 1)
                 rows = done - 1  # rows surely written
                 if rows >= need:
@@ -328,14 +332,14 @@ def simulate(
                         break
                     need = run.watch_row + 1
                 pause = min(max((need - rows) * pace, _WATCH_POLL[0]), _WATCH_POLL[1])
-        return rolling.result()
+        return jobs[b].result()  # type: ignore[union-attr]
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truckroad-rollout")
     try:
         b = 0
         inputs: list[Any] = [run.inputs(run.k, run.span, ctrls[0]), None]
         run.commit(inputs[0])
-        rolling = launch(b, inputs[0])
+        launch(b, inputs[0])
         ctrls[1] = np.zeros(run.ctrl.shape)
         pending = None
         while True:
@@ -348,7 +352,6 @@ def simulate(
             if run.stop < run.n:
                 inputs[nxt] = run.inputs(run.stop, run.next_span(), ctrls[nxt])
                 run.touch(inputs[nxt])
-            if run.stop < run.n and (watch or not run.expect_cut):
                 # Speculation: the next chunk, with the valve plan as it stands before
                 # this chunk's scan, is queued behind it, so the worker rolls it straight
                 # on while this thread scans this one. The scan only rarely changes the
@@ -356,10 +359,9 @@ def simulate(
                 # where a pulse is forecast inside this chunk: if it comes, the watch stops
                 # this chunk and the worker skips the one behind; if not (the forecast
                 # was early), the worker goes on instead of waiting for this thread's scan
-                # (on a 160 s drive, 4-9 ms idle per such chunk). Without the watch, not
-                # there: the worker would most likely roll a chunk to discard.
+                # (on a 160 s drive, 4-9 ms idle per such chunk).
                 spec = run.speculate(inputs[nxt])
-                speculated = launch(nxt, inputs[nxt], after=(b, run.stop - run.k))
+                launch(nxt, inputs[nxt], after=(b, run.stop - run.k))
             sd, warned, done = wait(b)
             if done < run.stop - run.k and warned is None:
                 run.truncate(done)
@@ -369,17 +371,15 @@ def simulate(
                 progress(run.k, run.n)
             if run.done:
                 break
-            if spec is not None and run.confirm(spec):
-                rolling = speculated
-            else:
+            if spec is None or not run.confirm(spec):
                 if spec is not None:
                     settle(nxt)  # discarded, but it steps `data`: let it end, soon
                 starts[nxt][0] = states[b][0, pending.valid - pending.k - 1]
                 if not run.follows(inputs[nxt]):  # a valve pulse cut this chunk short
                     inputs[nxt] = run.inputs(run.k, run.span, ctrls[nxt])
                 run.commit(inputs[nxt])
-                rolling = launch(nxt, inputs[nxt])
-            b = nxt
+                launch(nxt, inputs[nxt])
+            b = nxt  # its job: the confirmed speculation or the chunk just launched
         run.record(pending)
     finally:
         settle(0)  # after an error: a chunk still rolling ends now
