@@ -123,7 +123,9 @@ def test_rollouts_stopped_anywhere_change_nothing(unladen, monkeypatch) -> None:
         coin = np.random.default_rng(every).random
 
         def jumpy(self, sd, rows, c=coin):  # type: ignore[no-untyped-def]
-            return watch(self, sd, rows) or c() < 0.3
+            due = watch(self, sd, rows)
+            self.watch_row = 0  # asked again at every poll, not only where a pulse may come
+            return due or c() < 0.3
 
         monkeypatch.setattr(run_mod.DriveRun, "watch", jumpy)
         stops.clear()
