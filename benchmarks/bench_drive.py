@@ -21,6 +21,12 @@ and step): ``mj_step(nstep)`` from the static state with a constant ctrl, CPU se
 simulated second (median of the repeats) and the model's sizes, next to the same preset
 built with implicitfast at 1 ms (the previous default) and the ratio of the two.
 
+``--paired ROUNDS`` times the single-thread methods in paired rounds instead of the table
+(``--core``: only ``simulate()``, bare and the two loops); ``--decompose ROUNDS`` replays
+the rollouts of one ``simulate()`` call alone to show where its time goes against bare
+(the rollout's own per-step cost, the moving truck's physics, the outputs, the serial
+parts).
+
 Run: ``PYTHONPATH=src python benchmarks/bench_drive.py [--repeats 3] [--km 10]``.
 Timings are medians over round-robin repeats; ratios are the trustworthy part.
 ``simulate()`` rolls the physics on a worker thread while its caller's thread does the
@@ -32,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import itertools
 import os
 import statistics
 import time
@@ -113,6 +120,21 @@ def main() -> None:
         metavar="ROUNDS",
         help="instead of the table: ROUNDS rounds of the single-thread methods back to back "
         "(order rotating), ratios per round, median and bootstrap 95%% interval",
+    )
+    ap.add_argument(
+        "--core",
+        action="store_true",
+        help="with --paired: only simulate(), bare mj_step and the two Python loops (the "
+        "issue's comparisons), so more rounds fit in the same time",
+    )
+    ap.add_argument(
+        "--decompose",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="instead of the table: where simulate()'s time goes against bare mj_step "
+        "(its rollouts replayed alone, standing and moving truck, with and without "
+        "outputs; its serial parts), ROUNDS paired rounds",
     )
     args = ap.parse_args()
 
@@ -264,6 +286,17 @@ def main() -> None:
         batch.rollout(n // nb, bctrl, record=("sensordata",))
         return _since(t0)
 
+    if args.decompose:
+        simulate(make_road(200.0), v, tm, duration=1.0)  # warm-up
+        print(
+            f"truck_4x2 unladen: {args.km:g} km at {v} m/s = {n} steps of {dt * 1e3:g} ms; "
+            f"load average before {os.getloadavg()[0]:.2f}"
+        )
+        decompose(tm, road, v, duration, args.decompose)
+        print(f"load average after {os.getloadavg()[0]:.2f}")
+        roller.close()
+        return
+
     if args.paired:
         single = {
             "simulate()": t_simulate,
@@ -273,6 +306,9 @@ def main() -> None:
             "Python loop + sensordata copy": t_loop_rec,
             "simulate(), no watch": t_simulate_unwatched,
         }
+        if args.core:
+            for k in ("rollout, road ctrl only", "simulate(), no watch"):
+                del single[k]
         simulate(make_road(200.0), v, tm, duration=1.0)  # warm-up
         print(
             f"truck_4x2 unladen: {args.km:g} km at {v} m/s = {n} steps of {dt * 1e3:g} ms; "
@@ -365,7 +401,7 @@ def main() -> None:
     preset_costs(args.repeats)
 
 
-def paired(tests: dict, rounds: int, subject: str, seed: int = 0) -> None:
+def paired(tests: dict, rounds: int, subject: str, seed: int = 0) -> dict[str, list[float]]:
     """Time ``tests`` back to back in each round and print per-round wall-time ratios.
 
     A shared machine drifts (other jobs, frequency) on scales of seconds to minutes; the
@@ -373,28 +409,172 @@ def paired(tests: dict, rounds: int, subject: str, seed: int = 0) -> None:
     times cancels most of the drift that separate medians keep. The order rotates from
     round to round so no method always runs first or last. The interval is a percentile
     bootstrap (seeded) of the median of the per-round ratios.
+
+    "fastest" is the ratio of the two methods' fastest rounds. A shared host only ever
+    adds time (other jobs, cache and memory contention), so each method's fastest round
+    is the least disturbed estimate of its own cost, as ``timeit`` takes the minimum; it
+    complements the median, which also says how each method fares on the host as it is.
     """
+    wall = _rounds(tests, rounds)
+    report(wall, [(subject, k) for k in tests if k != subject], seed)
+    return wall
+
+
+def _rounds(tests: dict, rounds: int) -> dict[str, list[float]]:
+    """Wall times [s] of ``tests`` run back to back per round, the order rotating."""
     names = list(tests)
-    wall = {k: [] for k in names}
+    wall: dict[str, list[float]] = {k: [] for k in names}
     for r in range(rounds):
-        order = names[r % len(names) :] + names[: r % len(names)]
-        for k in order:
+        for k in names[r % len(names) :] + names[: r % len(names)]:
             wall[k].append(float(tests[k]()[0]))
+    return wall
+
+
+def report(wall: dict, pairs: list[tuple[str, str]], seed: int = 0) -> None:
+    """Print ``subject vs other`` speed ratios (time of other / time of subject) per pair:
+    median of the per-round ratios, bootstrap 95 % interval, rounds won, fastest rounds."""
     rng = np.random.default_rng(seed)
-    t_sub = np.array(wall[subject])
-    head = f"speed ratio (> 1: {subject} faster)"
-    print(f"{head:42s} {'median':>7s} {'95% CI':>15s} {'wins':>6s}")
-    for k in names:
-        if k == subject:
-            continue
+    print(
+        f"{'speed ratio (> 1: the first faster)':52s} {'median':>7s} {'95% CI':>15s} "
+        f"{'wins':>6s} {'fastest':>8s}"
+    )
+    for subject, k in pairs:
+        t_sub = np.array(wall[subject])
         ratio = np.array(wall[k]) / t_sub  # time of k / time of subject = speed ratio
         boot = np.median(rng.choice(ratio, (2000, ratio.size)), axis=1)
         lo, hi = np.percentile(boot, [2.5, 97.5])
         wins = int((ratio > 1.0).sum())
         print(
-            f"{subject + ' vs ' + k:42s} {np.median(ratio):7.3f} [{lo:6.3f}, {hi:6.3f}]"
-            f" {wins:3d}/{ratio.size}"
+            f"{subject + ' vs ' + k:52s} {np.median(ratio):7.3f} [{lo:6.3f}, {hi:6.3f}]"
+            f" {wins:3d}/{ratio.size} {min(wall[k]) / t_sub.min():8.3f}"
         )
+
+
+def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
+    """Where ``simulate()``'s wall time goes against bare ``mj_step(nstep)``.
+
+    One ``simulate()`` call is recorded: each rollout's start state and the ctrl rows of
+    the steps it actually rolled (a stopped rollout's own, a discarded speculation's too,
+    since it was rolled). These rollouts are then replayed back to back on this thread
+    alone, with no ECU, bookkeeping or second thread beside them, in paired rounds with
+    bare ``mj_step`` of the same number of steps (the truck standing, ctrl constant) and
+    with ``simulate()`` itself:
+
+    - replay, truck standing: the same calls from the static state with zero ctrl,
+      outputs kept (the rollout's own per-step cost: ctrl in, sensordata and state out);
+    - replay, drive: the recorded calls with outputs (adds the moving truck's
+      physics: road, valves, the force laws' kinks);
+    - the same without outputs (what writing sensordata and state per step costs).
+
+    Also the medians of ``simulate()``'s serial parts: before the first rollout starts,
+    after the last one ends, and the gaps between rollouts.
+    """
+    m = tm.model
+    dt = m.opt.timestep
+    rollout = mujoco.rollout.Rollout.rollout
+    calls: list[tuple[np.ndarray, np.ndarray]] = []
+    marks: list[tuple[float, float]] = []
+    capture = [True]
+
+    def recorded(self, model, data, initial_state, control, **kw):
+        s0 = initial_state.copy() if capture[0] else None
+        t0 = time.perf_counter()
+        try:
+            return rollout(self, model, data, initial_state, control, **kw)
+        finally:
+            marks.append((t0, time.perf_counter()))
+            if s0 is not None:
+                done = min(kw["nstep"], round((data[0].time - s0[0, 0]) / dt))
+                if done > 0:
+                    calls.append((s0, control[:, :done].copy()))
+
+    mujoco.rollout.Rollout.rollout = recorded
+    try:
+        simulate(road, v, tm, duration=duration)
+    finally:
+        mujoco.rollout.Rollout.rollout = rollout
+    steps = sum(c.shape[1] for _, c in calls)
+    nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    sens = np.empty((1, steps, m.nsensordata))
+    states = np.empty((1, max(c.shape[1] for _, c in calls), nstate))
+    roller = mujoco.rollout.Rollout(nthread=0)
+    static = tm.static_state()[None]
+    standing = [(static, np.zeros_like(c)) for _, c in calls]
+
+    def replay(chunks, outputs: bool):
+        def run() -> np.ndarray:
+            d = mujoco.MjData(m)
+            a = 0
+            t0 = _clock()
+            for s0, c in chunks:
+                ns = c.shape[1]
+                roller.rollout(
+                    [m],
+                    [d],
+                    s0,
+                    c,
+                    nstep=ns,
+                    sensordata=sens[:, a : a + ns] if outputs else None,
+                    state=states[:, :ns] if outputs else None,
+                    skip_checks=True,
+                )
+                a += ns
+            return _since(t0)
+
+        return run
+
+    def bare() -> np.ndarray:
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
+        t0 = _clock()
+        mujoco.mj_step(m, d, nstep=steps)
+        return _since(t0)
+
+    serial: list[tuple[float, float, float]] = []
+
+    def t_simulate() -> np.ndarray:
+        marks.clear()
+        t0 = _clock()
+        mujoco.rollout.Rollout.rollout = recorded
+        try:
+            simulate(road, v, tm, duration=duration)
+        finally:
+            mujoco.rollout.Rollout.rollout = rollout
+        took = _since(t0)
+        gaps = sum(max(0.0, b[0] - a[1]) for a, b in itertools.pairwise(marks))
+        serial.append((marks[0][0] - t0[0], t0[0] + took[0] - marks[-1][1], gaps))
+        return took
+
+    capture[0] = False
+    tests = {
+        "bare mj_step(nstep)": bare,
+        "replay, truck standing": replay(standing, True),
+        "replay, drive": replay(calls, True),
+        "replay, drive, no outputs": replay(calls, False),
+        "simulate()": t_simulate,
+    }
+    print(
+        f"decomposition: {len(calls)} rollouts, {steps} steps rolled by one simulate() "
+        f"call; {rounds} paired rounds"
+    )
+    bare_name = "bare mj_step(nstep)"
+    others = [k for k in tests if k != bare_name]
+    wall = _rounds(tests, rounds)
+    pairs = [(k, bare_name) for k in others]
+    pairs += [
+        ("replay, drive", "replay, truck standing"),
+        ("replay, drive", "replay, drive, no outputs"),
+        ("simulate()", "replay, drive"),
+    ]
+    report(wall, pairs)
+    head, tail, gaps = np.median(np.array(serial), axis=0) * 1e3
+    share = (head + tail + gaps) / 1e3 / np.median(wall["simulate()"]) * 100
+    print(
+        f"simulate() serial parts, medians: {head:.1f} ms before the first rollout, "
+        f"{tail:.1f} ms after the last, {gaps:.1f} ms of gaps "
+        f"({share:.2f} % of its wall time)"
+    )
+    roller.close()
 
 
 def physics_cpu(tm, road, v: float, duration: float, n: int, rounds: int) -> None:
