@@ -786,6 +786,10 @@ class TruckCore:
             blk[:, :, self.valve_ctrl] = vrate_all[sel, :, None]
             ctrl[sel] = blk
             sub = ids[sel]
+            # Row r0 - 1 is the state at the start of step r0. A pulse starts at least
+            # one step after the sample that decides it (the controller's dead time is at
+            # least 1 step, as the vehicle ECU's), so r0 >= 1 and the row is this step's.
+            assert r0 >= 1, r0
             self.batch.state[sub] = st[sel, r0 - 1]
             part = self.batch.rollout(
                 h - r0,
