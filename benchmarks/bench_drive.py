@@ -66,6 +66,21 @@ def _since(t0: np.ndarray) -> np.ndarray:
     return _clock() - t0
 
 
+def bare_timer(tm, nstep: int):
+    """A timer of bare ``mj_step(m, d, nstep)`` from the static state (constant ctrl):
+    returns (wall, process CPU) [s] per call."""
+    m = tm.model
+
+    def run() -> np.ndarray:
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
+        t0 = _clock()
+        mujoco.mj_step(m, d, nstep=nstep)
+        return _since(t0)
+
+    return run
+
+
 def make_road(length_m: float, seed: int = 1) -> SimpleNamespace:
     rng = np.random.default_rng(seed)
     dx = 0.05
@@ -170,13 +185,7 @@ def main() -> None:
         finally:
             sim_mod._WATCH = True
 
-    def t_bare() -> np.ndarray:
-        d = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-        t0 = _clock()
-        mujoco.mj_step(m, d, nstep=n)
-        return _since(t0)
-
+    t_bare = bare_timer(tm, n)
     roller = mujoco.rollout.Rollout(nthread=0)
     dr = mujoco.MjData(m)
 
@@ -523,13 +532,7 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
 
         return run
 
-    def bare() -> np.ndarray:
-        d = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-        t0 = _clock()
-        mujoco.mj_step(m, d, nstep=steps)
-        return _since(t0)
-
+    bare = bare_timer(tm, steps)
     serial: list[tuple[float, float, float]] = []
 
     def t_simulate() -> np.ndarray:
