@@ -4,6 +4,7 @@ import json
 import pickle
 import subprocess
 import sys
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -495,6 +496,37 @@ def test_vectorised_ecu_matches_level_controller(hold_by_mode):
     ref = [(pl.start, pl.stop, pl.rate) for pl in ctl.pulses]
     assert len(ref) > 5
     assert mine == ref
+
+
+def test_a_zero_dead_time_acts_one_step_after_the_sample_in_both_controllers():
+    """A valve dead time of 0 s ("at once"): both controllers start a pulse on the step
+    after the sample that decided it (a pulse cannot act on the step whose state decided
+    it), and neither warns; a dead time off the step grid still warns, in one word "step"
+    or "steps" as it should."""
+    from dataclasses import replace
+
+    from truckroad_sim.sim.truck import VectorLevelController
+    from truckroad_sim.vehicle.ecu import LevelController
+
+    tm = truck_model("unladen")
+    p, dv = tm.params, tm.derived
+    dt = float(tm.model.opt.timestep)
+    rates = (dv.charge_rate_raise, dv.charge_rate_lower)
+    valve = replace(p.valve, dead_time=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        ctl = LevelController(p.ecu, valve, rates, dt, level0=-0.03)
+        vec = VectorLevelController(1, p.ecu, valve, dt)
+    vec.reset(0, -0.03, 0.0, rates)
+    steps = ctl.samples_in(0, round(1.0 / dt))
+    ctl.scan(steps, np.full(steps.size, -0.03), np.ones(steps.size, bool), np.zeros(steps.size),
+             steps[-1] + 1)  # fmt: skip
+    first = steps[steps > 0][:1]
+    vec.sample(np.zeros(1, np.int64), np.full((1, 1), -0.03), first[None, :], np.ones(1, bool))
+    pulse = ctl.pulses[0]
+    assert pulse.start == pulse.decided_at + 1 == first[0] + 1 == vec.p_start[0]
+    with pytest.warns(UserWarning, match=r"runs at 0.002 s \(1 step\);"):
+        VectorLevelController(1, p.ecu, replace(p.valve, dead_time=0.0013), dt)
 
 
 def test_hold_by_mode_lets_the_standstill_logic_act_after_its_own_hold():

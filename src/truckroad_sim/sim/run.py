@@ -710,7 +710,7 @@ class DriveRun:
         hit = np.flatnonzero(free)
         if hit.size == 0:
             return end
-        return int(steps[hit[0]]) + max(1, c.dead)
+        return int(steps[hit[0]]) + c.dead
 
     def watch(self, sd: np.ndarray, rows: int) -> bool:
         """Whether the ECU decides, at a sample in the first ``rows`` rows of the rolling

@@ -28,7 +28,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from truckroad_sim.vehicle.ecu import hold_end, steps_of
+from truckroad_sim.vehicle.ecu import dead_steps, hold_end, steps_of
 from truckroad_sim.vehicle.model import TruckModel, build_model
 from truckroad_sim.vehicle.params import Bellows, Ecu, Valve, VehicleParams
 
@@ -207,7 +207,7 @@ class VectorLevelController:
     def __init__(self, n: int, ecu: Ecu, valve: Valve, dt: float) -> None:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = steps_of(ecu.period, dt, "ECU period")
-        self.dead = steps_of(valve.dead_time, dt, "valve dead time")
+        self.dead = dead_steps(valve, dt)
         self.target = np.zeros(n)  # commanded level [m]
         self.y = np.zeros(n)  # filtered level [m]
         self.busy = np.zeros(n, dtype=np.int64)  # no decision before this step

@@ -64,11 +64,21 @@ def steps_of(duration: float, dt: float, what: str, minimum: int = 1) -> int:
     if abs(k * dt - duration) > 1e-9 * max(duration, dt):
         warnings.warn(
             f"{what} {duration:g} s is not a multiple of the physics step {dt:g} s: it "
-            f"runs at {k * dt:g} s ({k} steps); choose a step that divides it",
+            f"runs at {k * dt:g} s ({k} step{'' if k == 1 else 's'}); choose a step that "
+            "divides it",
             UserWarning,
             stacklevel=3,
         )
     return k
+
+
+def dead_steps(valve: Valve, dt: float) -> int:
+    """The valve dead time in physics steps [1]: at least one step, since a pulse cannot
+    act on the step whose state decided it. 0 s ("at once") is one step without a
+    warning; another duration off the step grid warns as :func:`steps_of` does."""
+    if valve.dead_time == 0.0:
+        return 1
+    return steps_of(valve.dead_time, dt, "valve dead time")
 
 
 def hold_end(
@@ -197,7 +207,7 @@ class LevelController:
     ) -> None:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = steps_of(ecu.period, dt, "ECU period")
-        self.dead = steps_of(valve.dead_time, dt, "valve dead time", minimum=0)
+        self.dead = dead_steps(valve, dt)
         self.rate_raise, self.rate_lower = charge_rates
         self.y = float(level0)
         self.busy_until = 0  # no decision at samples with step < busy_until
@@ -290,8 +300,7 @@ class LevelController:
             speed = self.valve.raise_rate if raising else self.valve.lower_rate
             duration = min(abs(e) / speed, self.ecu.max_pulse)
             n_on = max(1, round(duration / self.dt))
-            # A pulse cannot act on the step whose state decided it (at least 1 step).
-            start = int(steps[j]) + max(1, self.dead)
+            start = int(steps[j]) + self.dead
             rate = self.rate_raise if raising else self.rate_lower
             pulse = Pulse(start, start + n_on, rate, int(steps[j]))
             tau = self.ecu.tau_drive if moving[j] else self.ecu.tau_standstill
