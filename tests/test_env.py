@@ -501,8 +501,8 @@ def test_vectorised_ecu_matches_level_controller(hold_by_mode):
 def test_a_zero_dead_time_acts_one_step_after_the_sample_in_both_controllers():
     """A valve dead time of 0 s ("at once"): both controllers start a pulse on the step
     after the sample that decided it (a pulse cannot act on the step whose state decided
-    it), and neither warns; a dead time off the step grid still warns, in one word "step"
-    or "steps" as it should."""
+    it), and neither warns. A dead time off the step grid still warns, and says "1 step"
+    (it said "1 steps")."""
     from dataclasses import replace
 
     from truckroad_sim.sim.truck import VectorLevelController
