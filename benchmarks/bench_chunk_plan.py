@@ -33,6 +33,7 @@ from typing import Any
 
 import mujoco.rollout
 import numpy as np
+from timing import steps_rolled
 
 from truckroad_sim.road import RoadSpec, generate
 from truckroad_sim.sim import Case, simulate, simulate_batch
@@ -70,8 +71,7 @@ def counting() -> Any:
     def counted(self, model, data, state0, *a, **k):  # type: ignore[no-untyped-def]
         seen["calls"] += 1
         out = rollout(self, model, data, state0, *a, **k)
-        steps = round((data[0].time - state0[0, 0]) / model[0].opt.timestep)
-        seen["steps"] += min(int(k["nstep"]), steps)
+        seen["steps"] += steps_rolled(model, data, state0, k["nstep"])
         return out
 
     mujoco.rollout.Rollout.rollout = counted  # type: ignore[method-assign]

@@ -49,6 +49,7 @@ import mujoco.batch
 import mujoco.rollout
 import numpy as np
 from scipy.integrate import solve_ivp
+from timing import steps_rolled
 
 from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
@@ -479,7 +480,6 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
     after the last one ends, and the gaps between rollouts.
     """
     m = tm.model
-    dt = m.opt.timestep
     rollout = mujoco.rollout.Rollout.rollout
     calls: list[tuple[np.ndarray, np.ndarray]] = []
     marks: list[tuple[float, float]] = []
@@ -493,7 +493,7 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
         finally:
             marks.append((t0, time.perf_counter()))
             if s0 is not None:
-                done = min(kw["nstep"], round((data[0].time - s0[0, 0]) / dt))
+                done = steps_rolled(model, data, s0, kw["nstep"])
                 if done > 0:
                     calls.append((s0, control[:, :done].copy()))
 

@@ -17,3 +17,11 @@ def median_time(fn: Callable[[], object], repeat: int, warmup: bool = False) -> 
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def steps_rolled(model: list, data: list, state0, nstep: int) -> int:
+    """Steps a ``Rollout.rollout([model], [data], state0, ...)`` call of ``nstep`` steps
+    actually rolled: ``simulate()`` may stop a rollout early, and the rollout leaves the
+    time it reached in its MjData (the state's first entry is the start time)."""
+    dt = model[0].opt.timestep
+    return min(int(nstep), round((data[0].time - state0[0, 0]) / dt))

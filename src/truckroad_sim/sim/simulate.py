@@ -283,7 +283,7 @@ def simulate(
                 job[0] = None
             ended[b].set()
 
-    def launch(b: int, inp: Any, after: tuple[int, int] | None = None) -> Future[Any]:
+    def launch(b: int, inp: Any, after: tuple[int, int] | None = None) -> None:
         ns = inp.stop - inp.k
         sd = run.sensordata_target(ns, inp.k)
         if sd is None:
@@ -292,7 +292,6 @@ def simulate(
         ended[b].clear()
         views[b] = sd[0]
         jobs[b] = pool.submit(roll, b, ns, sd, after)
-        return jobs[b]
 
     def halt(b: int) -> None:
         # Stop buffer b's rollout if it is rolling; skip it if it has not started. Not
