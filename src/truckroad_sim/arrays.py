@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import mmap
+import sys
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["readonly"]
+__all__ = ["readonly", "small_pages"]
+
+#: numpy advises the kernel to back arrays of at least this many bytes with transparent
+#: huge pages (its ``NUMPY_MADVISE_HUGEPAGE`` default on Linux).
+_HUGE_FROM = 1 << 22
+_MADV_NOHUGEPAGE = 15  # <sys/mman.h> on Linux
 
 
 def readonly(a: ArrayLike) -> NDArray[np.float64]:
@@ -23,3 +34,42 @@ def readonly(a: ArrayLike) -> NDArray[np.float64]:
         out = out.copy() if a.flags.writeable else out.view()
     out.setflags(write=False)
     return out
+
+
+@functools.cache
+def _madvise() -> Callable[[int, int, int], int] | None:
+    """libc's ``madvise(2)``, or None where there is no Linux libc to call."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        f = ctypes.CDLL(None, use_errno=True).madvise
+    except (OSError, AttributeError):
+        return None
+    f.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    f.restype = ctypes.c_int
+    return f
+
+
+def small_pages(a: np.ndarray) -> np.ndarray:
+    """``a``, a new array not written yet, with its memory to be backed by normal pages.
+
+    Why: numpy asks Linux for transparent huge pages for every array of 4 MiB or more.
+    On the project's VMs the first write to such fresh memory costs about 6 times as
+    much as with normal pages (a 30 MB block: 67-105 ms against 11-19 ms, 4 blocks in
+    each of 3 runs). The simulator's large blocks (a Drive's per-step sensordata, the
+    chunks' controls and states) are written row by row while a rollout runs on the
+    other core, and that thread's time slows the rollout (``models/README.md``).
+
+    Advice only: the values, the layout and the array are unchanged; where the call is
+    not available (not Linux) or refused, nothing happens. Arrays below numpy's
+    huge-page size are returned as they are.
+    """
+    f = _madvise() if a.nbytes >= _HUGE_FROM else None
+    if f is not None:
+        page = mmap.PAGESIZE
+        start = a.ctypes.data
+        lo = -(-start // page) * page  # the pages wholly inside the array
+        hi = (start + a.nbytes) // page * page
+        if hi > lo:
+            f(lo, hi - lo, _MADV_NOHUGEPAGE)
+    return a

@@ -19,6 +19,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from truckroad_sim.arrays import small_pages
 from truckroad_sim.constants import MAX_SPEED
 from truckroad_sim.limits import DRIVE_COLUMNS, check_memory, drive_bytes
 from truckroad_sim.provenance import provenance
@@ -439,7 +440,7 @@ class DriveRun:
         self.direct = direct and record_every == 1 and contiguous
         self.out: dict[str, np.ndarray] = {}
         if self.direct:
-            self.sens_all = np.empty((n, m.nsensordata))
+            self.sens_all = small_pages(np.empty((n, m.nsensordata)))
             for name, c in self.cols.items():
                 self.out[name] = self.sens_all[:, c[0] : c[0] + c.size]
         else:
@@ -489,7 +490,7 @@ class DriveRun:
         self.truncated = False  # the current chunk's rollout stopped early (truncate)
         self.mean_samples = max(1, round(p.ecu.tau_drive / (ctl.period * dt)))
         # Only the tyre and valve columns ever change; the rest stay 0 from allocation.
-        self.ctrl = np.zeros((self.chunk, m.nu))
+        self.ctrl = small_pages(np.zeros((self.chunk, m.nu)))
         self.k = 0  # first step of the next chunk
         self.stop = 0
         self.vrate = np.zeros(0)

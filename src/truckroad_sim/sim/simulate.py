@@ -34,6 +34,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from truckroad_sim.arrays import small_pages
 from truckroad_sim.sim.drive import Drive
 from truckroad_sim.sim.run import DriveRun, Speed
 from truckroad_sim.sim.truck import RoadLike, truck_model, warning_names
@@ -71,7 +72,7 @@ def _take(shapes: list[tuple[int, ...]]) -> list[np.ndarray]:
     _SCRATCH.free = []  # taken: a nested call allocates its own
     if [a.shape for a in free] == shapes:
         return free
-    return [np.empty(shape) for shape in shapes]
+    return [small_pages(np.empty(shape)) for shape in shapes]
 
 
 def _give_back(arrays: list[np.ndarray]) -> None:
@@ -339,7 +340,7 @@ def simulate(
         inputs: list[Any] = [run.inputs(run.k, run.span, ctrls[0]), None]
         run.commit(inputs[0])
         launch(b, inputs[0])
-        ctrls[1] = np.zeros(run.ctrl.shape)
+        ctrls[1] = small_pages(np.zeros(run.ctrl.shape))
         pending = None
         while True:
             # Overlapped with the rollout: the previous chunk's records, and the inputs of

@@ -27,7 +27,6 @@ level.
 
 from __future__ import annotations
 
-import itertools
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -208,6 +207,10 @@ class LevelController:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = steps_of(ecu.period, dt, "ECU period")
         self.dead = dead_steps(valve, dt)
+        # the filter coefficient per sample, standing and moving (one array expression, so
+        # each is the value a per-sample evaluation gives)
+        tau = np.array([ecu.tau_standstill, ecu.tau_drive])
+        self._alpha = 1.0 - np.exp(-self.period * self.dt / tau)
         self.rate_raise, self.rate_lower = charge_rates
         self.y = float(level0)
         self.busy_until = 0  # no decision at samples with step < busy_until
@@ -228,17 +231,21 @@ class LevelController:
         return np.arange(first, stop, self.period)
 
     def _filter(self, x: np.ndarray, moving: np.ndarray) -> np.ndarray:
-        tau = np.where(moving, self.ecu.tau_drive, self.ecu.tau_standstill)
-        alpha = 1.0 - np.exp(-self.period * self.dt / tau)
         y = np.empty_like(x)
         prev = self.y
-        # lfilter per run of constant coefficient (the mode changes rarely).
-        edges = np.concatenate([[0], np.flatnonzero(np.diff(alpha)) + 1, [x.size]])
-        for a, b in itertools.pairwise(edges):
-            al = alpha[a]
+        # lfilter per run of constant mode (the mode changes rarely). The run ends are
+        # found with one comparison: this runs on every watched piece of a rolling chunk
+        # (sim.run.DriveRun.watch), where each numpy call costs tens of microseconds.
+        # Splitting a run of equal coefficients is exact: the carried state is the one
+        # lfilter's own recursion holds.
+        ends = np.flatnonzero(moving[1:] != moving[:-1]) + 1
+        a = 0
+        for b in (*ends.tolist(), x.size):
+            al = self._alpha[1 if moving[a] else 0]
             seg, _ = lfilter([al], [1.0, -(1.0 - al)], x[a:b], zi=[(1.0 - al) * prev])
             y[a:b] = seg
             prev = seg[-1]
+            a = b
         return y
 
     def scan(
