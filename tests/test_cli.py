@@ -251,6 +251,27 @@ def test_unit_mistake_in_a_series_file_is_one_warning_line(tmp_path, capsys) -> 
     assert "signals.py" not in err
 
 
+def test_the_one_line_warning_goes_to_the_file_it_is_given(capsys) -> None:
+    """warnings.showwarning may be called with a file: the package's one-line form is
+    written there, not to stderr; other warnings still go to the fallback."""
+    import io
+
+    from truckroad_sim.cli.main import _one_line_warnings
+
+    seen = []
+    show = _one_line_warnings(lambda *a: seen.append(a))
+    buf = io.StringIO()
+    show(UserWarning("level in mm?\nsecond line"), UserWarning, _PKG_FILE, 1, buf)
+    assert buf.getvalue() == "truckroad: warning: level in mm?; second line\n"
+    show(UserWarning("to stderr"), UserWarning, _PKG_FILE, 1)
+    assert capsys.readouterr().err == "truckroad: warning: to stderr\n"
+    show(UserWarning("foreign"), UserWarning, "/elsewhere/x.py", 3, buf)
+    assert len(seen) == 1 and "foreign" not in buf.getvalue()
+
+
+_PKG_FILE = str(__import__("pathlib").Path(__import__("truckroad_sim").__file__).parent / "x.py")
+
+
 def test_series_tables_with_semicolons_or_tabs_read_like_commas(tmp_path, capsys) -> None:
     """Tables exported by spreadsheet tools use ';' or tabs: the same numbers give the
     same estimate; decimal commas are refused with the reason."""

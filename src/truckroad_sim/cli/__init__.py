@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TextIO
 
 
 def seed_arg(text: str) -> int:
@@ -18,9 +19,9 @@ def seed_arg(text: str) -> int:
     return value
 
 
-def warn(text: str) -> None:
-    """Print a warning as the command line prints all of them: one line on stderr,
-    ``truckroad: warning: <text>`` (the package's Python warnings go the same way, see
-    ``main._one_line_warnings``), so scripts can grep one prefix."""
+def warn(text: str, file: TextIO | None = None) -> None:
+    """Print a warning as the command line prints all of them: one line on stderr (or
+    ``file``), ``truckroad: warning: <text>`` (the package's Python warnings go the same
+    way, see ``main._one_line_warnings``), so scripts can grep one prefix."""
     line = "; ".join(x.strip() for x in str(text).splitlines() if x.strip())
-    print(f"truckroad: warning: {line}", file=sys.stderr)
+    print(f"truckroad: warning: {line}", file=sys.stderr if file is None else file)

@@ -102,7 +102,8 @@ def _terminate(signum: int, frame: object) -> None:
 
 def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:
     """A ``warnings.showwarning`` that prints the package's warnings as one line each
-    (no library path and source line) and passes others to ``fallback``."""
+    (no library path and source line; to ``file`` when one is given, as
+    ``warnings.showwarning`` allows, else stderr) and passes others to ``fallback``."""
 
     def show(
         message: Warning | str,
@@ -113,7 +114,7 @@ def _one_line_warnings(fallback: Callable[..., None]) -> Callable[..., None]:
         line: str | None = None,
     ) -> None:
         if category.__module__.startswith("truckroad_sim") or filename.startswith(_PACKAGE_DIR):
-            warn(str(message))
+            warn(str(message), file)
         else:
             fallback(message, category, filename, lineno, file, line)
 
