@@ -55,10 +55,11 @@ def small_pages(a: np.ndarray) -> np.ndarray:
 
     Why: numpy asks Linux for transparent huge pages for every array of 4 MiB or more.
     On the project's VMs the first write to such fresh memory costs about 6 times as
-    much as with normal pages (a 30 MB block: 67-105 ms against 11-19 ms, 4 blocks in
-    each of 3 runs). The simulator's large blocks (a Drive's per-step sensordata, the
-    chunks' controls and states) are written row by row while a rollout runs on the
-    other core, and that thread's time slows the rollout (``models/README.md``).
+    much as with normal pages (a 31 MB block: 75 ms against 12 ms, medians of 20,
+    ``benchmarks/bench_pages.py``). The simulator's large blocks (a Drive's per-step
+    sensordata, the chunks' controls and states) are fresh memory for every drive a
+    caller keeps; with them on normal pages ``simulate()``'s calling thread spends a
+    third less CPU time per such drive, time that parallel sweeps take from the physics.
 
     Advice only: the values, the layout and the array are unchanged; where the call is
     not available (not Linux) or refused, nothing happens. Arrays below numpy's

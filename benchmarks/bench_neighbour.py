@@ -1,0 +1,107 @@
+"""What work on the other core costs bare ``mj_step``: a neighbour process by duty cycle.
+
+``simulate()`` rolls the physics on one core while its calling thread does the ECU and
+the records on the other. Its rollouts run slower than the same rollouts alone
+(``bench_drive.py --decompose``). This benchmark asks the machine how much any work on
+the second core costs a single-threaded physics loop, with no thread, lock or memory
+shared: bare ``mj_step(nstep)`` runs pinned to one core while a separate process, pinned
+to the other, wakes ``rate`` times a second and computes for ``work`` seconds each time
+(small matrix products), for several duty cycles (``rate * work``). With no neighbour
+the second core is idle, as it is for bare ``mj_step`` in ``bench_drive.py``.
+
+Paired rounds (order rotating), ratio of times (> 1: faster than with that neighbour),
+median, bootstrap 95 % interval and the ratio of the fastest rounds.
+
+Run: ``python benchmarks/bench_neighbour.py [--rounds 12] [--steps 40000]``. Linux only
+(core affinity).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from bench_drive import bare_timer, report
+
+from truckroad_sim.sim.truck import truck_model
+
+_CHILD = """
+import os, sys, time
+import numpy as np
+os.sched_setaffinity(0, {int(sys.argv[3])})
+rate, work = float(sys.argv[1]), float(sys.argv[2])
+a = np.random.default_rng(0).random((120, 120))
+period = 1.0 / rate
+print("ready", flush=True)
+while True:
+    t = time.perf_counter()
+    while time.perf_counter() - t < work:
+        a @ a
+    time.sleep(max(0.0, period - (time.perf_counter() - t)))
+"""
+
+#: (wakes per second, seconds of work per wake) of each neighbour
+NEIGHBOURS = {
+    "no neighbour": None,
+    "5/s x 6 ms (3 %)": (5.0, 0.006),
+    "10/s x 3 ms (3 %)": (10.0, 0.003),
+    "100/s x 0.3 ms (3 %)": (100.0, 0.0003),
+    "100/s x 3 ms (30 %)": (100.0, 0.003),
+    "1000/s x 0.3 ms (30 %)": (1000.0, 0.0003),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=12)
+    ap.add_argument("--steps", type=int, default=40_000)
+    args = ap.parse_args()
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2:
+        sys.exit("bench_neighbour: needs two cores")
+    mine, other = cores[0], cores[1]
+    os.sched_setaffinity(0, {mine})
+    tm = truck_model("unladen", None, None)
+    bare = bare_timer(tm, args.steps)
+    bare()
+
+    def beside(spec):
+        def run():
+            p = None
+            if spec is not None:
+                p = subprocess.Popen(
+                    [sys.executable, "-c", _CHILD, str(spec[0]), str(spec[1]), str(other)],
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
+                p.stdout.readline()  # its imports done
+                time.sleep(0.1)
+            try:
+                return bare()
+            finally:
+                if p is not None:
+                    p.kill()
+                    p.wait()
+
+        return run
+
+    tests = {name: beside(spec) for name, spec in NEIGHBOURS.items()}
+    print(
+        f"bare mj_step({args.steps}) on core {mine}, neighbour process on core {other}; "
+        f"{args.rounds} paired rounds; load average {os.getloadavg()[0]:.2f}"
+    )
+    wall: dict[str, list[float]] = {k: [] for k in tests}
+    names = list(tests)
+    for r in range(args.rounds):
+        for k in names[r % len(names) :] + names[: r % len(names)]:
+            wall[k].append(float(tests[k]()[0]))
+    report(wall, [("no neighbour", k) for k in names[1:]])
+
+
+if __name__ == "__main__":
+    main()
