@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+import os
 
 import numpy as np
 import pytest
@@ -35,7 +35,10 @@ def test_small_pages_returns_the_same_array() -> None:
     assert small_pages(small) is small
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="madvise is Linux's")
+@pytest.mark.skipif(
+    not os.path.isdir("/sys/kernel/mm/transparent_hugepage"),
+    reason="a Linux kernel with transparent huge pages (madvise refuses the advice without)",
+)
 def test_a_large_block_is_advised_off_huge_pages() -> None:
     a = small_pages(np.empty(1 << 21))  # 16 MiB, not written yet
     inner = a.ctypes.data + a.nbytes // 2
