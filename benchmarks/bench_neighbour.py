@@ -26,7 +26,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from bench_drive import bare_timer, report
+from bench_drive import _rounds, bare_timer, report
 
 from truckroad_sim.sim.truck import truck_model
 
@@ -95,12 +95,8 @@ def main() -> None:
         f"bare mj_step({args.steps}) on core {mine}, neighbour process on core {other}; "
         f"{args.rounds} paired rounds; load average {os.getloadavg()[0]:.2f}"
     )
-    wall: dict[str, list[float]] = {k: [] for k in tests}
-    names = list(tests)
-    for r in range(args.rounds):
-        for k in names[r % len(names) :] + names[: r % len(names)]:
-            wall[k].append(float(tests[k]()[0]))
-    report(wall, [("no neighbour", k) for k in names[1:]])
+    wall = _rounds(tests, args.rounds)
+    report(wall, [("no neighbour", k) for k in list(tests)[1:]])
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from bench_drive import _clock, _since, bare_timer, make_road, report
+from bench_drive import _clock, _rounds, _since, bare_timer, make_road, report
 
 import truckroad_sim.arrays as arrays
 from truckroad_sim.arrays import small_pages
@@ -110,11 +110,7 @@ def main() -> None:
         f"\n{args.km:g} km at {v} m/s = {n} steps; {args.rounds} paired rounds; Drives "
         f"{'freed' if args.drop else 'kept'}; load average {os.getloadavg()[0]:.2f}"
     )
-    wall: dict[str, list[float]] = {k: [] for k in tests}
-    names = list(tests)
-    for r in range(args.rounds):
-        for k in names[r % len(names) :] + names[: r % len(names)]:
-            wall[k].append(float(tests[k]()[0]))
+    wall = _rounds(tests, args.rounds)
     report(
         wall,
         [
