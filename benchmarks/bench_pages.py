@@ -5,13 +5,17 @@ numpy advises Linux to back every array of 4 MiB or more with transparent huge p
 blocks that are written row by row (a Drive's per-step sensordata, the chunks' controls
 and states). This benchmark shows why, on the machine it runs on:
 
-1. the first write of a fresh 30 MB block (the size of a 4 km drive's sensordata), with
-   numpy's advice and with ``small_pages``, each block kept so every one is fresh memory;
+1. the first write of a fresh block of a 4 km drive's sensordata (31 MB), with numpy's
+   advice and with ``small_pages``, each block kept so every one is fresh memory
+   (``--rounds`` blocks of each: 20 rounds hold over 1 GB until this part ends);
 2. ``simulate()`` of a 4 km drive with and without ``small_pages``, against bare
    ``mj_step(nstep)``, in paired rounds (order rotating). By default every Drive is kept,
    as a sweep or a notebook that holds its drives does, so each drive writes fresh
-   memory; ``--drop`` frees each Drive before the next, so the allocator may hand the
-   last drive's memory back (what ``bench_drive.py --paired`` measures).
+   memory (20 rounds keep 40 Drives, over 1 GB); ``--drop`` frees each Drive before
+   the next, so the allocator may hand the last drive's memory back (what
+   ``bench_drive.py --paired`` measures). The two differ in the Drive's sensordata
+   block and the control blocks. The chunk state buffers, which ``simulate()`` reuses
+   from call to call, are made once in the warm-up (with ``small_pages``) and shared.
 
 It also prints the CPU time of ``simulate()``'s calling thread, which does the ECU, the
 records and the first write of the Drive's pages while the rollout runs on the other

@@ -1,14 +1,17 @@
 """The command line: help everywhere, the main job, road subcommands, clear errors."""
 
+import io
 import itertools
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from truckroad_sim.cli.main import build_parser, main
+import truckroad_sim
+from truckroad_sim.cli.main import _one_line_warnings, build_parser, main
 from truckroad_sim.resources import list_scenarios, models_dir, scenario_path, scenarios_dir
 from truckroad_sim.road import load_profile
 from truckroad_sim.scenario import load_scenario
@@ -251,13 +254,13 @@ def test_unit_mistake_in_a_series_file_is_one_warning_line(tmp_path, capsys) -> 
     assert "signals.py" not in err
 
 
+# a source file of the package, as the warnings machinery names it (main.py resolves it)
+_PKG_FILE = str(Path(truckroad_sim.__file__).resolve().parent / "x.py")
+
+
 def test_the_one_line_warning_goes_to_the_file_it_is_given(capsys) -> None:
     """warnings.showwarning may be called with a file: the package's one-line form is
     written there, not to stderr; other warnings still go to the fallback."""
-    import io
-
-    from truckroad_sim.cli.main import _one_line_warnings
-
     seen = []
     show = _one_line_warnings(lambda *a: seen.append(a))
     buf = io.StringIO()
@@ -267,9 +270,6 @@ def test_the_one_line_warning_goes_to_the_file_it_is_given(capsys) -> None:
     assert capsys.readouterr().err == "truckroad: warning: to stderr\n"
     show(UserWarning("foreign"), UserWarning, "/elsewhere/x.py", 3, buf)
     assert len(seen) == 1 and "foreign" not in buf.getvalue()
-
-
-_PKG_FILE = str(__import__("pathlib").Path(__import__("truckroad_sim").__file__).parent / "x.py")
 
 
 def test_series_tables_with_semicolons_or_tabs_read_like_commas(tmp_path, capsys) -> None:

@@ -11,9 +11,9 @@ from truckroad_sim.vehicle.params import unladen
 
 def test_filter_is_the_first_order_recursion_with_each_samples_own_mode() -> None:
     """y_n = a(m_n) x_n + (1 - a(m_n)) y_(n-1), a(m) = 1 - exp(-T / tau(m)) with the
-    driving or standstill time constant, across mode changes, exactly (the filter runs one
-    lfilter per run of constant mode, which must carry the state and switch coefficients at
-    the right sample)."""
+    driving or standstill time constant, across mode changes, to rounding (the filter runs
+    one lfilter per run of constant mode, which must carry the state and switch
+    coefficients at the right sample)."""
     p = unladen()
     dt = 0.002
     c = LevelController(p.ecu, p.valve, (0.1, -0.1), dt)
@@ -32,7 +32,8 @@ def test_filter_is_the_first_order_recursion_with_each_samples_own_mode() -> Non
         a = 1.0 - np.exp(-period / tau)
         y = a * x[i] + (1.0 - a) * y
         want[i] = y
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+    # to 4 ulp: equal bit for bit with today's scipy, whose lfilter does this arithmetic
+    np.testing.assert_allclose(got, want, rtol=4 * np.finfo(float).eps, atol=0)
     # the mode switches the coefficient: standing, the filter is about tau_drive /
     # tau_standstill times faster (within 2 %: a = T / tau to first order)
     ratio = c._alpha[0] / c._alpha[1]

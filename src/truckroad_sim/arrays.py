@@ -7,6 +7,7 @@ import functools
 import mmap
 import sys
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,7 +43,7 @@ def _madvise() -> Callable[[int, int, int], int] | None:
     if not sys.platform.startswith("linux"):
         return None
     try:
-        f = ctypes.CDLL(None, use_errno=True).madvise
+        f = ctypes.CDLL(None).madvise
     except (OSError, AttributeError):
         return None
     f.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
@@ -50,23 +51,41 @@ def _madvise() -> Callable[[int, int, int], int] | None:
     return f
 
 
-def small_pages(a: np.ndarray) -> np.ndarray:
-    """``a``, a new array not written yet, with its memory to be backed by normal pages.
+def small_pages(a: NDArray[Any]) -> NDArray[Any]:
+    """Advise the kernel to back ``a``, a new array not written yet, by normal pages.
 
-    Why: numpy asks Linux for transparent huge pages for every array of 4 MiB or more.
-    On the project's VMs the first write to such fresh memory costs about 6 times as
-    much as with normal pages (a 31 MB block: 75 ms against 12 ms, medians of 20,
-    ``benchmarks/bench_pages.py``). The simulator's large blocks (a Drive's per-step
-    sensordata, the chunks' controls and states) are fresh memory for every drive a
-    caller keeps; with them on normal pages ``simulate()``'s calling thread spends a
-    third less CPU time per such drive, time that parallel sweeps take from the physics.
+    Why: where numpy's huge-page advice is on (Linux, kernel 4.6 or later, unless
+    ``NUMPY_MADVISE_HUGEPAGE=0``), numpy asks for transparent huge pages for every array
+    of 4 MiB or more. On the project's VMs the first write to such fresh memory costs
+    about 6 times as much as with normal pages (a 31 MB block: 75 ms against 12 ms,
+    medians of 20 blocks, ``benchmarks/bench_pages.py``). The simulator's Drive
+    sensordata block and its control blocks are fresh memory for every drive; with
+    them on normal pages, ``simulate()``'s calling thread spent 95 ms of CPU time per
+    4 km drive instead of 142 ms when every drive's memory was fresh (the drives kept),
+    and 89 ms instead of 92 ms when the allocator handed the last drive's memory back.
 
-    Advice only: the values, the layout and the array are unchanged; where the call is
-    not available (not Linux) or refused, nothing happens. Arrays below numpy's
-    huge-page size are returned as they are.
+    Parameters
+    ----------
+    a : numpy.ndarray
+        A C-contiguous array that owns its memory, just allocated (``np.empty``; after
+        ``np.zeros`` the advice only helps where ``calloc`` left the pages untouched).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``a`` itself, with its values and layout unchanged.
+
+    Notes
+    -----
+    Advice only. Nothing happens where the call is not available (not Linux) or is
+    refused, for arrays below numpy's huge-page size, and for arrays that are not
+    C-contiguous or do not own their memory (the advised range would not be theirs).
+    The advice covers the pages wholly inside the array. It stays on those pages
+    after the array is freed; where the allocator reuses heap memory for later
+    arrays, they get normal pages too.
     """
     f = _madvise() if a.nbytes >= _HUGE_FROM else None
-    if f is not None:
+    if f is not None and a.flags.c_contiguous and a.flags.owndata:
         page = mmap.PAGESIZE
         start = a.ctypes.data
         lo = -(-start // page) * page  # the pages wholly inside the array
