@@ -37,3 +37,19 @@ def dof_stiffness(model, key: int, dof: int, eps: float = 1e-6):
     mujoco.mj_resetDataKeyframe(model, d, key)
     mujoco.mj_forward(model, d)
     return -(out[0] - out[1]) / (2 * eps), d
+
+
+def vm_flags(address: int) -> list[str]:
+    """VmFlags of the mapping of this process that contains ``address`` (Linux)."""
+    flags: list[str] = []
+    inside = False
+    with open("/proc/self/smaps") as f:
+        for line in f:
+            head = line.split()[0]
+            if "-" in head and not head.endswith(":"):
+                lo, hi = (int(v, 16) for v in head.split("-"))
+                inside = lo <= address < hi
+            elif inside and head == "VmFlags:":
+                flags = line.split()[1:]
+                break
+    return flags

@@ -7,23 +7,8 @@ import os
 import numpy as np
 import pytest
 
+from oracles import vm_flags
 from truckroad_sim.arrays import small_pages
-
-
-def _vm_flags(address: int) -> list[str]:
-    """VmFlags of the mapping of this process that contains ``address`` (Linux)."""
-    flags: list[str] = []
-    inside = False
-    with open("/proc/self/smaps") as f:
-        for line in f:
-            head = line.split()[0]
-            if "-" in head and not head.endswith(":"):
-                lo, hi = (int(v, 16) for v in head.split("-"))
-                inside = lo <= address < hi
-            elif inside and head == "VmFlags:":
-                flags = line.split()[1:]
-                break
-    return flags
 
 
 def test_small_pages_returns_the_same_array() -> None:
@@ -47,7 +32,7 @@ _BIG = 1 << 23
 @_THP
 def test_a_large_block_is_advised_off_huge_pages() -> None:
     a = small_pages(np.empty(_BIG))  # not written yet
-    assert "nh" in _vm_flags(a.ctypes.data + a.nbytes // 2)  # MADV_NOHUGEPAGE recorded
+    assert "nh" in vm_flags(a.ctypes.data + a.nbytes // 2)  # MADV_NOHUGEPAGE recorded
     a.fill(1.0)
     assert float(a.sum()) == float(_BIG)
 
@@ -58,4 +43,4 @@ def test_a_view_is_not_advised() -> None:
     base = np.empty(_BIG)
     view = base[::2]
     assert small_pages(view) is view
-    assert "nh" not in _vm_flags(base.ctypes.data + base.nbytes // 4)
+    assert "nh" not in vm_flags(base.ctypes.data + base.nbytes // 4)

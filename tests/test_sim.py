@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from oracles import vm_flags
 from truckroad_sim.sim import Drive, SimulationDivergedError, simulate
 from truckroad_sim.vehicle import Tyre, build_model, preset
 
@@ -177,6 +178,28 @@ def test_watch_sees_a_pulse_exactly_when_its_sample_is_written(unladen, monkeypa
             first = scanned[k]
             expect = first is not None and first[0] - k < rows and first[1] < stop
             assert due == expect, (k, stop, rows, first)
+
+
+@pytest.mark.skipif(
+    not Path("/sys/kernel/mm/transparent_hugepage").is_dir(),
+    reason="a Linux kernel with transparent huge pages",
+)
+def test_the_drives_sensordata_block_is_on_normal_pages(unladen, monkeypatch) -> None:
+    """The per-step sensordata block behind a full-rate Drive's channels is advised off
+    huge pages (truckroad_sim.arrays.small_pages: their first write costs ~6x on the
+    project's VMs), and the Drive is the same drive as without the advice."""
+    from truckroad_sim.arrays import _HUGE_FROM
+
+    road = noise_road(900.0, seed=5)
+    d = simulate(road, 25.0, unladen, duration=30.0)  # 15 000 steps: a 5.6 MB block
+    block = d.level
+    while isinstance(block.base, np.ndarray):
+        block = block.base
+    assert block.nbytes >= _HUGE_FROM, "the test needs a block numpy would put on huge pages"
+    assert "nh" in vm_flags(block.ctypes.data + block.nbytes // 2)
+    # advice only: the same drive with numpy's huge pages
+    monkeypatch.setattr("truckroad_sim.arrays._HUGE_FROM", 1 << 62)
+    assert simulate(road, 25.0, unladen, duration=30.0).equals(d)
 
 
 def test_save_load_roundtrip(tmp_path: Path, unladen) -> None:
