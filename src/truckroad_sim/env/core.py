@@ -307,7 +307,7 @@ class ChunkLevelController(VectorLevelController):
         n = ids.size
         tau = np.where(moving, ecu.tau_drive, ecu.tau_standstill)
         # No sample at step 0 (the filter starts there): alpha 0 keeps y exactly.
-        alpha = np.where(steps > 0, 1.0 - np.exp(-self.period * self.dt / tau), 0.0)
+        alpha = np.where(steps > 0, self.alpha[np.asarray(moving, dtype=np.intp)], 0.0)
         y0 = self.y[ids]
         y = np.empty_like(level)
         const = (alpha == alpha[:, :1]).all(axis=1)

@@ -28,7 +28,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from truckroad_sim.vehicle.ecu import dead_steps, hold_end, steps_of
+from truckroad_sim.vehicle.ecu import dead_steps, filter_alpha, hold_end, steps_of
 from truckroad_sim.vehicle.model import TruckModel, build_model
 from truckroad_sim.vehicle.params import Bellows, Ecu, Valve, VehicleParams
 
@@ -208,6 +208,7 @@ class VectorLevelController:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = steps_of(ecu.period, dt, "ECU period")
         self.dead = dead_steps(valve, dt)
+        self.alpha = filter_alpha(ecu, self.period, dt)  # [standing, moving]
         self.target = np.zeros(n)  # commanded level [m]
         self.y = np.zeros(n)  # filtered level [m]
         self.busy = np.zeros(n, dtype=np.int64)  # no decision before this step
@@ -240,7 +241,7 @@ class VectorLevelController:
         """
         ecu, valve = self.ecu, self.valve
         tau = np.where(moving, ecu.tau_drive, ecu.tau_standstill)
-        alpha = 1.0 - np.exp(-self.period * self.dt / tau)
+        alpha = self.alpha[np.asarray(moving, dtype=np.intp)]
         db = np.where(moving, ecu.deadband_drive, ecu.deadband_standstill)
         hold = np.round(ecu.hold_factor * tau / self.dt).astype(np.int64)
         y, busy, tgt = self.y[ids], self.busy[ids], self.target[ids]

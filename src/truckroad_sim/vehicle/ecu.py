@@ -80,6 +80,15 @@ def dead_steps(valve: Valve, dt: float) -> int:
     return steps_of(valve.dead_time, dt, "valve dead time")
 
 
+def filter_alpha(ecu: Ecu, period: int, dt: float) -> np.ndarray:
+    """The level filter's coefficient per sample, ``[standing, moving]`` [1]:
+    ``1 - exp(-T / tau)`` with the sample period ``T = period * dt`` and the standstill or
+    driving time constant. Index it with the moving flag (``alpha[moving]``). One array
+    expression, shared by every controller (:class:`LevelController`, the env's vector
+    controllers), so each gets the same bits as a per-sample evaluation gives."""
+    return 1.0 - np.exp(-period * dt / np.array([ecu.tau_standstill, ecu.tau_drive]))
+
+
 def hold_end(
     ecu: Ecu, dt: float, busy: ArrayLike, last_stop: ArrayLike, moving: ArrayLike
 ) -> np.ndarray:
@@ -207,10 +216,7 @@ class LevelController:
         self.ecu, self.valve, self.dt = ecu, valve, dt
         self.period = steps_of(ecu.period, dt, "ECU period")
         self.dead = dead_steps(valve, dt)
-        # the filter coefficient per sample, standing and moving (one array expression, so
-        # each is the value a per-sample evaluation gives)
-        tau = np.array([ecu.tau_standstill, ecu.tau_drive])
-        self._alpha = 1.0 - np.exp(-self.period * self.dt / tau)
+        self._alpha = filter_alpha(ecu, self.period, dt)  # [standing, moving]
         self.rate_raise, self.rate_lower = charge_rates
         self.y = float(level0)
         self.busy_until = 0  # no decision at samples with step < busy_until
