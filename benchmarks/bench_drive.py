@@ -49,37 +49,13 @@ import mujoco.batch
 import mujoco.rollout
 import numpy as np
 from scipy.integrate import solve_ivp
-from timing import steps_rolled
+from timing import bare_timer, clock, paired_rounds, report, since, steps_rolled
 
 from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
 from truckroad_sim.vehicle.params import PRESETS
 
 sim_mod = importlib.import_module("truckroad_sim.sim.simulate")  # the module, not the function
-
-
-def _clock() -> np.ndarray:
-    """(wall, process CPU) time [s]."""
-    return np.array([time.perf_counter(), time.process_time()])
-
-
-def _since(t0: np.ndarray) -> np.ndarray:
-    return _clock() - t0
-
-
-def bare_timer(tm, nstep: int):
-    """A timer of bare ``mj_step(m, d, nstep)`` from the static state (constant ctrl):
-    returns (wall, process CPU) [s] per call."""
-    m = tm.model
-
-    def run() -> np.ndarray:
-        d = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-        t0 = _clock()
-        mujoco.mj_step(m, d, nstep=nstep)
-        return _since(t0)
-
-    return run
 
 
 def make_road(length_m: float, seed: int = 1) -> SimpleNamespace:
@@ -169,14 +145,14 @@ def main() -> None:
     sens = np.empty((1, n, m.nsensordata))
 
     def t_simulate() -> np.ndarray:
-        t0 = _clock()
+        t0 = clock()
         simulate(road, v, tm, duration=duration)
-        return _since(t0)
+        return since(t0)
 
     def t_simulate_dec() -> np.ndarray:
-        t0 = _clock()
+        t0 = clock()
         simulate(road, v, tm, duration=duration, record_every=10)
-        return _since(t0)
+        return since(t0)
 
     def t_simulate_unwatched() -> np.ndarray:
         # the same, without the watch that stops a rollout at a valve pulse (sim.simulate)
@@ -191,7 +167,7 @@ def main() -> None:
     dr = mujoco.MjData(m)
 
     def t_rollout() -> np.ndarray:
-        t0 = _clock()
+        t0 = clock()
         for a in range(0, n, 20_000):  # 20 s chunks, as simulate()
             b = min(n, a + 20_000)
             roller.rollout(
@@ -204,7 +180,7 @@ def main() -> None:
                 skip_checks=True,
                 state=None,
             )
-        return _since(t0)
+        return since(t0)
 
     nl = min(args.loop_steps, n)
 
@@ -213,11 +189,11 @@ def main() -> None:
         mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
         cols = tm.tyre_ctrl
         h = heights[:nl]
-        t0 = _clock()
+        t0 = clock()
         for i in range(nl):
             d.ctrl[cols] = h[i]
             mujoco.mj_step(m, d)
-        return _since(t0) * (n / nl)
+        return since(t0) * (n / nl)
 
     def t_loop_rec() -> np.ndarray:
         # the loop a user would write to keep what simulate() keeps: the sensors per step
@@ -226,12 +202,12 @@ def main() -> None:
         cols = tm.tyre_ctrl
         h = heights[:nl]
         rec = np.empty((nl, m.nsensordata))
-        t0 = _clock()
+        t0 = clock()
         for i in range(nl):
             d.ctrl[cols] = h[i]
             mujoco.mj_step(m, d)
             rec[i] = d.sensordata
-        return _since(t0) * (n / nl)
+        return since(t0) * (n / nl)
 
     a_lin, b_lin = linear_model(tm)
     t_ivp_s = 5.0
@@ -245,7 +221,7 @@ def main() -> None:
             u = np.array([np.interp(t, tt, hh[:, j]) for j in range(4)])
             return a_lin @ y + b_lin @ u
 
-        t0 = _clock()
+        t0 = clock()
         solve_ivp(
             rhs,
             (0.0, tt[-1]),
@@ -255,7 +231,7 @@ def main() -> None:
             rtol=1e-6,
             atol=1e-9,
         )
-        return _since(t0) * (n / n_ivp)
+        return since(t0) * (n / n_ivp)
 
     # Batch: the same total number of steps as nbatch drives of duration / nbatch each,
     # different roads, speeds and loads, on 2 threads.
@@ -274,9 +250,9 @@ def main() -> None:
     ]
 
     def t_batch() -> np.ndarray:
-        t0 = _clock()
+        t0 = clock()
         simulate_batch(cases, nthread=2)
-        return _since(t0)
+        return since(t0)
 
     bctrl = np.repeat(ctrl[:, : n // nb], nb, axis=0)
     batch = mujoco.batch.Batch(m, nb, nthread=2)
@@ -284,17 +260,17 @@ def main() -> None:
 
     def t_batch_bare() -> np.ndarray:
         batch.reset(keyframe=tm.key_static)
-        t0 = _clock()
+        t0 = clock()
         batch.rollout(n // nb, bctrl, record=("sensordata",), out={"sensordata": bsens})
-        return _since(t0)
+        return since(t0)
 
     def t_batch_fresh() -> np.ndarray:
         # the same into a new output array per call, as simulate_batch returns new Drives
         # (its first-touch page faults are part of producing fresh output)
         batch.reset(keyframe=tm.key_static)
-        t0 = _clock()
+        t0 = clock()
         batch.rollout(n // nb, bctrl, record=("sensordata",))
-        return _since(t0)
+        return since(t0)
 
     if args.decompose:
         simulate(make_road(200.0), v, tm, duration=1.0)  # warm-up
@@ -425,39 +401,9 @@ def paired(tests: dict, rounds: int, subject: str, seed: int = 0) -> dict[str, l
     is the least disturbed estimate of its own cost, as ``timeit`` takes the minimum; it
     complements the median, which also says how each method fares on the host as it is.
     """
-    wall = _rounds(tests, rounds)
+    wall = paired_rounds(tests, rounds)
     report(wall, [(subject, k) for k in tests if k != subject], seed)
     return wall
-
-
-def _rounds(tests: dict, rounds: int) -> dict[str, list[float]]:
-    """Wall times [s] of ``tests`` run back to back per round, the order rotating."""
-    names = list(tests)
-    wall: dict[str, list[float]] = {k: [] for k in names}
-    for r in range(rounds):
-        for k in names[r % len(names) :] + names[: r % len(names)]:
-            wall[k].append(float(tests[k]()[0]))
-    return wall
-
-
-def report(wall: dict, pairs: list[tuple[str, str]], seed: int = 0) -> None:
-    """Print ``subject vs other`` speed ratios (time of other / time of subject) per pair:
-    median of the per-round ratios, bootstrap 95 % interval, rounds won, fastest rounds."""
-    rng = np.random.default_rng(seed)
-    print(
-        f"{'speed ratio (> 1: the first faster)':52s} {'median':>7s} {'95% CI':>15s} "
-        f"{'wins':>6s} {'fastest':>8s}"
-    )
-    for subject, k in pairs:
-        t_sub = np.array(wall[subject])
-        ratio = np.array(wall[k]) / t_sub  # time of k / time of subject = speed ratio
-        boot = np.median(rng.choice(ratio, (2000, ratio.size)), axis=1)
-        lo, hi = np.percentile(boot, [2.5, 97.5])
-        wins = int((ratio > 1.0).sum())
-        print(
-            f"{subject + ' vs ' + k:52s} {np.median(ratio):7.3f} [{lo:6.3f}, {hi:6.3f}]"
-            f" {wins:3d}/{ratio.size} {min(wall[k]) / t_sub.min():8.3f}"
-        )
 
 
 def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
@@ -514,7 +460,7 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
         def run() -> np.ndarray:
             d = mujoco.MjData(m)
             a = 0
-            t0 = _clock()
+            t0 = clock()
             for s0, c in chunks:
                 ns = c.shape[1]
                 roller.rollout(
@@ -528,7 +474,7 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
                     skip_checks=True,
                 )
                 a += ns
-            return _since(t0)
+            return since(t0)
 
         return run
 
@@ -537,13 +483,13 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
 
     def t_simulate() -> np.ndarray:
         marks.clear()
-        t0 = _clock()
+        t0 = clock()
         mujoco.rollout.Rollout.rollout = recorded
         try:
             simulate(road, v, tm, duration=duration)
         finally:
             mujoco.rollout.Rollout.rollout = rollout
-        took = _since(t0)
+        took = since(t0)
         gaps = sum(max(0.0, b[0] - a[1]) for a, b in itertools.pairwise(marks))
         serial.append((marks[0][0] - t0[0], t0[0] + took[0] - marks[-1][1], gaps))
         return took
@@ -562,7 +508,7 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
     )
     bare_name = "bare mj_step(nstep)"
     others = [k for k in tests if k != bare_name]
-    wall = _rounds(tests, rounds)
+    wall = paired_rounds(tests, rounds)
     pairs = [(k, bare_name) for k in others]
     pairs += [
         ("replay, drive", "replay, truck standing"),

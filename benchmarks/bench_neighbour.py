@@ -26,7 +26,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from bench_drive import _rounds, bare_timer, report
+from timing import bare_timer, paired_rounds, report
 
 from truckroad_sim.sim.truck import truck_model
 
@@ -95,7 +95,7 @@ def main() -> None:
         f"bare mj_step({args.steps}) on core {mine}, neighbour process on core {other}; "
         f"{args.rounds} paired rounds; load average {os.getloadavg()[0]:.2f}"
     )
-    wall = _rounds(tests, args.rounds)
+    wall = paired_rounds(tests, args.rounds)
     report(wall, [("no neighbour", k) for k in list(tests)[1:]])
 
 

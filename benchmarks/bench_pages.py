@@ -36,7 +36,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from bench_drive import _clock, _rounds, _since, bare_timer, make_road, report
+from bench_drive import make_road
+from timing import bare_timer, clock, paired_rounds, report, since
 
 import truckroad_sim.arrays as arrays
 from truckroad_sim.arrays import small_pages
@@ -88,9 +89,9 @@ def main() -> None:
             arrays._HUGE_FROM = huge_from if name == "small pages" else 1 << 62
             try:
                 c0 = time.thread_time()
-                t0 = _clock()
+                t0 = clock()
                 d = sim_mod.simulate(road, v, tm, duration=duration)
-                out = _since(t0)
+                out = since(t0)
                 cpu[name].append(time.thread_time() - c0)
             finally:
                 arrays._HUGE_FROM = huge_from
@@ -114,7 +115,7 @@ def main() -> None:
         f"\n{args.km:g} km at {v} m/s = {n} steps; {args.rounds} paired rounds; Drives "
         f"{'freed' if args.drop else 'kept'}; load average {os.getloadavg()[0]:.2f}"
     )
-    wall = _rounds(tests, args.rounds)
+    wall = paired_rounds(tests, args.rounds)
     report(
         wall,
         [
