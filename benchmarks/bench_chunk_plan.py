@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from typing import Any
+from unittest.mock import patch
 
 import mujoco.rollout
 import numpy as np
@@ -74,11 +75,8 @@ def counting() -> Any:
         seen["steps"] += steps_rolled(model, data, state0, k["nstep"])
         return out
 
-    mujoco.rollout.Rollout.rollout = counted  # type: ignore[method-assign]
-    try:
+    with patch.object(mujoco.rollout.Rollout, "rollout", counted):
         yield seen
-    finally:
-        mujoco.rollout.Rollout.rollout = rollout  # type: ignore[method-assign]
 
 
 @contextmanager

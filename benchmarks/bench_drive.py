@@ -43,6 +43,7 @@ import os
 import statistics
 import time
 from types import SimpleNamespace
+from unittest.mock import patch
 
 import mujoco
 import mujoco.batch
@@ -156,11 +157,8 @@ def main() -> None:
 
     def t_simulate_unwatched() -> np.ndarray:
         # the same, without the watch that stops a rollout at a valve pulse (sim.simulate)
-        sim_mod._WATCH = False
-        try:
+        with patch.object(sim_mod, "_WATCH", False):
             return t_simulate()
-        finally:
-            sim_mod._WATCH = True
 
     t_bare = bare_timer(tm, n)
     roller = mujoco.rollout.Rollout(nthread=0)
@@ -443,11 +441,8 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
                 if done > 0:
                     calls.append((s0, control[:, :done].copy()))
 
-    mujoco.rollout.Rollout.rollout = recorded
-    try:
+    with patch.object(mujoco.rollout.Rollout, "rollout", recorded):
         simulate(road, v, tm, duration=duration)
-    finally:
-        mujoco.rollout.Rollout.rollout = rollout
     steps = sum(c.shape[1] for _, c in calls)
     nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     sens = np.empty((1, steps, m.nsensordata))
@@ -484,11 +479,8 @@ def decompose(tm, road, v: float, duration: float, rounds: int) -> None:
     def t_simulate() -> np.ndarray:
         marks.clear()
         t0 = clock()
-        mujoco.rollout.Rollout.rollout = recorded
-        try:
+        with patch.object(mujoco.rollout.Rollout, "rollout", recorded):
             simulate(road, v, tm, duration=duration)
-        finally:
-            mujoco.rollout.Rollout.rollout = rollout
         took = since(t0)
         gaps = sum(max(0.0, b[0] - a[1]) for a, b in itertools.pairwise(marks))
         serial.append((marks[0][0] - t0[0], t0[0] + took[0] - marks[-1][1], gaps))
@@ -546,8 +538,7 @@ def physics_cpu(tm, road, v: float, duration: float, n: int, rounds: int) -> Non
             spent[0] += time.thread_time() - t0
 
     ratios, main = [], []
-    mujoco.rollout.Rollout.rollout = timed
-    try:
+    with patch.object(mujoco.rollout.Rollout, "rollout", timed):
         for _ in range(rounds):
             d = mujoco.MjData(m)
             mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
@@ -559,8 +550,6 @@ def physics_cpu(tm, road, v: float, duration: float, n: int, rounds: int) -> Non
             simulate(road, v, tm, duration=duration)
             main.append(time.thread_time() - t0)
             ratios.append(bare / spent[0])
-    finally:
-        mujoco.rollout.Rollout.rollout = rollout
     print(
         f"thread CPU: bare mj_step(nstep) / simulate()'s physics thread {np.median(ratios):.3f} "
         f"(min {min(ratios):.3f}, max {max(ratios):.3f}); the caller's thread "
