@@ -19,7 +19,8 @@ decimated to 100 Hz records) against, in the same process and on the same model:
 Then the bare cost of each vehicle preset (``vehicle.params.PRESETS``, default integrator
 and step): ``mj_step(nstep)`` from the static state with a constant ctrl, CPU seconds per
 simulated second (median of the repeats) and the model's sizes, next to the same preset
-built with implicitfast at 1 ms (the previous default) and the ratio of the two.
+built with implicitfast at 1 ms (the previous default) and the ratio of the two
+(``bench_truck_model.preset_costs``, which that script prints alone).
 
 ``--paired ROUNDS`` times the single-thread methods in paired rounds instead of the table
 (``--core``: only ``simulate()``, bare and the two loops); ``--decompose ROUNDS`` replays
@@ -49,12 +50,12 @@ import mujoco
 import mujoco.batch
 import mujoco.rollout
 import numpy as np
+from bench_truck_model import preset_costs
 from scipy.integrate import solve_ivp
 from timing import bare_timer, clock, paired_rounds, report, since, steps_rolled
 
 from truckroad_sim.sim import Case, road_heights, simulate, simulate_batch
 from truckroad_sim.vehicle import build_model
-from truckroad_sim.vehicle.params import PRESETS
 
 sim_mod = importlib.import_module("truckroad_sim.sim.simulate")  # the module, not the function
 
@@ -555,52 +556,6 @@ def physics_cpu(tm, road, v: float, duration: float, n: int, rounds: int) -> Non
         f"(min {min(ratios):.3f}, max {max(ratios):.3f}); the caller's thread "
         f"{np.median(main):.3f} s CPU beside it"
     )
-
-
-def preset_costs(repeats: int, seconds: float = 20.0) -> None:
-    """Bare cost of each preset: CPU seconds per simulated second, default and baseline.
-
-    The baseline is the same preset built with implicitfast at 1 ms (the shipped default
-    before the accuracy-per-cost study, against which issue 11 budgets "within 2x" for
-    the tractor-only presets), timed in the same process; each repeat times the two
-    back to back so machine drift largely cancels in the ratio.
-    """
-    print(
-        f"bare mj_step(nstep) per preset, {seconds:g} s simulated, median of {repeats}; "
-        "baseline: the same preset with implicitfast 1 ms"
-    )
-    print(
-        f"{'preset':16s} {'nq':>3s} {'nu':>3s} {'na':>3s} {'nsens':>5s} {'us/step':>8s} "
-        f"{'CPU-s per sim-s':>15s} {'steps/CPU-s':>12s} {'base CPU-s/sim-s':>16s} "
-        f"{'vs base':>8s}"
-    )
-    for name in PRESETS:
-        models = {
-            "default": build_model(name),
-            "base": build_model(name, integrator="implicitfast", timestep=0.001),
-        }
-        cpu: dict[str, list[float]] = {k: [] for k in models}
-        for r in range(repeats):
-            order = list(models) if r % 2 == 0 else list(models)[::-1]
-            for k in order:
-                tm = models[k]
-                m = tm.model
-                d = mujoco.MjData(m)
-                n = round(seconds / m.opt.timestep)
-                mujoco.mj_resetDataKeyframe(m, d, tm.key_static)
-                t0 = time.process_time()
-                mujoco.mj_step(m, d, nstep=n)
-                cpu[k].append(time.process_time() - t0)
-        m = models["default"].model
-        n = round(seconds / m.opt.timestep)
-        c = statistics.median(cpu["default"])
-        cb = statistics.median(cpu["base"])
-        ratio = statistics.median(a / b for a, b in zip(cpu["default"], cpu["base"], strict=True))
-        print(
-            f"{name:16s} {m.nq:3d} {m.nu:3d} {m.na:3d} {m.nsensordata:5d} {c / n * 1e6:8.2f} "
-            f"{c / seconds:15.4f} {n / c:12,.0f} {cb / seconds:16.4f} {ratio:7.2f}x"
-        )
-    print("(vs base: median over repeats of the per-repeat CPU ratio default / baseline)")
 
 
 if __name__ == "__main__":
