@@ -33,8 +33,6 @@ import subprocess
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(__file__))
-
 from timing import bare_timer, paired_rounds, report
 
 from truckroad_sim.sim.truck import truck_model

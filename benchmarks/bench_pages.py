@@ -29,13 +29,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import sys
 import time
+from unittest.mock import patch
 
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(__file__))
-
 from bench_drive import make_road
 from timing import bare_timer, clock, paired_rounds, report, since
 
@@ -81,20 +78,18 @@ def main() -> None:
 
     kept: list = []
     cpu: dict[str, list[float]] = {"huge pages": [], "small pages": []}
-    huge_from = arrays._HUGE_FROM
 
     def sim(name: str):
+        # numpy's advice back: small_pages() leaves every block as numpy made it
+        huge_from = arrays._HUGE_FROM if name == "small pages" else 1 << 62
+
         def run() -> np.ndarray:
-            # numpy's advice back: small_pages() leaves every block as numpy made it
-            arrays._HUGE_FROM = huge_from if name == "small pages" else 1 << 62
-            try:
+            with patch.object(arrays, "_HUGE_FROM", huge_from):
                 c0 = time.thread_time()
                 t0 = clock()
                 d = sim_mod.simulate(road, v, tm, duration=duration)
                 out = since(t0)
                 cpu[name].append(time.thread_time() - c0)
-            finally:
-                arrays._HUGE_FROM = huge_from
             if not args.drop:
                 kept.append(d)
             return out
